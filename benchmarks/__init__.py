@@ -1,0 +1,1 @@
+"""Speed benchmarks. ``python -m benchmarks [NAME ...]`` runs them and prints tables."""

@@ -1,0 +1,8 @@
+"""Shared test settings: single-threaded maths so that the suite behaves the same on 2 cores."""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("MKL_NUM_THREADS", "1")
