@@ -1,0 +1,250 @@
+"""Load experiment folders (written by ``latentim explore``) into validated DataFrames.
+
+An experiment folder holds ``experiment.yaml``, ``runs.parquet``, ``steps.parquet``,
+``probes.parquet`` and ``regions.parquet`` (the lead's contract; extra columns are kept).
+Everything else in ``latentim.analysis`` works on the :class:`Experiment` this returns.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+import yaml
+
+from latentim.errors import DataError
+
+GRIDS: tuple[str, ...] = ("fig8_2", "table8_1", "table8_2", "strategies", "custom")
+METHODS: tuple[str, ...] = ("latent", "effect", "state", "action", "random")
+STRATEGIES: tuple[str, ...] = ("ime", "fc", "sgs", "random")
+
+RUN_COLUMNS: tuple[str, ...] = (
+    "run_id",
+    "method",
+    "strategy",
+    "epsilon",
+    "n_regions",
+    "seed",
+    "sgs_region",
+    "steps",
+)
+STEP_COLUMNS: tuple[str, ...] = ("run_id", "step", "phase", "region", "chosen", "error", "lp")
+PROBE_COLUMNS: tuple[str, ...] = (
+    "run_id",
+    "step",
+    "region",
+    "n_points",
+    "mse",
+    "mae_dx_cm",
+    "mae_dy_cm",
+    "mae_dz_cm",
+    "mae_dphi_deg",
+)
+REGION_COLUMNS: tuple[str, ...] = ("method", "n_regions", "region", "n_points", "label")
+# Probe columns that must be finite: a NaN there means a broken probe, not "not recorded".
+_FINITE_PROBE_COLUMNS: tuple[str, ...] = ("n_points", "mse")
+
+
+@dataclass
+class Experiment:
+    """The records of one or more experiment folders, run_ids unique across them.
+
+    runs:    one row per run (``grid`` always present, ``source`` = folder it came from)
+    steps:   one row per (run_id, step, region)
+    probes:  one row per (run_id, probe step, region)
+    regions: one row per (method, n_regions, region); may be empty
+    configs: the parsed ``experiment.yaml`` of each folder, by folder path
+    """
+
+    runs: pd.DataFrame
+    steps: pd.DataFrame
+    probes: pd.DataFrame
+    regions: pd.DataFrame
+    configs: dict[str, dict[str, Any]] = field(default_factory=dict)
+
+    @property
+    def grids(self) -> list[str]:
+        """The grids present, in the order of :data:`GRIDS` (unknown names last)."""
+        present = set(self.runs["grid"].unique())
+        return [g for g in GRIDS if g in present] + sorted(present - set(GRIDS))
+
+    def grid_runs(self, grid: str) -> pd.DataFrame:
+        """The runs of one grid (empty if absent)."""
+        return self.runs[self.runs["grid"] == grid]
+
+
+def _read_parquet(path: Path, required: tuple[str, ...]) -> pd.DataFrame:
+    if not path.is_file():
+        raise DataError(
+            f"{path}: missing; an experiment folder needs runs/steps/probes.parquet "
+            "(write one with `latentim explore --out EXP`)"
+        )
+    try:
+        df = pd.read_parquet(path)
+    except Exception as err:  # pyarrow raises several types for a truncated/foreign file
+        raise DataError(
+            f"{path}: not a readable Parquet file ({err.__class__.__name__}); "
+            "rerun `latentim explore` for this folder"
+        ) from None
+    missing = [c for c in required if c not in df.columns]
+    if missing:
+        raise DataError(
+            f"{path}: missing column(s) {', '.join(missing)}; "
+            f"found {', '.join(map(str, df.columns))}"
+        )
+    return df
+
+
+def infer_grid(runs: pd.DataFrame) -> pd.Series:
+    """Name the grid of each run from the parameters that vary, when ``grid`` is absent.
+
+    strategies vary -> ``strategies``; epsilon varies -> ``table8_1``; region count
+    varies -> ``table8_2``; otherwise ``fig8_2``.
+    """
+    if runs["strategy"].nunique() > 1:
+        name = "strategies"
+    elif runs["epsilon"].nunique() > 1:
+        name = "table8_1"
+    elif runs["n_regions"].nunique() > 1:
+        name = "table8_2"
+    else:
+        name = "fig8_2"
+    return pd.Series(name, index=runs.index, dtype=object)
+
+
+def _check_finite(df: pd.DataFrame, columns: tuple[str, ...], path: Path) -> None:
+    for col in columns:
+        values = pd.to_numeric(df[col], errors="coerce").to_numpy(dtype=float)
+        bad = ~np.isfinite(values)
+        if bad.any():
+            row = df.loc[bad].iloc[0]
+            raise DataError(
+                f"{path}: column {col} has {int(bad.sum())} non-finite value(s), first at "
+                f"run_id={row['run_id']} step={row['step']} ({row[col]!r}); "
+                "the probe is broken: rerun that experiment"
+            )
+
+
+def load_experiment(path: str | Path) -> Experiment:
+    """Load and validate one experiment folder.
+
+    Raises :class:`DataError` naming the file and the column when something is missing
+    or corrupted; run_ids referenced by steps/probes must exist in runs.
+    """
+    root = Path(path)
+    if not root.is_dir():
+        raise DataError(f"experiment folder {str(root)!r} does not exist")
+    config: dict[str, Any] = {}
+    cfg_path = root / "experiment.yaml"
+    if cfg_path.is_file():
+        try:
+            config = yaml.safe_load(cfg_path.read_text()) or {}
+        except yaml.YAMLError as err:
+            raise DataError(f"{cfg_path}: not valid YAML ({err.__class__.__name__})") from None
+    runs = _read_parquet(root / "runs.parquet", RUN_COLUMNS)
+    steps = _read_parquet(root / "steps.parquet", STEP_COLUMNS)
+    probes = _read_parquet(root / "probes.parquet", PROBE_COLUMNS)
+    regions_path = root / "regions.parquet"
+    regions = (
+        _read_parquet(regions_path, REGION_COLUMNS)
+        if regions_path.is_file()
+        else pd.DataFrame(columns=list(REGION_COLUMNS))
+    )
+    if runs.empty:
+        raise DataError(f"{root / 'runs.parquet'}: no runs recorded")
+    if runs["run_id"].duplicated().any():
+        dup = runs.loc[runs["run_id"].duplicated(), "run_id"].iloc[0]
+        raise DataError(f"{root / 'runs.parquet'}: run_id {dup} appears more than once")
+    bad_methods = sorted(set(runs["method"]) - set(METHODS))
+    if bad_methods:
+        raise DataError(
+            f"{root / 'runs.parquet'}: unknown method(s) {bad_methods}; expected one of {METHODS}"
+        )
+    known = set(runs["run_id"])
+    for name, df in (("steps", steps), ("probes", probes)):
+        orphans = set(df["run_id"].unique()) - known
+        if orphans:
+            raise DataError(
+                f"{root / (name + '.parquet')}: run_id(s) {sorted(orphans)[:5]} not in runs.parquet"
+            )
+    _check_finite(probes, _FINITE_PROBE_COLUMNS, root / "probes.parquet")
+    if "grid" not in runs.columns:
+        runs = runs.assign(grid=infer_grid(runs))
+    runs = runs.assign(source=str(root))
+    return Experiment(runs, steps, probes, regions, {str(root): config})
+
+
+def load_experiments(paths: list[str | Path] | list[Path]) -> Experiment:
+    """Load several folders (e.g. one per grid) into one :class:`Experiment`.
+
+    run_ids are renumbered per folder (offset by the previous folders' maximum + 1) so that
+    they stay unique; the original id is kept in ``source_run_id``. Region tables are
+    merged, the first folder winning for a (method, n_regions, region) seen twice.
+    """
+    if not paths:
+        raise DataError("no experiment folder given")
+    parts = [load_experiment(p) for p in paths]
+    offset = 0
+    runs, steps, probes, regions = [], [], [], []
+    configs: dict[str, dict[str, Any]] = {}
+    for exp in parts:
+        shift = offset - int(exp.runs["run_id"].min())
+        runs.append(
+            exp.runs.assign(source_run_id=exp.runs["run_id"], run_id=exp.runs["run_id"] + shift)
+        )
+        steps.append(exp.steps.assign(run_id=exp.steps["run_id"] + shift))
+        probes.append(exp.probes.assign(run_id=exp.probes["run_id"] + shift))
+        regions.append(exp.regions)
+        configs.update(exp.configs)
+        offset = int(exp.runs["run_id"].max()) + shift + 1
+    nonempty_regions = [r for r in regions if not r.empty]
+    merged_regions = (
+        pd.concat(nonempty_regions, ignore_index=True).drop_duplicates(
+            ["method", "n_regions", "region"], keep="first"
+        )
+        if nonempty_regions
+        else pd.DataFrame(columns=list(REGION_COLUMNS))
+    )
+    return Experiment(
+        pd.concat(runs, ignore_index=True),
+        pd.concat(steps, ignore_index=True),
+        pd.concat(probes, ignore_index=True),
+        merged_regions.reset_index(drop=True),
+        configs,
+    )
+
+
+def weighted_probe_errors(probes: pd.DataFrame) -> pd.DataFrame:
+    """Per (run_id, step): the region-size-weighted mean of each probe error (Section 8.2).
+
+    ``wmse`` = sum(n_points * mse) / sum(n_points), the thesis's "weighted average MSE";
+    the MAE channels (cm / degrees) are weighted the same way, giving the error over all data.
+    """
+    cols = ["mse", "mae_dx_cm", "mae_dy_cm", "mae_dz_cm", "mae_dphi_deg"]
+    weights = probes["n_points"].to_numpy(dtype=float)
+    weighted = (
+        probes[cols]
+        .mul(weights, axis=0)
+        .assign(
+            run_id=probes["run_id"].to_numpy(), step=probes["step"].to_numpy(), n_points=weights
+        )
+    )
+    sums = weighted.groupby(["run_id", "step"], sort=True).sum()
+    out = sums[cols].div(sums["n_points"], axis=0).rename(columns={"mse": "wmse"})
+    return out.reset_index()
+
+
+def with_run_info(df: pd.DataFrame, runs: pd.DataFrame) -> pd.DataFrame:
+    """Attach the run's grid and parameters to per-run rows."""
+    keep = ["run_id", "grid", "method", "strategy", "epsilon", "n_regions", "seed", "sgs_region"]
+    return df.merge(runs[keep], on="run_id", how="inner")
+
+
+def region_labels(regions: pd.DataFrame, method: str, n_regions: int) -> dict[int, str]:
+    """``{region: "R<k+1> <label>"}`` for one region former; plain ``R<k+1>`` when unknown."""
+    rows = regions[(regions["method"] == method) & (regions["n_regions"] == n_regions)]
+    labels = {int(r): str(lbl) for r, lbl in zip(rows["region"], rows["label"], strict=True)}
+    return {k: f"R{k + 1} {labels[k]}" if k in labels else f"R{k + 1}" for k in range(n_regions)}

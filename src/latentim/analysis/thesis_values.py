@@ -1,0 +1,75 @@
+"""The numbers and claims of thesis Chapter 8, copied from the text, to set beside ours."""
+
+from __future__ import annotations
+
+# Table 8.1: epsilon -> (F, mu LatentIM, mu EffectIM, mu RandomIM); F(2, 87), N = 30 per method;
+# "each pair is different with p < 0.001" (Tukey HSD).
+TABLE8_1: dict[float, tuple[float, float, float, float]] = {
+    0.0: (1680.05, 0.007121, 0.009238, 0.011895),
+    0.5: (3635.97, 0.006753, 0.009065, 0.011748),
+    0.7: (3873.38, 0.006724, 0.009093, 0.011675),
+    1.0: (4291.49, 0.006819, 0.008934, 0.011766),
+}
+TABLE8_1_PAIR_STARS = "***"
+
+# Table 8.2: clusters -> (mu L, sd L, mu E, sd E, mu R, sd R,
+#                         mu(L)-mu(E) stars, mu(L)-mu(R) stars, mu(E)-mu(R) stars, lowest)
+# "lowest" = the method whose mean is marked (italic) as the lowest significant one, or None.
+TABLE8_2: dict[int, tuple[float, float, float, float, float, float, str, str, str, str | None]] = {
+    2: (0.009876, 0.000293, 0.009090, 0.000232, 0.010308, 0.000302, "***", "***", "***", "effect"),
+    3: (0.009714, 0.000354, 0.008502, 0.000231, 0.011000, 0.000210, "***", "***", "***", "effect"),
+    4: (0.008451, 0.000352, 0.008391, 0.000203, 0.011424, 0.000258, "ns", "***", "***", None),
+    5: (0.006836, 0.000194, 0.009195, 0.000255, 0.011787, 0.000199, "***", "***", "***", "latent"),
+    6: (0.008892, 0.000260, 0.010928, 0.000264, 0.012116, 0.000186, "***", "***", "***", "latent"),
+    7: (0.007666, 0.000291, 0.010956, 0.000231, 0.012588, 0.000186, "***", "***", "***", "latent"),
+}
+TABLE8_2_DIFFS: dict[int, tuple[float, float, float]] = {
+    2: (0.00079, -0.00043, -0.00122),
+    3: (0.00121, -0.00129, -0.00250),
+    4: (0.00006, -0.00297, -0.00303),
+    5: (-0.00236, -0.00495, -0.00259),
+    6: (-0.00204, -0.00322, -0.00119),
+    7: (-0.00329, -0.00492, -0.00163),
+}
+
+# Section 8.4.3, last step, Mann-Whitney U ("less than"): means and the thesis's p bounds.
+STRATEGY_DY_CM = {"ime": 4.281, "fc": 4.437, "sgs": 17.986}
+STRATEGY_DPHI_DEG = {"ime": 8.0567, "fc": 8.3312, "sgs": 8.7922}
+# (a, b) -> p bound for "error of a is less than error of b"
+STRATEGY_DY_P = {("ime", "fc"): 0.01, ("ime", "sgs"): 0.001, ("fc", "sgs"): 0.001}
+STRATEGY_DPHI_P = {("ime", "fc"): 0.001, ("ime", "sgs"): 0.001, ("fc", "sgs"): 0.001}
+
+# Section 8.2 / Figure 8.2(b):
+# "after t = 50, LatentIM and EffectIM differ significantly, p < 0.001".
+FIG8_2B_STEP = 50
+FIG8_2B_ALPHA = 0.001
+# Figure 8.2(a): the ranking of the methods read from the text (lowest error first);
+# "EffectIM and StateIM perform similarly", so only latent first and random last are claims.
+FIG8_2A_BEST = "latent"
+FIG8_2A_WORST = "random"
+
+# Section 8.3 / Figure 8.4: the developmental order, and Kruskal-Wallis on t in [0, 139].
+DEVELOPMENTAL_ORDER: tuple[str, ...] = ("l_pinch", "l_power", "n_pinch", "n_push", "n_power")
+KRUSKAL_INTERVAL: tuple[int, int] = (0, 139)
+KRUSKAL_P = 0.01
+# Points A-D of Figure 8.4 as the thesis states them: (leader, statement).
+POINTS: dict[str, tuple[str, str]] = {
+    "A": (
+        "l_pinch",
+        "l_pinch > l_power (p<0.05); l_power > rest (p<0.001); "
+        "n_pinch ~ n_push (ns); n_push > n_power (p<0.01)",
+    ),
+    "B": (
+        "l_power",
+        "l_power > l_pinch (p<0.05); l_pinch > n_push, n_pinch (p<0.001); "
+        "n_push ~ n_pinch (ns); both > n_power (p<0.01)",
+    ),
+    "C": (
+        "n_pinch",
+        "n_pinch > n_push (p<0.05); l_pinch < n_push (p<0.05); l_pinch > n_power (p<0.001)",
+    ),
+    "D": ("n_push", "n_push > n_pinch (p<0.05)"),
+}
+
+# Runs per condition (Section 8.2: N = 40; Tables 8.1, 8.2: 30; Section 8.4.3 does not say).
+THESIS_N_RUNS = {"fig8_2": 40, "table8_1": 30, "table8_2": 30}
