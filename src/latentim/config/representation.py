@@ -1,12 +1,147 @@
 """Sections 6.1, 6.3, 6.4: depth autoencoder, scaling, VAE and region formers.
 
 Defaults are the thesis's values (configs/thesis.yaml); configs/demo.yaml shrinks them.
+Where the thesis is silent (the autoencoder's layers, epochs, learning rates) the
+defaults are the choices documented in docs/representation.md.
 """
 
 from __future__ import annotations
 
+from typing import Literal
+
+from pydantic import Field, field_validator, model_validator
+
 from latentim.config.base import StrictModel
+
+RegionMethod = Literal["latent", "effect", "state", "action", "random"]
+ALL_METHODS: tuple[RegionMethod, ...] = ("latent", "effect", "state", "action", "random")
+
+
+def _all_methods() -> list[RegionMethod]:
+    return list(ALL_METHODS)
+
+
+def _elbow_methods() -> list[RegionMethod]:
+    return ["latent", "effect", "state", "action"]
+
+
+class AutoencoderConfig(StrictModel):
+    """Section 6.1: convolutional autoencoder 128x128 depth -> 8D -> 128x128."""
+
+    latent_dim: int = Field(8, ge=1, description="size of the state S (thesis: 8)")
+    channels: list[int] = Field(
+        default_factory=lambda: [8, 16, 32, 32],
+        min_length=1,
+        max_length=6,
+        description="output channels of the encoder's conv layers (decoder mirrors them)",
+    )
+    strides: list[int] = Field(
+        default_factory=lambda: [4, 2, 2, 2],
+        min_length=1,
+        max_length=6,
+        description="stride of each conv layer (kernel = 2 x stride); product must divide 128",
+    )
+    epochs: int = Field(5, ge=1, description="passes over the training images")
+    batch_size: int = Field(128, ge=1)
+    learning_rate: float = Field(1e-3, gt=0)
+    max_train_images: int = Field(
+        0, ge=0, description="train on at most this many images (random subset); 0 = all"
+    )
+    encode_batch_size: int = Field(1024, ge=1, description="images per batch when encoding")
+    n_figure_images: int = Field(8, ge=1, le=64, description="originals/reconstructions drawn")
+
+    @field_validator("channels", "strides")
+    @classmethod
+    def _positive(cls, v: list[int]) -> list[int]:
+        if any(c < 1 for c in v):
+            raise ValueError(f"every entry must be >= 1, got {v}")
+        return v
+
+    @model_validator(mode="after")
+    def _one_stride_per_layer(self) -> AutoencoderConfig:
+        if len(self.strides) != len(self.channels):
+            raise ValueError(
+                f"strides {self.strides} and channels {self.channels} must have the same length"
+            )
+        return self
+
+
+class ScalingConfig(StrictModel):
+    """Per-feature min-max scaling of S, A, E to [0, 1] (needed by the VAE's sigmoid + BCE)."""
+
+    fit_on: Literal["all", "vae_train"] = Field(
+        "all",
+        description="fit min/max on all valid interactions ('all') or on the VAE's 10 % subset",
+    )
+    clip: bool = Field(True, description="clip values outside the fitted range to [0, 1]")
+
+
+class VAEConfig(StrictModel):
+    """Section 6.3: 18 -> 9 (ReLU) -> 3 (mu, log sigma), symmetric decoder, sigmoid, BCE + KL."""
+
+    hidden_dim: int = Field(9, ge=1)
+    latent_dim: int = Field(3, ge=1)
+    train_fraction: float = Field(0.1, gt=0, le=1, description="share of interactions trained on")
+    batch_size: int = Field(100, ge=1)
+    epochs: int = Field(300, ge=1, description="thesis silent; see docs/representation.md")
+    learning_rate: float = Field(1e-3, gt=0, description="Adam; Keras default")
+
+
+class RegionsConfig(StrictModel):
+    """Section 6.4 and 8: GMM regions (tied covariance), elbow, baselines, characterisation."""
+
+    n_regions: int = Field(5, ge=2, description="regions used by default (thesis: 5)")
+    region_counts: list[int] = Field(
+        default_factory=lambda: [2, 3, 4, 5, 6, 7],
+        min_length=1,
+        description="region counts fitted for Table 8.2 (n_regions is always added)",
+    )
+    methods: list[RegionMethod] = Field(
+        default_factory=_all_methods, min_length=1, description="region formers"
+    )
+    covariance_type: Literal["full", "tied", "diag", "spherical"] = "tied"
+    n_init: int = Field(1, ge=1, description="GMM restarts (scikit-learn default)")
+    max_iter: int = Field(100, ge=1, description="GMM EM iterations (scikit-learn default)")
+    tol: float = Field(1e-3, gt=0)
+    reg_covar: float = Field(1e-6, ge=0, description="added to the covariance diagonal")
+    elbow_min: int = Field(2, ge=1, description="smallest component count of the elbow scan")
+    elbow_max: int = Field(20, ge=2, description="largest component count of the elbow scan")
+    elbow_methods: list[RegionMethod] = Field(
+        default_factory=_elbow_methods,
+        description="spaces whose log-likelihood curve is scanned for the elbow",
+    )
+    random_balanced: bool = Field(
+        True, description="random regions of equal size (a shuffled round robin) vs iid labels"
+    )
+    lifted_threshold_m: float = Field(0.05, gt=0, description="dz above this counts as lifted")
+    label_share: float = Field(
+        0.6, gt=0.34, le=1, description="share of an aperture needed to name a region after it"
+    )
+
+    @field_validator("region_counts")
+    @classmethod
+    def _counts_at_least_two(cls, v: list[int]) -> list[int]:
+        if any(k < 2 for k in v):
+            raise ValueError(f"every region count must be >= 2, got {v}")
+        return v
+
+    @model_validator(mode="after")
+    def _elbow_range(self) -> RegionsConfig:
+        if self.elbow_max <= self.elbow_min:
+            raise ValueError(
+                f"elbow_max ({self.elbow_max}) must be larger than elbow_min ({self.elbow_min})"
+            )
+        return self
+
+    def all_counts(self) -> list[int]:
+        """Every region count to fit: ``region_counts`` plus ``n_regions``, sorted."""
+        return sorted({*self.region_counts, self.n_regions})
 
 
 class RepresentationConfig(StrictModel):
     """Sections 6.1, 6.3, 6.4: depth autoencoder, scaling, VAE and region formers."""
+
+    autoencoder: AutoencoderConfig = Field(default_factory=AutoencoderConfig)
+    scaling: ScalingConfig = Field(default_factory=ScalingConfig)
+    vae: VAEConfig = Field(default_factory=VAEConfig)
+    regions: RegionsConfig = Field(default_factory=RegionsConfig)

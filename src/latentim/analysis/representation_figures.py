@@ -1,0 +1,160 @@
+"""Figures and tables of the representation stage: elbow, 3D latent scatters, AE reconstructions,
+region purity tables (Markdown). Reads arrays / DataFrames; writes PNGs.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+
+from latentim.regions.elbow import chord_distances
+
+METHOD_TITLES = {
+    "latent": "LatentIM (latent space)",
+    "effect": "EffectIM (effect space)",
+    "state": "StateIM (state space)",
+    "action": "ActionIM (action space)",
+    "random": "RandomIM",
+}
+
+
+def plot_elbow(elbow: pd.DataFrame, found: dict, path: Path) -> Path:
+    """Per-sample average log-likelihood against the number of Gaussians, elbow marked."""
+    methods = list(dict.fromkeys(elbow["method"]))
+    fig, axes = plt.subplots(1, len(methods), figsize=(3.2 * len(methods), 3.0), squeeze=False)
+    for ax, method in zip(axes[0], methods, strict=True):
+        d = elbow[elbow["method"] == method].sort_values("n_components")
+        ks, scores = d["n_components"].to_numpy(), d["score"].to_numpy()
+        ax.plot(ks, scores, "o-", ms=3, color="C0")
+        ax.plot([ks[0], ks[-1]], [scores[0], scores[-1]], ":", color="grey", lw=1)
+        k_elbow = found.get(method)
+        if k_elbow is not None:
+            i = int(np.flatnonzero(ks == k_elbow)[0])
+            ax.plot(ks[i], scores[i], "o", ms=9, mfc="none", color="C3")
+            ax.annotate(
+                f"elbow k={k_elbow}",
+                (ks[i], scores[i]),
+                xytext=(8, -14),
+                textcoords="offset points",
+                color="C3",
+                fontsize=8,
+            )
+            if len(ks) >= 3:
+                ax.set_xlabel(
+                    f"Gaussians (max chord distance {chord_distances(ks, scores).max():.2f})",
+                    fontsize=8,
+                )
+        else:
+            ax.set_xlabel("Gaussians", fontsize=8)
+        ax.set_title(METHOD_TITLES.get(method, method), fontsize=9)
+        ax.tick_params(labelsize=7)
+    axes[0][0].set_ylabel("avg log-likelihood per sample", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
+
+
+def plot_latent_scatter(
+    latent: np.ndarray,
+    colour: np.ndarray,
+    path: Path,
+    title: str,
+    names: Sequence[str],
+    max_points: int = 6000,
+    seed: int = 0,
+) -> Path:
+    """3D scatter of the latent points mu(z), coloured by a small integer (region, aperture)."""
+    rows = np.arange(len(latent))
+    if len(rows) > max_points:
+        rows = np.sort(np.random.default_rng(seed).choice(len(rows), max_points, replace=False))
+    fig = plt.figure(figsize=(4.6, 4.0))
+    ax = fig.add_subplot(projection="3d")
+    cmap = plt.get_cmap("tab10")
+    for c in range(len(names)):
+        m = rows[colour[rows] == c]
+        if len(m):
+            ax.scatter(
+                latent[m, 0],
+                latent[m, 1],
+                latent[m, 2],
+                s=2,
+                color=cmap(c % 10),
+                label=f"{names[c]} ({int((colour == c).sum())})",
+                depthshade=False,
+            )
+    ax.set_xlabel("z1", fontsize=8)
+    ax.set_ylabel("z2", fontsize=8)
+    ax.set_zlabel("z3", fontsize=8)
+    ax.tick_params(labelsize=6)
+    ax.set_title(title, fontsize=9)
+    ax.legend(fontsize=7, markerscale=4, loc="upper left")
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
+
+
+def plot_reconstructions(originals: np.ndarray, reconstructions: np.ndarray, path: Path) -> Path:
+    """Originals (top row) beside their autoencoder reconstructions (bottom row), depth in m."""
+    n = len(originals)
+    lo = float(min(originals.min(), reconstructions.min()))
+    hi = float(max(originals.max(), reconstructions.max()))
+    fig, axes = plt.subplots(2, n, figsize=(1.4 * n, 3.0), squeeze=False)
+    for i in range(n):
+        for row, img in enumerate((originals[i], reconstructions[i])):
+            ax = axes[row][i]
+            ax.imshow(img, cmap="viridis", vmin=lo, vmax=hi)
+            ax.set_xticks([])
+            ax.set_yticks([])
+    axes[0][0].set_ylabel("depth", fontsize=8)
+    axes[1][0].set_ylabel("reconstruction", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+    return path
+
+
+def purity_table_markdown(regions: pd.DataFrame, method: str, n_regions: int) -> str:
+    """Markdown table of one method's regions: size, aperture/object shares, lifted, label."""
+    d = regions[(regions["method"] == method) & (regions["n_regions"] == n_regions)]
+    head = (
+        "| region | n | closed | half-open | open | cup | cylinder | sphere | lifted |"
+        " dphi std (deg) | label |"
+    )
+    lines = [
+        f"**{METHOD_TITLES.get(method, method)}, {n_regions} regions**",
+        "",
+        head,
+        "|" + "---|" * 11,
+    ]
+
+    def pct(v: float) -> str:
+        return "-" if not np.isfinite(v) else f"{100 * v:.0f}%"
+
+    for r in d.sort_values("region").itertuples():
+        lines.append(
+            f"| R{r.region + 1} | {r.n_points} | {pct(r.share_closed)} | {pct(r.share_half_open)}"
+            f" | {pct(r.share_open)} | {pct(r.share_cup)} | {pct(r.share_cylinder)}"
+            f" | {pct(r.share_sphere)} | {pct(r.share_lifted)} | {r.dphi_std_deg:.1f} | {r.label} |"
+        )
+    return "\n".join(lines)
+
+
+def purity_tables_markdown(
+    regions: pd.DataFrame,
+    n_regions: int,
+    methods: Sequence[str] = ("latent", "effect", "state", "action"),
+) -> str:
+    """The purity tables of several methods, one after the other."""
+    present = set(regions["method"])
+    return "\n\n".join(
+        purity_table_markdown(regions, m, n_regions) for m in methods if m in present
+    )

@@ -1,0 +1,141 @@
+"""The five region formers of Section 8: LatentIM and the Effect/State/Action/Random baselines.
+
+``latent`` clusters the VAE's latent space mu(z) of (S, A, E); ``effect``, ``state``
+and ``action`` cluster that space alone with the same GMM and the same parameters;
+``random`` assigns regions at random. :func:`make_former` builds one by name and
+:func:`register_former` adds a user's own.
+
+>>> import numpy as np
+>>> rng = np.random.default_rng(0)
+>>> u = lambda d: rng.uniform(size=(60, d))
+>>> s = RegionSpaces(u(8), u(5), u(5))
+>>> labels = make_former("random", 3, FormerContext(seed=1)).fit_predict(s)
+>>> np.bincount(labels).tolist()
+[20, 20, 20]
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+from sklearn.mixture import GaussianMixture
+
+from latentim.errors import DataError
+from latentim.regions.base import RegionFormer, RegionSpaces, SpaceName
+from latentim.regions.gmm import GMMParams, fit_gmm
+from latentim.representation.vae import LatentVAE
+
+
+class SpaceGMMFormer(RegionFormer):
+    """GMM regions of one space alone (EffectIM, StateIM, ActionIM)."""
+
+    def __init__(self, space: SpaceName, n_regions: int, params: GMMParams, seed: int) -> None:
+        super().__init__(n_regions)
+        self.space, self.params, self.seed = space, params, seed
+        self.gmm: GaussianMixture | None = None
+
+    def features(self, spaces: RegionSpaces) -> np.ndarray:
+        return spaces.space(self.space)
+
+    def fit(self, spaces: RegionSpaces) -> SpaceGMMFormer:
+        self.check_enough_points(len(spaces))
+        self.gmm = fit_gmm(self.features(spaces), self.n_regions, self.params, self.seed)
+        return self
+
+    def predict(self, spaces: RegionSpaces) -> np.ndarray:
+        if self.gmm is None:
+            raise DataError(f"{type(self).__name__} ({self.space}): predict called before fit")
+        return self.gmm.predict(self.features(spaces)).astype(np.int64)
+
+
+class LatentGMMFormer(SpaceGMMFormer):
+    """LatentIM (Sections 6.3-6.4): GMM regions of the VAE latent points mu(z) of (S, A, E).
+
+    The VAE is trained beforehand (it is shared by every region count); this former
+    only encodes and clusters.
+    """
+
+    def __init__(self, vae: LatentVAE, n_regions: int, params: GMMParams, seed: int) -> None:
+        super().__init__("state", n_regions, params, seed)
+        self.space_label = "latent"
+        self.vae = vae
+
+    def features(self, spaces: RegionSpaces) -> np.ndarray:
+        return self.vae.encode(spaces.concatenated()).astype(np.float64)
+
+
+class RandomFormer(RegionFormer):
+    """RandomIM: every interaction gets a region at random, whatever its features.
+
+    ``balanced`` deals the labels round-robin and shuffles them (equal region sizes,
+    no empty region); otherwise each label is drawn independently and uniformly.
+    The labels depend only on the seed and N, so predicting again gives the same labels.
+    """
+
+    def __init__(self, n_regions: int, seed: int, balanced: bool = True) -> None:
+        super().__init__(n_regions)
+        self.seed, self.balanced = seed, balanced
+
+    def fit(self, spaces: RegionSpaces) -> RandomFormer:
+        self.check_enough_points(len(spaces))
+        return self
+
+    def predict(self, spaces: RegionSpaces) -> np.ndarray:
+        rng = np.random.default_rng(self.seed)
+        n = len(spaces)
+        if self.balanced:
+            return rng.permutation(np.arange(n, dtype=np.int64) % self.n_regions)
+        return rng.integers(0, self.n_regions, size=n, dtype=np.int64)
+
+
+@dataclass(frozen=True)
+class FormerContext:
+    """What a former factory may use: clustering parameters, a seed, the trained VAE."""
+
+    seed: int
+    gmm: GMMParams = field(default_factory=GMMParams)
+    vae: LatentVAE | None = None
+    random_balanced: bool = True
+
+
+FormerFactory = Callable[[int, FormerContext], RegionFormer]
+
+
+def _latent(n_regions: int, ctx: FormerContext) -> RegionFormer:
+    if ctx.vae is None:
+        raise DataError("the latent region former needs a trained VAE (FormerContext.vae)")
+    return LatentGMMFormer(ctx.vae, n_regions, ctx.gmm, ctx.seed)
+
+
+def _space(space: SpaceName) -> FormerFactory:
+    def factory(n_regions: int, ctx: FormerContext) -> RegionFormer:
+        return SpaceGMMFormer(space, n_regions, ctx.gmm, ctx.seed)
+
+    return factory
+
+
+REGION_FORMERS: dict[str, FormerFactory] = {
+    "latent": _latent,
+    "effect": _space("effect"),
+    "state": _space("state"),
+    "action": _space("action"),
+    "random": lambda n, ctx: RandomFormer(n, ctx.seed, ctx.random_balanced),
+}
+
+
+def register_former(name: str, factory: FormerFactory) -> None:
+    """Add (or replace) a region former under ``name``."""
+    REGION_FORMERS[name] = factory
+
+
+def make_former(method: str, n_regions: int, context: FormerContext) -> RegionFormer:
+    """A fresh, unfitted former of ``method`` with ``n_regions`` regions."""
+    try:
+        factory = REGION_FORMERS[method]
+    except KeyError:
+        raise DataError(
+            f"unknown region former {method!r}; available: {', '.join(sorted(REGION_FORMERS))}"
+        ) from None
+    return factory(n_regions, context)

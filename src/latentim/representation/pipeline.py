@@ -1,0 +1,769 @@
+"""The edge of the representation stage: fit everything on a data set, save it, load it back.
+
+``fit_all`` runs, on the valid interactions (flags == 0):
+
+1. the depth autoencoder (Section 6.1) -> the 8D state S of every interaction;
+2. per-feature [0, 1] scaling of S, A, E;
+3. the VAE on 10 % of the interactions (Section 6.3) -> the 3D latent mu(z) of all;
+4. every region former (latent, effect, state, action, random) for every region count,
+   the elbow scan of the GMM log-likelihood (Section 6.4) and the region profiles (8.1);
+
+and writes the models folder: the fitted models, the config and a hash of the data
+set, ``exploration_inputs.npz`` and ``regions.parquet`` (the contract read by
+``latentim explore``) and figures. ``load_fitted`` re-creates the labels identically.
+
+The folder is written in a staging directory and moved into place at the end, so an
+interrupted or failed fit leaves an earlier models folder untouched.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+import time
+import zlib
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, cast
+
+import numpy as np
+import pandas as pd
+import torch
+import yaml
+from sklearn.mixture import GaussianMixture
+
+from latentim.config import LatentIMConfig, load_config_dict
+from latentim.config.representation import RegionsConfig
+from latentim.data.interactions import (
+    ACTION_DIM,
+    APERTURE_NAMES,
+    EFFECT_DIM,
+    OBJECT_NAMES,
+    Interactions,
+)
+from latentim.errors import DataError
+from latentim.regions.base import RegionFormer, RegionSpaces, SpaceName, check_finite_2d
+from latentim.regions.characterise import characterise_regions
+from latentim.regions.elbow import find_elbow
+from latentim.regions.formers import (
+    FormerContext,
+    LatentGMMFormer,
+    RandomFormer,
+    SpaceGMMFormer,
+    make_former,
+)
+from latentim.regions.gmm import GMMParams, fit_gmm
+from latentim.representation.autoencoder import DepthAutoencoder
+from latentim.representation.scaling import SAEScaling
+from latentim.representation.vae import LatentVAE
+
+FIT_FORMAT_VERSION = 1
+MANIFEST = "manifest.json"
+INPUTS_FILE = "exploration_inputs.npz"
+REGIONS_FILE = "regions.parquet"
+REQUIRED_FIELDS = ("depth", "object_type", "object_params", "action", "effect", "flags", "index")
+REGION_COLUMNS = [
+    "method",
+    "n_regions",
+    "region",
+    "n_points",
+    "label",
+    "share_closed",
+    "share_half_open",
+    "share_open",
+    "share_cup",
+    "share_cylinder",
+    "share_sphere",
+    "share_lifted",
+    "dphi_std_deg",
+]
+
+
+def derive_seed(root: int, stream: str) -> int:
+    """A 32-bit seed for the named random stream, derived from the root seed."""
+    ss = np.random.SeedSequence([root, zlib.crc32(stream.encode())])
+    return int(ss.generate_state(1)[0])
+
+
+def gmm_params(cfg: RegionsConfig) -> GMMParams:
+    return GMMParams(
+        covariance_type=cfg.covariance_type,
+        n_init=cfg.n_init,
+        max_iter=cfg.max_iter,
+        tol=cfg.tol,
+        reg_covar=cfg.reg_covar,
+    )
+
+
+def labels_key(method: str, n_regions: int) -> str:
+    """Name of a label array in exploration_inputs.npz, e.g. ``labels_latent_k5``."""
+    return f"labels_{method}_k{n_regions}"
+
+
+# ----------------------------------------------------------------------------- validation
+
+
+def validate_interactions(data: Any, image_size: int | None = None) -> None:
+    """Raise DataError naming the first missing field, wrong shape or non-finite value.
+
+    Depth images are checked for NaN/inf while they are read (they may be lazy).
+    """
+    for name in REQUIRED_FIELDS:
+        if getattr(data, name, None) is None:
+            raise DataError(f"data set: field {name!r} is missing")
+    n = int(np.asarray(data.action).shape[0]) if np.ndim(data.action) >= 1 else -1
+    shapes = {
+        "action": (n, ACTION_DIM),
+        "effect": (n, EFFECT_DIM),
+        "object_type": (n,),
+        "flags": (n,),
+        "index": (n,),
+    }
+    for name, want in shapes.items():
+        got = tuple(np.shape(getattr(data, name)))
+        if got != want:
+            raise DataError(
+                f"data set: field {name!r} has shape {list(got)}, expected {list(want)}"
+            )
+    if np.shape(data.object_params)[:1] != (n,):
+        raise DataError(
+            f"data set: field 'object_params' has {np.shape(data.object_params)[:1]} rows,"
+            f" expected {n}"
+        )
+    depth_shape = tuple(data.depth.shape)
+    if len(depth_shape) != 3 or depth_shape[0] != n:
+        raise DataError(
+            f"data set: field 'depth' has shape {list(depth_shape)}, expected [{n}, H, W]"
+        )
+    if image_size is not None and depth_shape[1:] != (image_size, image_size):
+        raise DataError(
+            f"data set: depth images are {depth_shape[1]}x{depth_shape[2]},"
+            f" the autoencoder expects {image_size}x{image_size}"
+        )
+    valid = np.asarray(data.flags) == 0
+    for name in ("action", "effect"):
+        check_finite_2d(
+            f"data set field {name!r} (valid rows)", np.asarray(getattr(data, name))[valid]
+        )
+    ot = np.asarray(data.object_type)[valid]
+    if ot.size and (ot.min() < 0 or ot.max() >= len(OBJECT_NAMES)):
+        raise DataError(
+            f"data set: field 'object_type' has values outside 0..{len(OBJECT_NAMES) - 1}"
+        )
+    onehot = np.asarray(data.action)[valid, 2:5]
+    if onehot.size and not np.allclose(onehot.sum(axis=1), 1.0):
+        raise DataError("data set: action[:, 2:5] must be a one-hot aperture in every valid row")
+
+
+def read_interactions(path: str | Path) -> Interactions:
+    """Open a data set: a Zarr store (via latentim.data.store) or an ``.npz`` of the fields."""
+    p = Path(path)
+    if not p.exists():
+        raise DataError(f"data set {str(path)!r} does not exist")
+    if p.suffix == ".npz":
+        try:
+            arrays = np.load(p)
+        except (OSError, ValueError) as err:
+            raise DataError(f"data set {p}: not a readable .npz file ({err})") from None
+        missing = [f for f in REQUIRED_FIELDS if f not in arrays.files]
+        if missing:
+            raise DataError(f"data set {p}: field {missing[0]!r} is missing")
+        return Interactions(**{f: arrays[f] for f in REQUIRED_FIELDS})
+    try:
+        from latentim.data.store import open_interactions
+    except ImportError:
+        raise DataError(
+            "reading a Zarr data set needs latentim.data.store, which is not installed yet;"
+            " pass an .npz file of the Interactions fields instead"
+        ) from None
+    return open_interactions(p, only_valid=False)
+
+
+# ----------------------------------------------------------------------------- progress
+
+
+class _Progress:
+    """A rich progress bar at the edge; a no-op when disabled."""
+
+    def __init__(self, enabled: bool) -> None:
+        self.bar: Any = None
+        if enabled:
+            from rich.progress import (
+                BarColumn,
+                MofNCompleteColumn,
+                Progress,
+                TextColumn,
+                TimeElapsedColumn,
+                TimeRemainingColumn,
+            )
+
+            self.bar = Progress(
+                TextColumn("{task.description:<26}"),
+                BarColumn(),
+                MofNCompleteColumn(),
+                TimeElapsedColumn(),
+                TimeRemainingColumn(),
+                transient=False,
+            )
+
+    def __enter__(self) -> _Progress:
+        if self.bar is not None:
+            self.bar.__enter__()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self.bar is not None:
+            self.bar.__exit__(*exc)
+
+    def task(self, description: str, total: int) -> Any:
+        return self.bar.add_task(description, total=total) if self.bar is not None else None
+
+    def advance(self, task: Any, n: float = 1) -> None:
+        if self.bar is not None and task is not None:
+            self.bar.advance(task, n)
+
+
+# ----------------------------------------------------------------------------- depth
+
+
+def _row_chunk(depth: Any) -> int:
+    chunks = getattr(depth, "chunks", None)
+    first = int(chunks[0]) if chunks else 512
+    return max(first, (1024 // first) * first if first < 1024 else first)
+
+
+def load_depth(
+    data: Interactions, rows: np.ndarray, progress: _Progress, hasher: Any
+) -> np.ndarray:
+    """The depth images of ``rows`` (sorted indices) as float16 metres, read chunk by chunk.
+
+    Every chunk of the whole data set is hashed (the data hash covers all rows).
+    """
+    depth = data.depth
+    n, h, w = (int(s) for s in depth.shape)
+    out = np.empty((len(rows), h, w), dtype=np.float16)
+    keep = np.zeros(n, dtype=bool)
+    keep[rows] = True
+    step = _row_chunk(depth)
+    task = progress.task("reading depth images", n)
+    filled = 0
+    for start in range(0, n, step):
+        stop = min(n, start + step)
+        chunk = np.ascontiguousarray(np.asarray(depth[start:stop]), dtype=np.float32)
+        hasher.update(chunk.tobytes())
+        sel = chunk[keep[start:stop]]
+        bad = ~np.isfinite(sel)
+        if bad.any():
+            local = int(np.argwhere(bad.any(axis=(1, 2)))[0][0])
+            row = int(np.flatnonzero(keep[start:stop])[local]) + start
+            raise DataError(
+                f"data set: field 'depth' has NaN/inf values in valid interaction row {row}"
+                f" (index {int(data.index[row])})"
+            )
+        out[filled : filled + len(sel)] = sel
+        filled += len(sel)
+        progress.advance(task, stop - start)
+    return out
+
+
+def data_hash_start(data: Interactions) -> Any:
+    h = hashlib.sha256()
+    for name in REQUIRED_FIELDS[1:]:
+        arr = np.ascontiguousarray(np.asarray(getattr(data, name)))
+        h.update(f"{name}:{arr.dtype.str}:{arr.shape}".encode())
+        h.update(arr.tobytes())
+    return h
+
+
+# ----------------------------------------------------------------------------- results
+
+
+@dataclass
+class FittedModels:
+    """Everything ``fit_all`` fitted, as loaded back by :func:`load_fitted`."""
+
+    config: LatentIMConfig
+    autoencoder: DepthAutoencoder
+    scaling: SAEScaling
+    vae: LatentVAE
+    formers: dict[tuple[str, int], RegionFormer]
+    inputs: dict[str, np.ndarray]
+    manifest: dict[str, Any]
+    regions: pd.DataFrame = field(default_factory=pd.DataFrame)
+
+    def labels(self, method: str, n_regions: int) -> np.ndarray:
+        """The stored labels of the valid interactions (rows of exploration_inputs.npz)."""
+        key = labels_key(method, n_regions)
+        if key not in self.inputs:
+            raise DataError(f"models: no labels for method {method!r} with {n_regions} regions")
+        return self.inputs[key]
+
+    def spaces(self, data: Interactions) -> RegionSpaces:
+        """Scaled (S, A, E) of every row of ``data``: encode the depth, then scale."""
+        ae = self.config.representation.autoencoder
+        state = self.autoencoder.encode(data.depth, batch_size=ae.encode_batch_size)
+        return RegionSpaces(
+            state=self.scaling.state.transform(state),
+            action=self.scaling.action.transform(data.action),
+            effect=self.scaling.effect.transform(data.effect),
+        )
+
+    def predict(self, data: Interactions, method: str, n_regions: int) -> np.ndarray:
+        """Recompute the labels of ``data`` from its raw fields with the fitted models."""
+        try:
+            former = self.formers[(method, n_regions)]
+        except KeyError:
+            raise DataError(
+                f"models: no {method!r} former with {n_regions} regions was fitted"
+            ) from None
+        return former.predict(self.spaces(data))
+
+
+# ----------------------------------------------------------------------------- fit
+
+
+def _check_out_dir(out_dir: Path) -> None:
+    if out_dir.exists():
+        if not out_dir.is_dir():
+            raise DataError(f"--out {out_dir}: exists and is not a folder")
+        if any(out_dir.iterdir()) and not (out_dir / MANIFEST).is_file():
+            raise DataError(
+                f"--out {out_dir}: not empty and not a latentim models folder; refusing to"
+                " overwrite it (choose a new or empty folder)"
+            )
+
+
+@contextmanager
+def _staging(out_dir: Path) -> Iterator[Path]:
+    """Yield a fresh folder next to ``out_dir``; on success it replaces ``out_dir``."""
+    out_dir.parent.mkdir(parents=True, exist_ok=True)
+    stage = out_dir.parent / f".{out_dir.name}.partial-{os.getpid()}"
+    if stage.exists():
+        shutil.rmtree(stage)
+    stage.mkdir()
+    try:
+        yield stage
+    except BaseException:
+        shutil.rmtree(stage, ignore_errors=True)
+        raise
+    old = out_dir.parent / f".{out_dir.name}.old-{os.getpid()}"
+    if out_dir.exists():
+        out_dir.rename(old)
+    stage.rename(out_dir)
+    if old.exists():
+        shutil.rmtree(old, ignore_errors=True)
+
+
+def _profiles_rows(
+    method: str,
+    k: int,
+    labels: np.ndarray,
+    aperture: np.ndarray,
+    object_type: np.ndarray,
+    effect: np.ndarray,
+    cfg: RegionsConfig,
+) -> list[dict[str, Any]]:
+    dphi = np.arctan2(effect[:, 3], effect[:, 4])
+    rows = []
+    for p in characterise_regions(
+        labels,
+        k,
+        aperture=aperture,
+        object_type=object_type,
+        dz=effect[:, 2],
+        dphi=dphi,
+        lifted_threshold_m=cfg.lifted_threshold_m,
+        label_share=cfg.label_share,
+    ):
+        row: dict[str, Any] = {
+            "method": method,
+            "n_regions": k,
+            "region": p.region,
+            "n_points": p.n_points,
+            "label": p.label,
+        }
+        for name, share in zip(APERTURE_NAMES, p.aperture_shares, strict=True):
+            row[f"share_{name}"] = share
+        for name, share in zip(OBJECT_NAMES, p.object_shares, strict=True):
+            row[f"share_{name}"] = share
+        row["share_lifted"] = p.share_lifted
+        row["dphi_std_deg"] = p.dphi_std_deg
+        rows.append(row)
+    return rows
+
+
+def fit_all(
+    config: LatentIMConfig,
+    data: Interactions,
+    out_dir: Path,
+    progress: bool = True,
+    data_path: str | None = None,
+    figures: bool = True,
+) -> Path:
+    """Fit the autoencoder, scaling, VAE and every region former; write the models folder.
+
+    Returns ``out_dir``. Raises DataError (naming the field and value) on bad data.
+    """
+    out_dir = Path(out_dir)
+    rep = config.representation
+    rcfg = rep.regions
+    _check_out_dir(out_dir)
+    validate_interactions(data, image_size=None)
+    image_size = int(data.depth.shape[1])
+    if data.depth.shape[1] != data.depth.shape[2]:
+        raise DataError(f"data set: depth images must be square, got {list(data.depth.shape[1:])}")
+
+    valid_rows = np.flatnonzero(np.asarray(data.flags) == 0)
+    n_valid = len(valid_rows)
+    counts = rcfg.all_counts()
+    if n_valid < max(counts):
+        raise DataError(
+            f"data set has {n_valid} valid interactions (flags == 0), too few for"
+            f" {max(counts)} regions (representation.regions.region_counts / n_regions)"
+        )
+    torch.set_num_threads(max(1, torch.get_num_threads()))
+    timings: dict[str, float] = {}
+    seed = config.seed
+    with _Progress(progress) as bar, _staging(out_dir) as stage:
+        t0 = time.perf_counter()
+        hasher = data_hash_start(data)
+        depth = load_depth(data, valid_rows, bar, hasher)
+        data_hash = hasher.hexdigest()
+        timings["read_depth"] = time.perf_counter() - t0
+
+        # 1. depth autoencoder -> S
+        t0 = time.perf_counter()
+        acfg = rep.autoencoder
+        rng = np.random.default_rng(derive_seed(seed, "autoencoder.subset"))
+        if acfg.max_train_images and acfg.max_train_images < n_valid:
+            ae_rows = np.sort(rng.choice(n_valid, acfg.max_train_images, replace=False))
+        else:
+            ae_rows = np.arange(n_valid)
+        ae = DepthAutoencoder.create(
+            image_size,
+            acfg.latent_dim,
+            acfg.channels,
+            derive_seed(seed, "autoencoder.init"),
+            acfg.strides,
+        )
+        train_images = depth[ae_rows] if len(ae_rows) < n_valid else depth
+        ae.fit_depth_range(train_images)
+        task = bar.task("training autoencoder", acfg.epochs * len(ae_rows))
+        ae.fit(
+            train_images,
+            epochs=acfg.epochs,
+            batch_size=acfg.batch_size,
+            learning_rate=acfg.learning_rate,
+            seed=derive_seed(seed, "autoencoder.train"),
+            on_batch=lambda n, _loss: bar.advance(task, n),
+        )
+        del train_images
+        timings["train_autoencoder"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        task = bar.task("encoding depth images", n_valid)
+        codes, per_image_mse = [], []
+        for start in range(0, n_valid, acfg.encode_batch_size):
+            c, e = ae.encode_with_error(
+                depth[start : start + acfg.encode_batch_size], acfg.encode_batch_size
+            )
+            codes.append(c)
+            per_image_mse.append(e)
+            bar.advance(task, len(c))
+        state = np.concatenate(codes)
+        image_mse = np.concatenate(per_image_mse)
+        timings["encode_depth"] = time.perf_counter() - t0
+        held_out = np.setdiff1d(np.arange(n_valid), ae_rows)
+        span = ae.depth_max - ae.depth_min
+        ae_summary = {
+            "train_images": len(ae_rows),
+            "epochs": acfg.epochs,
+            "loss_per_epoch": ae.losses,
+            "recon_mse_scaled_all": float(image_mse.mean()),
+            "recon_rmse_m_all": float(np.sqrt(image_mse.mean()) * span),
+            "recon_mse_scaled_held_out": float(image_mse[held_out].mean())
+            if len(held_out)
+            else None,
+            "depth_min_m": ae.depth_min,
+            "depth_max_m": ae.depth_max,
+        }
+
+        # 2. scaling, 3. VAE
+        t0 = time.perf_counter()
+        action = np.asarray(data.action, dtype=np.float64)[valid_rows]
+        effect = np.asarray(data.effect, dtype=np.float64)[valid_rows]
+        object_type = np.asarray(data.object_type)[valid_rows].astype(np.int8)
+        aperture = np.argmax(action[:, 2:5], axis=1)
+        vcfg = rep.vae
+        n_vae = max(1, round(vcfg.train_fraction * n_valid))
+        vae_rng = np.random.default_rng(derive_seed(seed, "vae.subset"))
+        vae_rows = np.sort(vae_rng.choice(n_valid, n_vae, replace=False))
+        fit_rows = vae_rows if rep.scaling.fit_on == "vae_train" else np.arange(n_valid)
+        scaling = SAEScaling.fit(
+            state[fit_rows], action[fit_rows], effect[fit_rows], clip=rep.scaling.clip
+        )
+        spaces = RegionSpaces(
+            state=scaling.state.transform(state),
+            action=scaling.action.transform(action),
+            effect=scaling.effect.transform(effect),
+        )
+        vae = LatentVAE.create(
+            spaces.concatenated().shape[1],
+            vcfg.hidden_dim,
+            vcfg.latent_dim,
+            derive_seed(seed, "vae.init"),
+        )
+        task = bar.task("training VAE", vcfg.epochs)
+        vae.fit(
+            spaces.concatenated()[vae_rows],
+            epochs=vcfg.epochs,
+            batch_size=vcfg.batch_size,
+            learning_rate=vcfg.learning_rate,
+            seed=derive_seed(seed, "vae.train"),
+            on_epoch=lambda _e, _l: bar.advance(task),
+        )
+        latent = vae.encode(spaces.concatenated())
+        timings["train_vae"] = time.perf_counter() - t0
+
+        # 4. regions: elbow scan, every former x region count, profiles
+        t0 = time.perf_counter()
+        params = gmm_params(rcfg)
+        elbow_counts = [k for k in range(rcfg.elbow_min, rcfg.elbow_max + 1) if k <= n_valid]
+        elbow_rows: list[dict[str, Any]] = []
+        elbow_found: dict[str, int | None] = {}
+        task = bar.task("elbow scan (GMM fits)", len(rcfg.elbow_methods) * len(elbow_counts))
+        for method in rcfg.elbow_methods:
+            if method == "random":
+                continue
+            x = (
+                latent.astype(np.float64)
+                if method == "latent"
+                else spaces.space(cast(SpaceName, method))
+            )
+            scores = []
+            for k in elbow_counts:
+                gmm = fit_gmm(x, k, params, derive_seed(seed, f"elbow.{method}.k{k}"))
+                scores.append(float(gmm.score(x)))
+                elbow_rows.append({"method": method, "n_components": k, "score": scores[-1]})
+                bar.advance(task)
+            elbow_found[method] = find_elbow(elbow_counts, scores) if len(scores) >= 3 else None
+        timings["elbow"] = time.perf_counter() - t0
+
+        t0 = time.perf_counter()
+        formers: dict[tuple[str, int], RegionFormer] = {}
+        label_arrays: dict[str, np.ndarray] = {}
+        region_rows: list[dict[str, Any]] = []
+        task = bar.task("fitting region formers", len(rcfg.methods) * len(counts))
+        for method in rcfg.methods:
+            for k in counts:
+                ctx = FormerContext(
+                    seed=derive_seed(seed, f"regions.{method}.k{k}"),
+                    gmm=params,
+                    vae=vae,
+                    random_balanced=rcfg.random_balanced,
+                )
+                former = make_former(method, k, ctx)
+                labels = former.fit_predict(spaces)
+                formers[(method, k)] = former
+                label_arrays[labels_key(method, k)] = labels.astype(np.int64)
+                region_rows += _profiles_rows(
+                    method, k, labels, aperture, object_type, effect, rcfg
+                )
+                bar.advance(task)
+        timings["region_formers"] = time.perf_counter() - t0
+
+        # write everything into the staging folder
+        t0 = time.perf_counter()
+        inputs: dict[str, Any] = {
+            "state": spaces.state.astype(np.float32),
+            "action": spaces.action.astype(np.float32),
+            "effect": spaces.effect.astype(np.float32),
+            "effect_min": scaling.effect.minimum.astype(np.float64),
+            "effect_max": scaling.effect.maximum.astype(np.float64),
+            "index": np.asarray(data.index)[valid_rows].astype(np.int64),
+            "object_type": object_type,
+            "aperture": aperture.astype(np.int8),
+            "latent": latent.astype(np.float32),
+            **label_arrays,
+        }
+        np.savez(stage / INPUTS_FILE, **inputs)
+        regions_df = pd.DataFrame(region_rows, columns=REGION_COLUMNS)
+        regions_df.to_parquet(stage / REGIONS_FILE, index=False)
+        elbow_df = pd.DataFrame(elbow_rows, columns=["method", "n_components", "score"])
+        elbow_df.to_csv(stage / "elbow.csv", index=False)
+        torch.save(ae.state(), stage / "autoencoder.pt")
+        torch.save(vae.state(), stage / "vae.pt")
+        scaling_arrays: dict[str, Any] = scaling.to_arrays()
+        np.savez(stage / "scaling.npz", **scaling_arrays)
+        _save_gmms(stage / "gmms.npz", formers)
+        (stage / "config.yaml").write_text(yaml.safe_dump(config.model_dump(mode="json")))
+        if figures:
+            _write_figures(stage, config, ae, depth, latent, inputs, elbow_df, elbow_found)
+        timings["write"] = time.perf_counter() - t0
+        manifest = {
+            "format_version": FIT_FORMAT_VERSION,
+            "data_path": data_path,
+            "data_hash_sha256": data_hash,
+            "n_interactions": len(data),
+            "n_valid": n_valid,
+            "seed": seed,
+            "methods": list(rcfg.methods),
+            "region_counts": counts,
+            "n_regions": rcfg.n_regions,
+            "elbow": {"counts": elbow_counts, "found": elbow_found},
+            "autoencoder": ae_summary,
+            "vae": {"train_points": n_vae, "epochs": vcfg.epochs, "loss_per_epoch": vae.losses},
+            "timings_s": timings,
+            "torch_version": torch.__version__,
+        }
+        (stage / MANIFEST).write_text(json.dumps(manifest, indent=1))
+    return out_dir
+
+
+def _save_gmms(path: Path, formers: dict[tuple[str, int], RegionFormer]) -> None:
+    arrays: dict[str, Any] = {}
+    for (method, k), former in formers.items():
+        if isinstance(former, SpaceGMMFormer) and former.gmm is not None:
+            g = former.gmm
+            for attr in ("weights_", "means_", "covariances_", "precisions_cholesky_"):
+                arrays[f"{method}_k{k}_{attr.rstrip('_')}"] = np.asarray(getattr(g, attr))
+    np.savez(path, **arrays)
+
+
+def _write_figures(
+    stage: Path,
+    config: LatentIMConfig,
+    ae: DepthAutoencoder,
+    depth: np.ndarray,
+    latent: np.ndarray,
+    inputs: dict[str, np.ndarray],
+    elbow_df: pd.DataFrame,
+    elbow_found: dict[str, int | None],
+) -> None:
+    from latentim.analysis import representation_figures as figs
+
+    fig_dir = stage / "figures"
+    fig_dir.mkdir()
+    rep = config.representation
+    k = rep.regions.n_regions
+    if not elbow_df.empty:
+        figs.plot_elbow(elbow_df, elbow_found, fig_dir / "elbow.png")
+    if "latent" in rep.regions.methods:
+        figs.plot_latent_scatter(
+            latent,
+            inputs[labels_key("latent", k)],
+            fig_dir / "latent_by_region.png",
+            title=f"latent space, {k} GMM regions",
+            names=[f"R{i + 1}" for i in range(k)],
+        )
+    figs.plot_latent_scatter(
+        latent,
+        inputs["aperture"],
+        fig_dir / "latent_by_aperture.png",
+        title="latent space by aperture",
+        names=list(APERTURE_NAMES),
+    )
+    rng = np.random.default_rng(derive_seed(config.seed, "figures.reconstructions"))
+    n_fig = min(rep.autoencoder.n_figure_images, len(depth))
+    rows = np.sort(rng.choice(len(depth), n_fig, replace=False))
+    originals = depth[rows].astype(np.float32)
+    figs.plot_reconstructions(
+        originals, ae.reconstruct(originals), fig_dir / "ae_reconstructions.png"
+    )
+
+
+# ----------------------------------------------------------------------------- load
+
+
+def _load_npz(path: Path) -> dict[str, np.ndarray]:
+    if not path.is_file():
+        raise DataError(f"models folder: {path.name} is missing ({path})")
+    try:
+        with np.load(path) as z:
+            return {name: z[name] for name in z.files}
+    except (OSError, ValueError, zlib.error) as err:
+        raise DataError(f"models folder: {path} is corrupted ({err})") from None
+
+
+def _load_torch(path: Path) -> dict[str, Any]:
+    if not path.is_file():
+        raise DataError(f"models folder: {path.name} is missing ({path})")
+    try:
+        return dict(torch.load(path, weights_only=True))
+    except Exception as err:  # torch raises many types on a damaged file
+        raise DataError(f"models folder: {path} is corrupted ({type(err).__name__})") from None
+
+
+def _rebuild_gmm(
+    arrays: dict[str, np.ndarray], prefix: str, covariance_type: str
+) -> GaussianMixture:
+    try:
+        weights = arrays[f"{prefix}_weights"]
+        g = GaussianMixture(n_components=len(weights), covariance_type=covariance_type)
+        g.weights_ = weights
+        g.means_ = arrays[f"{prefix}_means"]
+        g.covariances_ = arrays[f"{prefix}_covariances"]
+        g.precisions_cholesky_ = arrays[f"{prefix}_precisions_cholesky"]
+    except KeyError as err:
+        raise DataError(f"models folder: gmms.npz lacks {err.args[0]!r}") from None
+    return g
+
+
+def load_fitted(models_dir: str | Path) -> FittedModels:
+    """Load a models folder written by :func:`fit_all`; its formers give the same labels."""
+    d = Path(models_dir)
+    if not (d / MANIFEST).is_file():
+        raise DataError(f"models folder {d}: {MANIFEST} is missing; run `latentim fit` first")
+    try:
+        manifest = json.loads((d / MANIFEST).read_text())
+    except json.JSONDecodeError as err:
+        raise DataError(f"models folder {d}: {MANIFEST} is corrupted ({err.msg})") from None
+    if manifest.get("format_version") != FIT_FORMAT_VERSION:
+        raise DataError(
+            f"models folder {d}: format_version {manifest.get('format_version')!r}, this"
+            f" latentim reads {FIT_FORMAT_VERSION}; refit with `latentim fit`"
+        )
+    config = load_config_dict(
+        yaml.safe_load((d / "config.yaml").read_text()), str(d / "config.yaml")
+    )
+    rcfg = config.representation.regions
+    ae = DepthAutoencoder.from_state(_load_torch(d / "autoencoder.pt"))
+    vae = LatentVAE.from_state(_load_torch(d / "vae.pt"))
+    scaling = SAEScaling.from_arrays(
+        _load_npz(d / "scaling.npz"), clip=config.representation.scaling.clip
+    )
+    gmms = _load_npz(d / "gmms.npz")
+    inputs = _load_npz(d / INPUTS_FILE)
+    params = gmm_params(rcfg)
+    formers: dict[tuple[str, int], RegionFormer] = {}
+    for method in manifest["methods"]:
+        for k in manifest["region_counts"]:
+            s = derive_seed(config.seed, f"regions.{method}.k{k}")
+            former: RegionFormer
+            if method == "random":
+                former = RandomFormer(k, s, rcfg.random_balanced)
+            else:
+                former = (
+                    LatentGMMFormer(vae, k, params, s)
+                    if method == "latent"
+                    else SpaceGMMFormer(method, k, params, s)
+                )
+                former.gmm = _rebuild_gmm(gmms, f"{method}_k{k}", rcfg.covariance_type)
+            formers[(method, k)] = former
+    regions_path = d / REGIONS_FILE
+    regions = pd.read_parquet(regions_path) if regions_path.is_file() else pd.DataFrame()
+    return FittedModels(config, ae, scaling, vae, formers, inputs, manifest, regions)
+
+
+__all__ = [
+    "FittedModels",
+    "derive_seed",
+    "fit_all",
+    "labels_key",
+    "load_fitted",
+    "read_interactions",
+    "validate_interactions",
+]
