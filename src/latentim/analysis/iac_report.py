@@ -1,0 +1,191 @@
+"""Chapter 5 summary: test error per training size with Mann-Whitney U tests, tree statistics.
+
+``summarise`` is pure (runs -> tables as plain dicts); ``write_report`` writes
+``summary.md`` (with the figures), ``summary.json`` and ``test_errors.csv``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from latentim.analysis.statistics import mann_whitney, stars
+from latentim.config.iac import IACConfig
+from latentim.iac.evaluation import SM_DIM_NAMES, RunResult
+
+METHOD_LABEL = {"pe": "PE-IAC", "v": "V-IAC"}
+
+
+def error_frame(runs: dict[str, list[RunResult]]) -> pd.DataFrame:
+    """One row per (method, seed, training size, test set) with its MSE."""
+    rows = []
+    for method, results in runs.items():
+        for r in results:
+            for i, size in enumerate(r.training_sizes):
+                for j, mse in enumerate(r.test_mse[i]):
+                    rows.append(
+                        {
+                            "method": method,
+                            "seed": r.seed,
+                            "training_size": size,
+                            "test_set": j,
+                            "mse": float(mse),
+                        }
+                    )
+    return pd.DataFrame(rows)
+
+
+def _mean_sd(x: np.ndarray) -> dict[str, float]:
+    return {"mean": float(np.mean(x)), "sd": float(np.std(x)), "n": int(x.size)}
+
+
+def summarise(config: IACConfig, runs: dict[str, list[RunResult]]) -> dict[str, Any]:
+    """The numbers of Section 5.4: per-size tests, cut dimensions, A3 leaves, area errors.
+
+    The unit of the Mann-Whitney U test is a seed (its MSE averaged over the test sets).
+    """
+    out: dict[str, Any] = {"n_seeds": {m: len(rs) for m, rs in runs.items()}}
+    per_seed = {m: np.stack([r.test_mse.mean(axis=1) for r in rs]) for m, rs in runs.items()}
+    sizes = next(iter(runs.values()))[0].training_sizes
+    table = []
+    for i, size in enumerate(sizes):
+        row: dict[str, Any] = {"training_size": size}
+        for m in runs:
+            row[m] = _mean_sd(per_seed[m][:, i])
+        if "pe" in runs and "v" in runs:
+            two = mann_whitney(per_seed["pe"][:, i], per_seed["v"][:, i], "two-sided")
+            less = mann_whitney(per_seed["pe"][:, i], per_seed["v"][:, i], "less")
+            row["mann_whitney"] = {"U": two.u, "p_two_sided": two.p, "p_pe_less": less.p}
+        table.append(row)
+    out["test_error"] = table
+    trees: dict[str, Any] = {}
+    for m, rs in runs.items():
+        dims = [d for r in rs for d in r.cuts_on]
+        a3_in, a3_out = [], []
+        for r in rs:
+            i_, o_ = r.a3_leaf_errors(config.a3_leaf_share)
+            a3_in += i_
+            a3_out += o_
+        by_area = {
+            a: float(np.mean([r.test_mse_by_area.get(a, np.nan) for r in rs]))
+            for a in ("A1", "A2", "A3")
+        }
+        trees[m] = {
+            "share_of_trees_cutting_on_f": float(np.mean(["f" in r.cuts_on for r in rs])),
+            "splits_per_tree": _mean_sd(np.array([len(r.cuts_on) for r in rs], dtype=float)),
+            "cut_dimension_counts": {d: dims.count(d) for d in SM_DIM_NAMES},
+            "first_cut": {d: sum(r.cuts_on[:1] == [d] for r in rs) for d in SM_DIM_NAMES},
+            "a3_leaves": _mean_sd(np.array(a3_in)) if a3_in else {"mean": None, "sd": None, "n": 0},
+            "other_leaves": _mean_sd(np.array(a3_out))
+            if a3_out
+            else {"mean": None, "sd": None, "n": 0},
+            "final_test_mse_by_area": by_area,
+        }
+    out["trees"] = trees
+    return out
+
+
+def _fmt(x: float | None, digits: int = 3) -> str:
+    return "–" if x is None or not np.isfinite(x) else f"{x:.{digits}g}"
+
+
+def render_markdown(
+    config: IACConfig, summary: dict[str, Any], figures: dict[str, Path], root: Path
+) -> str:
+    methods = list(summary["n_seeds"])
+    seeds = ", ".join(f"{METHOD_LABEL[m]} {n}" for m, n in summary["n_seeds"].items())
+    lines = [
+        "# Chapter 5: PE-IAC vs V-IAC",
+        "",
+        f"Seeds per method: {seeds}; "
+        f"{config.n_iterations} iterations, split at {config.split_threshold} exemplars, "
+        f"epsilon = {config.epsilon}, theta = {config.theta}, tau = {config.tau}, "
+        f"k = {config.knn_k}; test: {config.n_test_sets} sets x {config.test_set_size}.",
+        "",
+        "## Test error (Fig. 5.5) and Mann-Whitney U per training size",
+        "",
+        "Unit: one seed (its MSE averaged over the test sets). p(two-sided) and "
+        "p(PE < V) are the two-sided and one-sided tests.",
+        "",
+    ]
+    head = "| training size | " + " | ".join(f"{METHOD_LABEL[m]} mean ± sd" for m in methods)
+    has_mw = "pe" in methods and "v" in methods
+    if has_mw:
+        head += " | U | p (two-sided) | p (PE < V) | |"
+    lines += [head, "|" + "---|" * (head.count("|") - 1)]
+    for row in summary["test_error"]:
+        cells = [str(row["training_size"])]
+        cells += [f"{_fmt(row[m]['mean'], 4)} ± {_fmt(row[m]['sd'], 2)}" for m in methods]
+        if has_mw:
+            mw = row["mann_whitney"]
+            cells += [
+                _fmt(mw["U"], 4),
+                _fmt(mw["p_two_sided"]),
+                _fmt(mw["p_pe_less"]),
+                stars(mw["p_two_sided"]),
+            ]
+        lines.append("| " + " | ".join(cells) + " |")
+    lines += [
+        "",
+        "## Trees",
+        "",
+        "| | " + " | ".join(METHOD_LABEL[m] for m in methods) + " |",
+        "|---|" + "---|" * len(methods),
+    ]
+    t = summary["trees"]
+
+    def trow(label: str, fn: Any) -> None:
+        lines.append(f"| {label} | " + " | ".join(fn(t[m]) for m in methods) + " |")
+
+    trow("share of trees with a cut on f", lambda d: f"{d['share_of_trees_cutting_on_f']:.2f}")
+    trow(
+        "splits per tree (mean ± sd)",
+        lambda d: f"{d['splits_per_tree']['mean']:.1f} ± {d['splits_per_tree']['sd']:.1f}",
+    )
+    trow(
+        "cuts per dimension (h, v, f, x, y)",
+        lambda d: ", ".join(str(d["cut_dimension_counts"][k]) for k in SM_DIM_NAMES),
+    )
+    trow(
+        "first cut (h, v, f, x, y)",
+        lambda d: ", ".join(str(d["first_cut"][k]) for k in SM_DIM_NAMES),
+    )
+    trow(
+        f"recent error of A3 leaves (>= {config.a3_leaf_share:.0%} of exemplars in A3)",
+        lambda d: f"{_fmt(d['a3_leaves']['mean'])} (n = {d['a3_leaves']['n']})",
+    )
+    trow(
+        "recent error of the other leaves",
+        lambda d: f"{_fmt(d['other_leaves']['mean'])} (n = {d['other_leaves']['n']})",
+    )
+    for area in ("A1", "A2", "A3"):
+        trow(f"final test MSE in {area}", lambda d, a=area: _fmt(d["final_test_mse_by_area"][a]))
+    lines += [
+        "",
+        "Recent error = mean of a leaf's last theta + 1 errors at the end of the run.",
+        "",
+    ]
+    lines += ["## Figures", ""]
+    for name, path in figures.items():
+        rel = os.path.relpath(path, root)
+        lines += [f"### {name}", "", f"![{name}]({rel})", ""]
+    return "\n".join(lines)
+
+
+def write_report(
+    config: IACConfig, runs: dict[str, list[RunResult]], figures: dict[str, Path], out_dir: Path
+) -> Path:
+    """Write summary.md, summary.json and test_errors.csv into ``out_dir``; return summary.md."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    summary = summarise(config, runs)
+    error_frame(runs).to_csv(out_dir / "test_errors.csv", index=False)
+    (out_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=str))
+    path = out_dir / "summary.md"
+    path.write_text(render_markdown(config, summary, figures, out_dir))
+    return path

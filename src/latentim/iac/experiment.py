@@ -1,0 +1,169 @@
+"""The edge of the IAC stage: run methods over seeds in parallel, store runs, write figures.
+
+Each finished run is written at once to ``out_dir/runs/<method>-seed<k>.json`` (atomic
+rename); a rerun with the same config loads it instead of recomputing, so an
+interrupted comparison resumes where it stopped.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from collections.abc import Iterable, Sequence
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from latentim.config import LatentIMConfig
+from latentim.errors import DataError
+from latentim.iac.agent import Method
+from latentim.iac.evaluation import RunResult, run_with_evaluation
+from latentim.parallel import parallel_imap
+
+RUN_FORMAT = "latentim.iac.run/1"
+
+
+def config_fingerprint(config: LatentIMConfig) -> str:
+    """Hash of what a run depends on: the IAC section and the root seed."""
+    payload = json.dumps(
+        {"seed": config.seed, "iac": config.iac.model_dump(mode="json")}, sort_keys=True
+    )
+    return hashlib.sha256(payload.encode()).hexdigest()[:16]
+
+
+def run_to_dict(result: RunResult) -> dict[str, Any]:
+    d = asdict(result)
+    for key in ("test_mse", "sm", "outcome", "error", "leaf"):
+        d[key] = np.asarray(d[key]).tolist()
+    return d
+
+
+def run_from_dict(d: dict[str, Any]) -> RunResult:
+    return RunResult(
+        method=d["method"],
+        seed=int(d["seed"]),
+        training_sizes=list(d["training_sizes"]),
+        test_mse=np.asarray(d["test_mse"], dtype=np.float64),
+        test_mse_by_area=dict(d["test_mse_by_area"]),
+        sm=np.asarray(d["sm"], dtype=np.float64),
+        outcome=np.asarray(d["outcome"], dtype=np.float64),
+        error=np.asarray([np.nan if e is None else e for e in d["error"]], dtype=np.float64),
+        leaf=np.asarray(d["leaf"], dtype=np.intp),
+        regions=list(d["regions"]),
+    )
+
+
+def _run_path(out_dir: Path, method: str, seed: int) -> Path:
+    return out_dir / "runs" / f"{method}-seed{seed}.json"
+
+
+def _write_json(path: Path, payload: dict[str, Any]) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(json.dumps(payload, allow_nan=False))
+    os.replace(tmp, path)
+
+
+def _clean_nans(x: Any) -> Any:
+    """NaN is not JSON: store it as null (the first live error of a run is NaN)."""
+    if isinstance(x, float) and not np.isfinite(x):
+        return None
+    if isinstance(x, list):
+        return [_clean_nans(v) for v in x]
+    if isinstance(x, dict):
+        return {k: _clean_nans(v) for k, v in x.items()}
+    return x
+
+
+def load_run(path: Path, fingerprint: str | None = None) -> RunResult | None:
+    """A stored run, or None if it belongs to another config; DataError if unreadable."""
+    try:
+        payload = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as err:
+        raise DataError(
+            f"{path}: stored IAC run is unreadable ({err.__class__.__name__}); "
+            "delete it to recompute that run"
+        ) from None
+    if payload.get("format") != RUN_FORMAT:
+        raise DataError(f"{path}: not an IAC run file (format {payload.get('format')!r})")
+    if fingerprint is not None and payload.get("config") != fingerprint:
+        return None
+    return run_from_dict(payload["run"])
+
+
+def _job(args: tuple[LatentIMConfig, Method, int, str]) -> tuple[str, int, str]:
+    config, method, seed, out = args
+    result = run_with_evaluation(config.iac, method, seed, root_seed=config.seed)
+    path = _run_path(Path(out), method, seed)
+    payload = {
+        "format": RUN_FORMAT,
+        "config": config_fingerprint(config),
+        "run": _clean_nans(run_to_dict(result)),
+    }
+    _write_json(path, payload)
+    return method, seed, str(path)
+
+
+def run_methods(
+    config: LatentIMConfig,
+    methods: Sequence[Method],
+    n_seeds: int,
+    out_dir: Path,
+    n_jobs: int = 1,
+    progress: bool = True,
+) -> dict[str, list[RunResult]]:
+    """Run every method for seeds 0..n_seeds-1 (stored runs of the same config are reused)."""
+    out_dir = Path(out_dir)
+    fp = config_fingerprint(config)
+    results: dict[str, dict[int, RunResult]] = {m: {} for m in methods}
+    todo = []
+    for method in methods:
+        for seed in range(n_seeds):
+            path = _run_path(out_dir, method, seed)
+            stored = load_run(path, fp) if path.is_file() else None
+            if stored is None:
+                todo.append((config, method, seed, str(out_dir)))
+            else:
+                results[method][seed] = stored
+    if todo:
+        stream: Iterable[tuple[str, int, str]] = parallel_imap(
+            _job, todo, n_jobs=n_jobs, ordered=False
+        )
+        if progress:
+            from rich.progress import track
+
+            stream = track(stream, total=len(todo), description="IAC runs")
+        for done_method, done_seed, done_path in stream:
+            loaded = load_run(Path(done_path), fp)
+            assert loaded is not None
+            results[done_method][done_seed] = loaded
+    return {m: [results[m][s] for s in range(n_seeds)] for m in methods}
+
+
+def write_outputs(config: LatentIMConfig, runs: dict[str, list[RunResult]], out_dir: Path) -> Path:
+    """Figures 5.2-5.5, the tables and the Markdown summary; returns the summary's path."""
+    from latentim.analysis.iac_figures import write_figures
+    from latentim.analysis.iac_report import write_report
+
+    out_dir = Path(out_dir)
+    figures = write_figures(config.iac, runs, out_dir / "figures")
+    return write_report(config.iac, runs, figures, out_dir)
+
+
+def compare_methods(
+    config: LatentIMConfig,
+    n_seeds: int,
+    out_dir: Path,
+    n_jobs: int = 1,
+    progress: bool = True,
+) -> Path:
+    """PE-IAC and V-IAC over ``n_seeds`` seeds; writes every figure and the summary.
+
+    Returns the path of ``out_dir/summary.md``.
+    """
+    methods: list[Method] = ["pe", "v"]
+    runs = run_methods(config, methods, n_seeds, out_dir, n_jobs=n_jobs, progress=progress)
+    return write_outputs(config, runs, out_dir)

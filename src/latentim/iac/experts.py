@@ -1,0 +1,158 @@
+"""Learning machines of the regions (Section 5.2.3): KNN regression, and its online errors.
+
+The thesis (after Oudeyer et al. 2007) uses K-nearest-neighbour experts without giving
+k; we use k = 5 neighbours, uniform weights, Euclidean distance on SM vectors scaled
+to [0, 1] per dimension (otherwise x, y in [0, 8] would drown f in [0, 1)).
+
+>>> import numpy as np
+>>> knn = KNNExpert(k=1).fit(np.array([[0.0], [1.0]]), np.array([[10.0], [20.0]]))
+>>> knn.predict(np.array([[0.9]]))
+array([[20.]])
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from latentim.iac.learning_progress import prediction_error
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.intp]
+
+
+class Expert(Protocol):
+    """A region's learning machine: sklearn-style ``fit`` / ``predict``."""
+
+    def fit(self, x: FloatArray, y: FloatArray) -> Expert: ...
+
+    def predict(self, x: FloatArray) -> FloatArray: ...
+
+
+def squared_distances(a: FloatArray, b: FloatArray) -> FloatArray:
+    """Pairwise squared Euclidean distances ``[len(a), len(b)]`` (clipped at 0)."""
+    d2 = (a * a).sum(1)[:, None] + (b * b).sum(1)[None, :] - 2.0 * (a @ b.T)
+    return np.maximum(d2, 0.0)
+
+
+@dataclass
+class KNNExpert:
+    """Brute-force KNN regressor; inputs are multiplied by ``scale`` before distances.
+
+    Brute force over a leaf (< 1000 exemplars) beats refitting a tree index at every
+    step (docs/iac.md has the measurement).
+    """
+
+    k: int = 5
+    scale: FloatArray | None = None
+    _x: FloatArray = field(default_factory=lambda: np.empty((0, 0)), repr=False)
+    _y: FloatArray = field(default_factory=lambda: np.empty((0, 0)), repr=False)
+
+    def fit(self, x: FloatArray, y: FloatArray) -> KNNExpert:
+        x = np.asarray(x, dtype=np.float64)
+        self._x = x * self.scale if self.scale is not None else x
+        self._y = np.asarray(y, dtype=np.float64)
+        return self
+
+    @property
+    def n_samples(self) -> int:
+        return int(self._x.shape[0])
+
+    def predict(self, x: FloatArray) -> FloatArray:
+        """Mean outcome of the k nearest stored exemplars (all of them if fewer)."""
+        if self.n_samples == 0:
+            raise ValueError("KNNExpert has no exemplars to predict from")
+        q = np.asarray(x, dtype=np.float64)
+        if self.scale is not None:
+            q = q * self.scale
+        d2 = squared_distances(q, self._x)
+        k = min(self.k, self.n_samples)
+        if k < self.n_samples:
+            idx = np.argpartition(d2, k - 1, axis=1)[:, :k]
+        else:
+            idx = np.broadcast_to(np.arange(self.n_samples), (q.shape[0], k))
+        return self._y[idx].mean(axis=1)
+
+
+def knn_online_errors(
+    xs: FloatArray,
+    y: FloatArray,
+    rank: IntArray | NDArray[np.int64],
+    sides: NDArray[np.integer] | NDArray[np.bool_],
+    k: int,
+    max_columns: int = 64,
+    d2: FloatArray | None = None,
+) -> FloatArray:
+    """Online KNN errors of hypothetical children, from one distance matrix.
+
+    For each partition ``c`` of the exemplars (``sides[c, i]`` is the child of exemplar
+    ``i``), the error of exemplar ``i`` (Eq. 5.1) is that of a KNN expert holding only
+    the exemplars of its own child that come before it in ``rank`` order: the error
+    it made before it was added, as if the child's expert had been trained one
+    exemplar at a time (5.2.2). The first exemplar of a child has no prediction: NaN.
+
+    Only the ``max_columns`` nearest neighbours of each exemplar are scanned; rows
+    that do not find k valid neighbours there fall back to an exact masked search,
+    so the result does not depend on ``max_columns``.
+
+    ``xs`` must already be scaled; returns ``[n_partitions, n]``.
+    """
+    xs = np.asarray(xs, dtype=np.float64)
+    n = xs.shape[0]
+    sides = np.atleast_2d(np.asarray(sides)).astype(np.int8)
+    rank = np.asarray(rank)
+    out = np.full(sides.shape, np.nan)
+    if n < 2:
+        return out
+    if d2 is None:
+        d2 = squared_distances(xs, xs)
+    d2 = d2.copy()
+    np.fill_diagonal(d2, np.inf)
+    n_cols = min(max_columns, n - 1)
+    if n_cols < n - 1:
+        nbr = np.argpartition(d2, n_cols - 1, axis=1)[:, :n_cols]
+    else:
+        nbr = np.broadcast_to(np.arange(n), (n, n)).copy()
+        nbr = nbr[~np.eye(n, dtype=bool)].reshape(n, n - 1)
+    order = np.argsort(np.take_along_axis(d2, nbr, axis=1), axis=1, kind="stable")
+    nbr = np.take_along_axis(nbr, order, axis=1)
+    earlier = rank[nbr] < rank[:, None]
+    y_nbr = y[nbr]  # [n, n_cols, dy]
+    earlier_full = rank[None, :] < rank[:, None]
+    for c, side in enumerate(sides):
+        valid = earlier & (side[nbr] == side[:, None])
+        counts = np.cumsum(valid, axis=1, dtype=np.int32)
+        take = valid & (counts <= k)
+        ok = counts[:, -1] >= k
+        pred = np.einsum("np,npd->nd", take[ok], y_nbr[ok]) / k
+        out[c, ok] = prediction_error(y[ok], pred)
+        rows = np.flatnonzero(~ok)
+        if rows.size:
+            out[c, rows] = _exact_online_errors(d2, y, side, earlier_full, rows, k)
+    return out
+
+
+def _exact_online_errors(
+    d2: FloatArray,
+    y: FloatArray,
+    side: NDArray[np.int8],
+    earlier_full: NDArray[np.bool_],
+    rows: IntArray,
+    k: int,
+) -> FloatArray:
+    mask = earlier_full[rows] & (side[None, :] == side[rows, None])
+    dist = np.where(mask, d2[rows], np.inf)
+    kk = min(k, dist.shape[1])
+    idx = np.argpartition(dist, kk - 1, axis=1)[:, :kk] if kk < dist.shape[1] else None
+    if idx is None:
+        idx = np.broadcast_to(np.arange(dist.shape[1]), (rows.size, kk))
+    finite = np.isfinite(np.take_along_axis(dist, idx, axis=1))
+    n_found = finite.sum(axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        pred = np.einsum("rk,rkd->rd", finite, y[idx]) / n_found[:, None]
+    err = prediction_error(y[rows], pred)
+    err[n_found == 0] = np.nan
+    return err
