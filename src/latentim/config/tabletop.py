@@ -1,12 +1,150 @@
 """Chapter 7: the MuJoCo table-top scene and the data-set collection (7.1, 7.2).
 
 Defaults are the thesis's values (configs/thesis.yaml); configs/demo.yaml shrinks them.
+Where the thesis is silent (cylinder and sphere sizes, masses, frictions, timings) the
+choice and its reason are in docs/tabletop.md.
 """
 
 from __future__ import annotations
 
+from typing import Literal
+
+from pydantic import Field, field_validator, model_validator
+
 from latentim.config.base import StrictModel
+
+OBJECTS = ("cup", "cylinder", "sphere")
+APERTURES = ("closed", "half_open", "open")
+
+
+class Range(StrictModel):
+    """A closed interval ``[low, high]`` sampled uniformly."""
+
+    low: float
+    high: float
+
+    @model_validator(mode="after")
+    def _ordered(self) -> Range:
+        if not self.high >= self.low:
+            raise ValueError(f"high ({self.high}) must be >= low ({self.low})")
+        return self
+
+
+class ObjectsConfig(StrictModel):
+    """Section 7.1.1: the cup is the thesis's; cylinder and sphere sizes are our choice."""
+
+    cup_radius: float = Field(0.075, gt=0, description="cup radius [m] (thesis: 7.5 cm)")
+    cup_height: float = Field(0.15, gt=0, description="cup height [m] (thesis: 15 cm)")
+    cup_handle_offset: float = Field(
+        0.125, gt=0, description="handle distance from the cup's axis [m] (thesis: 12.5 cm)"
+    )
+    cup_handle_length: float = Field(
+        0.10, gt=0, description="vertical length of the handle [m] (thesis: 10 cm)"
+    )
+    cup_mass: float = Field(0.30, gt=0, description="cup mass [kg] (a ceramic mug)")
+    cylinder_radius: Range = Field(default_factory=lambda: Range(low=0.025, high=0.05))
+    cylinder_height: Range = Field(default_factory=lambda: Range(low=0.08, high=0.24))
+    sphere_radius: Range = Field(default_factory=lambda: Range(low=0.03, high=0.06))
+    density: float = Field(
+        500.0, gt=0, description="cylinder and sphere density [kg/m^3] (hard wood / plastic)"
+    )
+    friction: float = Field(0.8, gt=0, description="sliding friction of the objects")
+    rolling_friction: float = Field(
+        0.002, ge=0, description="rolling friction of the sphere [m], so a pushed ball stops"
+    )
+
+
+class CameraConfig(StrictModel):
+    """The Kinect-like depth camera above the table (7.2)."""
+
+    height: float = Field(0.85, gt=0.3, description="camera height above the table [m]")
+    fov_deg: float = Field(
+        57.0, gt=1, lt=170, description="field of view of the square image [deg] (Kinect: 57)"
+    )
+    image_size: int = Field(128, ge=8, description="depth image side [pixels] (thesis: 128)")
+    max_depth: float = Field(
+        4.0, gt=0, description="depth written where a ray hits nothing [m] (Kinect range)"
+    )
+
+
+class PathConfig(StrictModel):
+    """Section 7.1.2: the semicircular path of the hand."""
+
+    r_path: Range = Field(
+        default_factory=lambda: Range(low=0.26, high=0.31),
+        description="radius of the semicircle [m] (thesis: [26, 31] cm)",
+    )
+    clearance: float = Field(
+        0.045,
+        gt=0,
+        description="height of the hand's grasp centre above the table at the lowest point [m]",
+    )
+    duration: float = Field(2.4, gt=0, description="time to follow the path [s]")
+    settle_time: float = Field(0.1, ge=0, description="time the object settles before [s]")
+    reflex_pause: float = Field(
+        0.35, ge=0, description="open aperture: the hand stops this long while the fingers close"
+    )
+    ik_waypoints: int = Field(
+        13, ge=3, description="arm: IK solves along the path; joint targets interpolated between"
+    )
+
+
+class CollectionConfig(StrictModel):
+    """Section 7.2: the data set."""
+
+    n_per_combination: int = Field(
+        5184, ge=1, description="interactions per (object, aperture) (thesis: 5184)"
+    )
+    chunk_size: int = Field(256, ge=1, description="interactions per Zarr chunk / job")
+    n_jobs: int = Field(1, description="worker processes; <= 0 means all cores")
 
 
 class TableTopConfig(StrictModel):
     """Chapter 7: the MuJoCo table-top scene and the data-set collection (7.1, 7.2)."""
+
+    carrier: Literal["arm", "floating"] = Field(
+        "floating",
+        description="what moves the hand: the UR10 arm with IK, or the same hand on a mocap weld",
+    )
+    objects: list[str] = Field(default_factory=lambda: list(OBJECTS))
+    apertures: list[str] = Field(default_factory=lambda: list(APERTURES))
+    timestep: float = Field(0.002, gt=0, le=0.01, description="physics timestep [s]")
+    table_half_size: float = Field(0.5, gt=0.2, description="half side of the square table [m]")
+    lift_threshold: float = Field(
+        0.05, gt=0, description="dz above which an interaction counts as a lift [m]"
+    )
+    object_model: ObjectsConfig = Field(default_factory=ObjectsConfig)
+    camera: CameraConfig = Field(default_factory=CameraConfig)
+    path: PathConfig = Field(default_factory=PathConfig)
+    collection: CollectionConfig = Field(default_factory=CollectionConfig)
+
+    @field_validator("objects")
+    @classmethod
+    def _known_objects(cls, v: list[str]) -> list[str]:
+        bad = [o for o in v if o not in OBJECTS]
+        if bad or not v:
+            raise ValueError(f"unknown object(s) {bad}; choose from {list(OBJECTS)}")
+        return v
+
+    @field_validator("apertures")
+    @classmethod
+    def _known_apertures(cls, v: list[str]) -> list[str]:
+        bad = [a for a in v if a not in APERTURES]
+        if bad or not v:
+            raise ValueError(f"unknown aperture(s) {bad}; choose from {list(APERTURES)}")
+        return v
+
+    @model_validator(mode="after")
+    def _path_in_thesis_range(self) -> TableTopConfig:
+        r = self.path.r_path
+        if r.low <= 0 or r.high > 0.6:
+            raise ValueError(f"path.r_path = [{r.low}, {r.high}] m must lie in (0, 0.6] m")
+        return self
+
+    @property
+    def n_combinations(self) -> int:
+        return len(self.objects) * len(self.apertures)
+
+    @property
+    def n_interactions(self) -> int:
+        return self.n_combinations * self.collection.n_per_combination

@@ -1,0 +1,195 @@
+"""``latentim collect``, ``latentim data check`` and ``latentim show`` (Chapter 7)."""
+
+from __future__ import annotations
+
+import os
+import platform
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from latentim.cli.common import resolve_config
+from latentim.config import ConfigError, load_config_dict
+
+# MuJoCo picks its GL backend at import; EGL renders headless (falls back to depth if absent)
+if platform.system() == "Linux":
+    os.environ.setdefault("MUJOCO_GL", "egl")
+
+ConfigOpt = Annotated[
+    str, typer.Option("--config", "-c", help="YAML file or bundled name (demo, thesis)")
+]
+SetOpt = Annotated[
+    list[str] | None, typer.Option("--set", help="override KEY=VALUE, e.g. tabletop.carrier=arm")
+]
+
+data_app = typer.Typer(help="Inspect interaction data sets.", no_args_is_help=True)
+
+
+def collect_cmd(
+    out: Annotated[
+        Path, typer.Option("--out", "-o", help="Zarr store to write (resumed if it exists)")
+    ],
+    config: ConfigOpt = "thesis",
+    set_: SetOpt = None,
+    n_jobs: Annotated[
+        int | None,
+        typer.Option(
+            "--n-jobs",
+            "-j",
+            help="worker processes (<= 0: all cores; default tabletop.collection.n_jobs)",
+        ),
+    ] = None,
+    backend: Annotated[
+        str, typer.Option("--backend", help="loky (local cores), dask (a cluster) or sequential")
+    ] = "loky",
+    scheduler: Annotated[
+        str | None, typer.Option("--scheduler", help="Dask scheduler address, e.g. tcp://host:8786")
+    ] = None,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="no progress bar")] = False,
+) -> None:
+    """Collect the interaction data set (Section 7.2); rerun the same command to resume."""
+    if backend not in ("loky", "dask", "sequential"):
+        raise ConfigError(f"--backend = {backend!r}: choose loky, dask or sequential")
+    if backend == "dask" and not scheduler:
+        raise ConfigError("--backend dask needs --scheduler ADDRESS (e.g. tcp://host:8786)")
+    cfg = resolve_config(config, set_)
+    from latentim.data.collect import collect
+
+    jobs = cfg.tabletop.collection.n_jobs if n_jobs is None else n_jobs
+    path = collect(cfg, out, n_jobs=jobs, backend=backend, scheduler=scheduler, progress=not quiet)
+    typer.echo(str(path))
+
+
+def check_cmd(
+    data: Annotated[Path, typer.Argument(help="Zarr store made by `latentim collect`")],
+    lift_threshold: Annotated[
+        float | None,
+        typer.Option(
+            "--lift-threshold", help="dz counted as a lift [m] (default: the store's config)"
+        ),
+    ] = None,
+) -> None:
+    """Verify schema, counts, value ranges, no NaN; print lifted / moved / flagged shares."""
+    from rich.console import Console
+    from rich.table import Table
+
+    from latentim.data.check import check_store
+
+    report = check_store(data, lift_threshold=lift_threshold)
+    console = Console()
+    table = Table(
+        title=f"{data}: {report.n} interactions, {report.n_valid} valid (carrier {report.carrier})"
+    )
+    for col in ("object", "aperture", "n", "lifted", "moved", "flagged", "mean dz [m]"):
+        table.add_column(col, justify="left" if col in ("object", "aperture") else "right")
+    for g in report.groups:
+        table.add_row(
+            g.object,
+            g.aperture,
+            str(g.n),
+            f"{g.lifted:.1%}",
+            f"{g.moved:.1%}",
+            f"{g.flagged:.1%}",
+            f"{g.mean_dz:+.3f}",
+        )
+    console.print(table)
+    console.print("lifted and moved are shares of the valid interactions; flagged of all")
+    if report.problems:
+        for p in report.problems:
+            typer.echo(f"problem: {p}", err=True)
+        raise typer.Exit(1)
+    console.print(f"ok: schema, counts, value ranges, no NaN (code {report.code_version})")
+
+
+def show_cmd(
+    out: Annotated[Path, typer.Option("--out", "-o", help="PNG to write (before | after)")],
+    index: Annotated[
+        int,
+        typer.Option(
+            "--index", "-i", help="interaction index (its parameters follow from seed, index)"
+        ),
+    ] = 0,
+    data: Annotated[
+        Path | None, typer.Option("--data", help="take the world config from this data set")
+    ] = None,
+    config: ConfigOpt = "thesis",
+    set_: SetOpt = None,
+    gif: Annotated[
+        Path | None, typer.Option("--gif", help="also write the whole motion as an animated GIF")
+    ] = None,
+    object_: Annotated[
+        str | None, typer.Option("--object", help="override: cup, cylinder or sphere")
+    ] = None,
+    aperture: Annotated[
+        str | None, typer.Option("--aperture", help="override: closed, half_open or open")
+    ] = None,
+    r_path: Annotated[
+        float | None, typer.Option("--r-path", help="override the path radius [m]")
+    ] = None,
+    phi_path: Annotated[
+        float | None, typer.Option("--phi-path", help="override the approach direction [rad]")
+    ] = None,
+    yaw: Annotated[
+        float | None, typer.Option("--yaw", help="override the object's z-orientation [rad]")
+    ] = None,
+) -> None:
+    """Render one interaction to PNG (RGB if GL works, depth otherwise), optionally a GIF."""
+    import dataclasses
+
+    from latentim.data.render import render_interaction
+    from latentim.envs.tabletop import sample_interaction
+    from latentim.envs.tabletop.objects import object_from_unit
+
+    if data is not None:
+        from latentim.data.store import InteractionStore
+
+        cfg = load_config_dict(InteractionStore.open(data).attrs["config"], source=str(data))
+    else:
+        cfg = resolve_config(config, set_)
+    if index < 0:
+        raise ConfigError(f"--index = {index}: must be >= 0")
+    tt = cfg.tabletop
+    spec = sample_interaction(tt, cfg.seed, index)
+    try:
+        if object_ is not None:
+            obj = spec.object
+            if object_ != obj.name:
+                obj = object_from_unit(object_, (0.5, 0.5), obj.yaw, tt.object_model)
+            spec = dataclasses.replace(spec, object=obj)
+        if yaw is not None:
+            spec = dataclasses.replace(spec, object=dataclasses.replace(spec.object, yaw=yaw))
+        if aperture is not None:
+            spec = dataclasses.replace(spec, aperture=aperture)
+        if r_path is not None:
+            spec = dataclasses.replace(spec, r_path=r_path)
+        if phi_path is not None:
+            spec = dataclasses.replace(spec, phi_path=phi_path)
+        from latentim.envs.tabletop import validate_spec
+
+        validate_spec(
+            tt.model_copy(
+                update={
+                    "objects": ["cup", "cylinder", "sphere"],
+                    "apertures": ["closed", "half_open", "open"],
+                }
+            ),
+            spec,
+        )
+    except ValueError as err:
+        raise ConfigError(str(err)) from None
+    result, mode = render_interaction(tt, spec, out, gif)
+    e = result.effect
+    typer.echo(
+        f"{out} ({mode}): {spec.object.name} {spec.aperture} "
+        f"r_path={spec.r_path:.3f} phi={spec.phi_path:.2f} "
+        f"effect dx={e[0]:+.3f} dy={e[1]:+.3f} dz={e[2]:+.3f} flags={result.flags}"
+    )
+
+
+def register(app: typer.Typer) -> None:
+    """Add collect, data check and show."""
+    app.command("collect")(collect_cmd)
+    data_app.command("check")(check_cmd)
+    app.add_typer(data_app, name="data")
+    app.command("show")(show_cmd)

@@ -1,0 +1,147 @@
+"""``latentim data check``: verify a data set and summarise what the robot did.
+
+Checks the schema, the counts, the value ranges and the absence of NaN; the summary
+gives, per object and aperture, the share lifted (dz above the lift threshold), moved
+(the object's centre moved more than 1 cm) and flagged.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from latentim.data.interactions import (
+    APERTURE_NAMES,
+    FLAG_IK_FAILED,
+    FLAG_LEFT_TABLE,
+    FLAG_UNSTABLE,
+    OBJECT_NAMES,
+)
+from latentim.data.store import DEPTH_SCALE, InteractionStore
+from latentim.errors import DataError
+
+MOVED_THRESHOLD = 0.01  # m
+
+
+@dataclass
+class GroupSummary:
+    object: str
+    aperture: str
+    n: int
+    lifted: float
+    moved: float
+    flagged: float
+    mean_dz: float
+
+
+@dataclass
+class CheckReport:
+    path: Path
+    n: int
+    n_valid: int
+    groups: list[GroupSummary] = field(default_factory=list)
+    problems: list[str] = field(default_factory=list)
+    code_version: str = ""
+    carrier: str = ""
+
+
+def check_store(
+    path: str | Path, lift_threshold: float | None = None, depth_rows: int = 2048
+) -> CheckReport:
+    """Verify the store at ``path``; raise DataError on the first structural problem.
+
+    Value problems (NaN, out-of-range numbers) are collected in ``problems`` so that
+    the caller can print them all. ``depth_rows`` evenly spaced images are decoded and
+    checked (all of them when the data set is smaller).
+    """
+    store = InteractionStore.open(path)
+    done = store.done()
+    if not done.all():
+        raise DataError(
+            f"{path}: collection incomplete ({int(done.sum())} of {len(done)} chunks done); "
+            "rerun the same `latentim collect` command to resume it"
+        )
+    cfg = store.attrs["config"].get("tabletop", {})
+    if lift_threshold is None:
+        lift_threshold = float(cfg.get("lift_threshold", 0.05))
+    data = store.interactions()
+    n = len(data)
+    problems: list[str] = []
+    for name in ("object_params", "action", "effect"):
+        arr = getattr(data, name)
+        bad = ~np.isfinite(arr).all(axis=1)
+        if bad.any():
+            problems.append(
+                f"{name}: {int(bad.sum())} rows hold NaN/inf "
+                f"(first index {int(data.index[bad][0])})"
+            )
+    if not np.array_equal(data.index, np.arange(n)):
+        problems.append("index: not 0..N-1 in order")
+    if data.object_type.min(initial=0) < 0 or data.object_type.max(initial=0) >= len(OBJECT_NAMES):
+        problems.append(f"object_type: values outside 0..{len(OBJECT_NAMES) - 1}")
+    r_range = cfg.get("path", {}).get("r_path", {"low": 0.26, "high": 0.31})
+    r = data.action[:, 0]
+    if (r < r_range["low"] - 1e-6).any() or (r > r_range["high"] + 1e-6).any():
+        problems.append(f"action r_path: values outside [{r_range['low']}, {r_range['high']}]")
+    phi = data.action[:, 1]
+    if (phi < 0).any() or (phi > 2 * np.pi + 1e-6).any():
+        problems.append("action phi_path: values outside [0, 2 pi]")
+    onehot = data.action[:, 2:5]
+    if not (np.isin(onehot, (0.0, 1.0)).all() and np.allclose(onehot.sum(axis=1), 1.0)):
+        problems.append("action: the aperture part is not one-hot")
+    eff = data.effect
+    unit = eff[:, 3] ** 2 + eff[:, 4] ** 2
+    if not np.allclose(unit, 1.0, atol=1e-4):
+        problems.append(
+            f"effect: sin^2 + cos^2 != 1 in {int((~np.isclose(unit, 1.0, atol=1e-4)).sum())} rows"
+        )
+    if (np.abs(eff[:, :3]) > 3.0).any():
+        problems.append("effect: a displacement beyond 3 m")
+    known = FLAG_IK_FAILED | FLAG_LEFT_TABLE | FLAG_UNSTABLE
+    if (data.flags & ~np.uint8(known)).any():
+        problems.append("flags: unknown bits set")
+    rows = (
+        np.unique(np.linspace(0, n - 1, min(n, depth_rows)).astype(np.int64))
+        if n
+        else np.zeros(0, np.int64)
+    )
+    depth = np.asarray(data.depth[rows])
+    max_depth = float(cfg.get("camera", {}).get("max_depth", 4.0))
+    if not np.isfinite(depth).all():
+        problems.append("depth: NaN/inf")
+    elif depth.size and (depth.min() <= 0 or depth.max() > max_depth + 1 / DEPTH_SCALE):
+        problems.append(
+            f"depth: values outside (0, {max_depth}] m "
+            f"(min {depth.min():.3f}, max {depth.max():.3f})"
+        )
+    report = CheckReport(
+        Path(path),
+        n,
+        int(data.valid.sum()),
+        problems=problems,
+        code_version=str(store.attrs.get("code_version", "")),
+        carrier=str(cfg.get("carrier", "")),
+    )
+    aperture = data.aperture
+    moved = np.linalg.norm(eff[:, :3], axis=1) > MOVED_THRESHOLD
+    lifted = eff[:, 2] > lift_threshold
+    for o, oname in enumerate(OBJECT_NAMES):
+        for a, aname in enumerate(APERTURE_NAMES):
+            m = (data.object_type == o) & (aperture == a)
+            if not m.any():
+                continue
+            valid = m & data.valid
+            report.groups.append(
+                GroupSummary(
+                    oname,
+                    aname,
+                    int(m.sum()),
+                    lifted=float(lifted[valid].mean()) if valid.any() else 0.0,
+                    moved=float(moved[valid].mean()) if valid.any() else 0.0,
+                    flagged=float((~data.valid[m]).mean()),
+                    mean_dz=float(eff[valid, 2].mean()) if valid.any() else 0.0,
+                )
+            )
+    return report

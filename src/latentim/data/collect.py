@@ -1,0 +1,172 @@
+"""Section 7.2: collect the interaction data set in parallel, chunk by chunk, resumable.
+
+Every interaction's parameters derive from ``(seed, index)`` alone, so a chunk gives the
+same bytes whichever worker runs it and whenever; a restarted collection skips the
+chunks whose ``done`` flag is set and redoes only those in flight when it stopped.
+
+>>> from latentim.config import load_config  # doctest: +SKIP
+>>> collect(load_config("demo"), Path("data/demo.zarr"), n_jobs=2)  # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from latentim.config import LatentIMConfig
+from latentim.config.tabletop import TableTopConfig
+from latentim.data.store import Chunk, InteractionStore
+from latentim.errors import DataError
+from latentim.parallel import Backend, parallel_imap
+
+
+@dataclass(frozen=True)
+class ChunkJob:
+    """Interactions ``start .. stop - 1`` of a data set made with ``cfg`` and ``seed``."""
+
+    cfg: TableTopConfig
+    seed: int
+    start: int
+    stop: int
+
+
+def run_chunk(job: ChunkJob) -> Chunk:
+    """Simulate one chunk (runs in a worker process; a top-level function for pickling)."""
+    from latentim.envs.tabletop import TableTopSimulator, sample_interaction
+
+    sim = TableTopSimulator(job.cfg)
+    results = [
+        sim.run(sample_interaction(job.cfg, job.seed, i)) for i in range(job.start, job.stop)
+    ]
+    return Chunk(
+        start=job.start,
+        depth=np.stack([r.depth for r in results]),
+        object_type=np.array([r.spec.object.type_index for r in results], dtype=np.int8),
+        object_params=np.stack([r.spec.object.as_array() for r in results]),
+        action=np.stack([r.spec.action for r in results]),
+        effect=np.stack([r.effect for r in results]),
+        flags=np.array([r.flags for r in results], dtype=np.uint8),
+        index=np.arange(job.start, job.stop, dtype=np.int64),
+    )
+
+
+def _stored_world(config: LatentIMConfig) -> dict[str, Any]:
+    """What decides the data: the seed and the table-top section (not the later stages)."""
+    return {"seed": config.seed, "tabletop": config.tabletop.model_dump(mode="json")}
+
+
+def open_or_create(config: LatentIMConfig, out: Path) -> InteractionStore:
+    """The store at ``out``: new, or an earlier run of the same config to resume."""
+    tt = config.tabletop
+    if out.exists():
+        store = InteractionStore.open(out, mode="r+")
+        stored = store.attrs["config"]
+        wanted = _stored_world(config)
+        stored_world = {"seed": stored.get("seed"), "tabletop": stored.get("tabletop")}
+        if stored_world != wanted:
+            diff = sorted(
+                k
+                for k in set(wanted["tabletop"]) | set(stored.get("tabletop") or {})
+                if (stored.get("tabletop") or {}).get(k) != wanted["tabletop"].get(k)
+            )
+            what = (
+                "seed"
+                if stored.get("seed") != config.seed
+                else f"tabletop.{', tabletop.'.join(diff)}"
+            )
+            raise DataError(
+                f"{out} was collected with a different config ({what} differ); "
+                "resume it with the same config, or choose another --out"
+            )
+        return store
+    out.parent.mkdir(parents=True, exist_ok=True)
+    return InteractionStore.create(
+        out,
+        n=tt.n_interactions,
+        chunk_size=tt.collection.chunk_size,
+        image_size=tt.camera.image_size,
+        seed=config.seed,
+        config=config.model_dump(mode="json"),
+    )
+
+
+def pending_jobs(store: InteractionStore, config: LatentIMConfig) -> list[ChunkJob]:
+    done = store.done()
+    return [
+        ChunkJob(config.tabletop, config.seed, *store.chunk_bounds(c))
+        for c in np.flatnonzero(~done)
+    ]
+
+
+def collect_iter(
+    config: LatentIMConfig,
+    out: Path,
+    n_jobs: int,
+    backend: Backend = "loky",
+    scheduler: str | None = None,
+) -> Iterator[tuple[int, int, int]]:
+    """Collect, yielding (interactions done, total, interactions just written) per chunk."""
+    store = open_or_create(config, Path(out))
+    jobs = pending_jobs(store, config)
+    finished = store.n - sum(j.stop - j.start for j in jobs)
+    yield finished, store.n, 0
+    for chunk in parallel_imap(
+        run_chunk, jobs, n_jobs=n_jobs, backend=backend, scheduler=scheduler, ordered=False
+    ):
+        store.write_chunk(chunk)
+        finished += len(chunk.index)
+        yield finished, store.n, len(chunk.index)
+    if store.complete and "content_hash" not in store.attrs:
+        store.set_attr("content_hash", store.content_hash())
+
+
+def collect(
+    config: LatentIMConfig,
+    out: Path,
+    n_jobs: int,
+    backend: str = "loky",
+    scheduler: str | None = None,
+    progress: bool = True,
+) -> Path:
+    """Collect (or resume) the data set of ``config`` into the Zarr store ``out``.
+
+    ``n_jobs <= 0`` uses every core; ``backend='dask'`` with ``scheduler`` runs the
+    chunks on an existing Dask cluster. A progress bar shows rate and time left.
+    """
+    if backend not in ("loky", "dask", "sequential"):
+        raise DataError(f"backend = {backend!r}: choose loky, dask or sequential")
+    out = Path(out)
+    steps = collect_iter(config, out, n_jobs, backend, scheduler)  # type: ignore[arg-type]
+    if not progress:
+        for _ in steps:
+            pass
+        return out
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeRemainingColumn,
+    )
+
+    columns = (
+        TextColumn("collect"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TextColumn("{task.fields[rate]}"),
+        TimeRemainingColumn(),
+    )
+    with Progress(*columns, transient=False) as bar:
+        finished, total, _ = next(steps)
+        task = bar.add_task("collect", total=total, completed=finished, rate="")
+        t0, start_count = time.monotonic(), finished
+        for finished, _total, _new in steps:
+            elapsed = max(time.monotonic() - t0, 1e-9)
+            rate = (finished - start_count) / elapsed
+            bar.update(task, completed=finished, rate=f"{rate:.1f} interactions/s")
+    return out

@@ -1,0 +1,386 @@
+"""The interaction data set on disk: a Zarr v3 store, written in chunks, crash-safe.
+
+Layout (one array per field, chunked along N by ``chunk_size`` interactions)::
+
+    depth          [N, H, W] uint16  millimetres, blosc/zstd (read back as float32 metres)
+    object_type    [N]       int8    index into OBJECT_NAMES
+    object_params  [N, 3]    float32 (radius, height, yaw) [m, m, rad]
+    action         [N, 5]    float32 (r_path, phi_path, one-hot closed / half-open / open)
+    effect         [N, 5]    float32 (dx, dy, dz, sin dphi_z, cos dphi_z)
+    flags          [N]       uint8   FLAG_* bits
+    index          [N]       int64   interaction index (seed, index -> parameters)
+    done           [n_chunks] bool   set after a chunk's data: resume skips these
+
+Root attributes: ``schema`` (SCHEMA), ``config`` (the full config that made it),
+``code_version``, ``seed``, ``n``, ``chunk_size``, ``image_size``.
+
+A ``kill -9`` loses at most the chunks in flight: every chunk is its own file, and a
+chunk counts only once its ``done`` flag, written after its data, is on disk.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import subprocess
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import zarr
+from zarr.codecs import BloscCodec
+
+from latentim import __version__
+from latentim.data.interactions import Interactions
+from latentim.errors import DataError
+
+SCHEMA = "latentim.tabletop.v1"
+DEPTH_SCALE = 1000.0  # stored uint16 millimetres per metre
+FIELDS: dict[str, tuple[str, tuple[int, ...]]] = {
+    # name: (dtype, shape after N; depth's is filled in from the image size)
+    "object_type": ("int8", ()),
+    "object_params": ("float32", (3,)),
+    "action": ("float32", (5,)),
+    "effect": ("float32", (5,)),
+    "flags": ("uint8", ()),
+    "index": ("int64", ()),
+}
+
+
+def code_version() -> str:
+    """latentim's version, plus the git commit when run from a checkout."""
+    try:
+        sha = subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"],
+            cwd=Path(__file__).parent,
+            capture_output=True,
+            text=True,
+            timeout=5,
+            check=False,
+        ).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        sha = ""
+    return f"{__version__}+{sha}" if sha else __version__
+
+
+@dataclass(frozen=True)
+class Chunk:
+    """The columns of interactions ``start .. start + len`` (one chunk of the store)."""
+
+    start: int
+    depth: np.ndarray  # [n, H, W] float32 metres
+    object_type: np.ndarray
+    object_params: np.ndarray
+    action: np.ndarray
+    effect: np.ndarray
+    flags: np.ndarray
+    index: np.ndarray
+
+
+class DepthArray:
+    """Lazy view of the stored depth: slices read only their chunks, as float32 metres.
+
+    Supports ``len``, ``shape``, integer, slice, integer-array and bool-mask indexing
+    along the first axis (e.g. ``depth[i:i + 256]`` to iterate in batches).
+    """
+
+    def __init__(self, array: zarr.Array, rows: np.ndarray | None = None) -> None:
+        self._array = array
+        self._rows = rows
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        n = self._array.shape[0] if self._rows is None else len(self._rows)
+        return (n, *self._array.shape[1:])
+
+    dtype = np.dtype("float32")
+
+    def __len__(self) -> int:
+        return self.shape[0]
+
+    def __array__(self, dtype: Any = None, copy: Any = None) -> np.ndarray:
+        out = self[:]
+        return out if dtype is None else out.astype(dtype)
+
+    def __getitem__(self, key: Any) -> np.ndarray:
+        rest: tuple[Any, ...] = ()
+        if isinstance(key, tuple):
+            key, rest = key[0], key[1:]
+        scalar = isinstance(key, int | np.integer)
+        if isinstance(key, slice | int | np.integer) and self._rows is None:
+            raw = np.asarray(self._array[key])
+        else:
+            rows = (
+                np.arange(len(self))[key]
+                if isinstance(key, slice | int | np.integer)
+                else np.asarray(key)
+            )
+            if rows.dtype == bool:
+                rows = np.flatnonzero(rows)
+            rows = np.atleast_1d(rows).astype(np.int64)
+            if self._rows is not None:
+                rows = self._rows[rows]
+            raw = self._read_rows(rows)
+            raw = raw[0] if scalar else raw
+        out = raw.astype(np.float32) / np.float32(DEPTH_SCALE)
+        if rest:
+            out = out[rest] if scalar else out[(slice(None), *rest)]
+        return out
+
+    def _read_rows(self, rows: np.ndarray) -> np.ndarray:
+        if len(rows) == 0:
+            return np.zeros((0, *self._array.shape[1:]), dtype=np.uint16)
+        order = np.argsort(rows, kind="stable")
+        sorted_rows = rows[order]
+        lo, hi = int(sorted_rows[0]), int(sorted_rows[-1]) + 1
+        if hi - lo <= 4 * len(rows):  # dense enough: one contiguous read
+            block = np.asarray(self._array[lo:hi])
+            picked = block[sorted_rows - lo]
+        else:
+            picked = np.asarray(self._array.oindex[sorted_rows])
+        out = np.empty_like(picked)
+        out[order] = picked
+        return out
+
+
+class InteractionStore:
+    """Open or create the Zarr store of one data set; the only code that touches its files."""
+
+    def __init__(self, path: str | Path, group: zarr.Group) -> None:
+        self.path = Path(path)
+        self.group = group
+
+    # -- creation and opening ----------------------------------------------------------------
+    @classmethod
+    def create(
+        cls,
+        path: str | Path,
+        *,
+        n: int,
+        chunk_size: int,
+        image_size: int,
+        seed: int,
+        config: dict[str, Any],
+    ) -> InteractionStore:
+        """A new empty store (the path must not exist)."""
+        path = Path(path)
+        if path.exists():
+            raise DataError(
+                f"{path} already exists; resume it with the same config or choose another --out"
+            )
+        group = zarr.open_group(str(path), mode="w-", zarr_format=3)
+        compressor = BloscCodec(cname="zstd", clevel=5, shuffle="bitshuffle")
+        group.create_array(
+            "depth",
+            shape=(n, image_size, image_size),
+            chunks=(chunk_size, image_size, image_size),
+            dtype="uint16",
+            compressors=compressor,
+            fill_value=0,
+        )
+        for name, (dtype, tail) in FIELDS.items():
+            group.create_array(
+                name, shape=(n, *tail), chunks=(chunk_size, *tail), dtype=dtype, fill_value=0
+            )
+        n_chunks = -(-n // chunk_size)
+        group.create_array("done", shape=(n_chunks,), chunks=(1,), dtype="bool", fill_value=False)
+        # attributes last: a store without them is an unfinished creation, refused on open
+        group.attrs.update(
+            {
+                "schema": SCHEMA,
+                "n": n,
+                "chunk_size": chunk_size,
+                "image_size": image_size,
+                "seed": seed,
+                "config": config,
+                "code_version": code_version(),
+                "depth_scale": DEPTH_SCALE,
+            }
+        )
+        return cls(path, group)
+
+    @classmethod
+    def open(cls, path: str | Path, mode: str = "r") -> InteractionStore:
+        """Open an existing store and verify its schema, arrays and shapes."""
+        path = Path(path)
+        if not path.exists():
+            raise DataError(
+                f"data set {path} does not exist; make it with `latentim collect --out {path}`"
+            )
+        try:
+            group = zarr.open_group(str(path), mode=mode)  # type: ignore[arg-type]
+        except Exception as err:  # zarr raises several types for a foreign folder
+            raise DataError(
+                f"{path} is not a Zarr store ({err.__class__.__name__}: {err})"
+            ) from None
+        store = cls(path, group)
+        store.verify_layout()
+        return store
+
+    def verify_layout(self) -> None:
+        """Raise DataError naming the first thing that is not as this schema writes it."""
+        attrs = dict(self.group.attrs)
+        if attrs.get("schema") != SCHEMA:
+            raise DataError(
+                f"{self.path}: not a latentim table-top data set (schema attribute is "
+                f"{attrs.get('schema')!r}, expected {SCHEMA!r})"
+            )
+        for key in ("n", "chunk_size", "image_size", "seed", "config"):
+            if key not in attrs:
+                raise DataError(
+                    f"{self.path}: root attribute {key!r} is missing; the store is corrupted"
+                )
+        n, size, chunk = int(attrs["n"]), int(attrs["image_size"]), int(attrs["chunk_size"])
+        expected: dict[str, tuple[tuple[int, ...], str]] = {
+            "depth": ((n, size, size), "uint16"),
+            "done": ((-(-n // chunk),), "bool"),
+        }
+        expected.update({k: ((n, *tail), dtype) for k, (dtype, tail) in FIELDS.items()})
+        present = set(self.group.array_keys())
+        for name, (shape, dtype) in expected.items():
+            if name not in present:
+                raise DataError(f"{self.path}: array {name!r} is missing; the store is corrupted")
+            arr = self.group[name]
+            if tuple(arr.shape) != shape or str(arr.dtype) != dtype:
+                raise DataError(
+                    f"{self.path}: array {name!r} has shape {tuple(arr.shape)} dtype {arr.dtype}, "
+                    f"expected {shape} {dtype}; the store is corrupted"
+                )
+
+    # -- properties ---------------------------------------------------------------------------
+    @property
+    def attrs(self) -> dict[str, Any]:
+        return dict(self.group.attrs)
+
+    @property
+    def n(self) -> int:
+        return int(self.group.attrs["n"])
+
+    @property
+    def chunk_size(self) -> int:
+        return int(self.group.attrs["chunk_size"])
+
+    @property
+    def n_chunks(self) -> int:
+        return int(self.group["done"].shape[0])
+
+    def chunk_bounds(self, c: int) -> tuple[int, int]:
+        start = c * self.chunk_size
+        return start, min(start + self.chunk_size, self.n)
+
+    def done(self) -> np.ndarray:
+        """[n_chunks] bool: which chunks are completely written."""
+        return np.asarray(self.group["done"][:], dtype=bool)
+
+    @property
+    def complete(self) -> bool:
+        return bool(self.done().all())
+
+    # -- writing ------------------------------------------------------------------------------
+    def write_chunk(self, chunk: Chunk) -> None:
+        """Write one chunk's arrays, then mark it done (the order makes it crash-safe)."""
+        start = chunk.start
+        if start % self.chunk_size:
+            raise ValueError(
+                f"chunk start {start} is not a multiple of chunk_size {self.chunk_size}"
+            )
+        stop = start + len(chunk.index)
+        if stop > self.n:
+            raise ValueError(f"chunk [{start}, {stop}) exceeds the store's {self.n} interactions")
+        for name, arr in (
+            ("effect", chunk.effect),
+            ("action", chunk.action),
+            ("object_params", chunk.object_params),
+        ):
+            if not np.isfinite(arr).all():
+                raise DataError(
+                    f"refusing to store NaN/inf in {name} of interactions {start}..{stop - 1}"
+                )
+        if not np.isfinite(chunk.depth).all():
+            raise DataError(
+                f"refusing to store NaN/inf in depth of interactions {start}..{stop - 1}"
+            )
+        mm = np.clip(np.rint(chunk.depth * DEPTH_SCALE), 0, np.iinfo(np.uint16).max).astype(
+            np.uint16
+        )
+        g = self.group
+        g["depth"][start:stop] = mm
+        g["object_type"][start:stop] = chunk.object_type.astype(np.int8)
+        g["object_params"][start:stop] = chunk.object_params.astype(np.float32)
+        g["action"][start:stop] = chunk.action.astype(np.float32)
+        g["effect"][start:stop] = chunk.effect.astype(np.float32)
+        g["flags"][start:stop] = chunk.flags.astype(np.uint8)
+        g["index"][start:stop] = chunk.index.astype(np.int64)
+        g["done"][start // self.chunk_size] = True
+
+    def set_attr(self, key: str, value: Any) -> None:
+        self.group.attrs[key] = value
+
+    # -- reading ------------------------------------------------------------------------------
+    def interactions(self, only_valid: bool = False, allow_partial: bool = False) -> Interactions:
+        """The data set as :class:`Interactions`; depth stays lazy (see :class:`DepthArray`)."""
+        done = self.done()
+        if not done.all() and not allow_partial:
+            raise DataError(
+                f"{self.path}: collection incomplete ({int(done.sum())} of {len(done)} chunks); "
+                "rerun the same `latentim collect` command to resume it"
+            )
+        g = self.group
+        rows = np.concatenate(
+            [np.arange(*self.chunk_bounds(c)) for c in np.flatnonzero(done)]
+            or [np.zeros(0, dtype=np.int64)]
+        ).astype(np.int64)
+        columns = {name: np.asarray(g[name][:]) for name in FIELDS}
+        keep = rows
+        if only_valid:
+            keep = rows[columns["flags"][rows] == 0]
+        full = len(keep) == self.n
+        depth = DepthArray(g["depth"], None if full else keep)
+        return Interactions(
+            depth=depth,
+            object_type=columns["object_type"][keep],
+            object_params=columns["object_params"][keep],
+            action=columns["action"][keep],
+            effect=columns["effect"][keep],
+            flags=columns["flags"][keep],
+            index=columns["index"][keep],
+        )
+
+    def content_hash(self) -> str:
+        """sha256 of every array's decoded content and the schema (chunk by chunk)."""
+        h = hashlib.sha256()
+        h.update(json.dumps({"schema": SCHEMA, "n": self.n}, sort_keys=True).encode())
+        for name in (*FIELDS, "depth"):
+            arr = self.group[name]
+            h.update(name.encode())
+            for c in range(self.n_chunks):
+                lo, hi = self.chunk_bounds(c)
+                h.update(np.ascontiguousarray(arr[lo:hi]).tobytes())
+        return h.hexdigest()
+
+
+def open_interactions(
+    path: str | Path, only_valid: bool = False, allow_partial: bool = False
+) -> Interactions:
+    """Load a collected data set. ``depth`` is lazy: slicing it reads float32 metres.
+
+    ``only_valid`` drops flagged interactions (IK failed, left the table, unstable).
+    An unfinished collection is refused unless ``allow_partial``.
+    """
+    return InteractionStore.open(path).interactions(
+        only_valid=only_valid, allow_partial=allow_partial
+    )
+
+
+def dataset_hash(path: str | Path) -> str:
+    """Stable hash of a data set's content (for model provenance).
+
+    Computed from the decoded arrays, so it does not depend on compression; cached in
+    the root attribute ``content_hash`` once the collection is complete.
+    """
+    store = InteractionStore.open(path)
+    cached = store.attrs.get("content_hash")
+    if isinstance(cached, str) and store.complete:
+        return cached
+    return store.content_hash()

@@ -1,0 +1,300 @@
+"""One interaction (Section 7.2): place an object, take a depth image, follow the path.
+
+Pure: parameters in, arrays out. ``sample_interaction(cfg, seed, index)`` derives every
+parameter of interaction ``index`` from ``(seed, index)`` alone, so any one interaction
+of a data set can be recomputed bit-identically without the others:
+
+>>> from latentim.config.tabletop import TableTopConfig
+>>> spec = sample_interaction(TableTopConfig(), seed=0, index=4)
+>>> spec.object.name, spec.aperture
+('cylinder', 'half_open')
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+
+from latentim.config.tabletop import TableTopConfig
+from latentim.data.interactions import FLAG_IK_FAILED, FLAG_LEFT_TABLE, FLAG_UNSTABLE
+from latentim.errors import SimulationError
+
+from .camera import DepthCamera
+from .hand import (
+    REFLEX_POSE,
+    TCP_X,
+    Aperture,
+    finger_joint_names,
+    finger_targets,
+    object_inside_hand,
+)
+from .objects import OBJECT_BODY, ObjectParams, object_from_unit
+from .path import SemicirclePath
+from .robot import Carrier, make_carrier
+from .scene import build_spec, compile_scene, hand_pose_at
+
+CONTROL_PERIOD = 0.01  # s between updates of the carrier's targets (100 Hz)
+
+
+@dataclass(frozen=True)
+class InteractionSpec:
+    """Everything that defines one interaction."""
+
+    index: int
+    object: ObjectParams
+    aperture: str
+    r_path: float
+    phi_path: float
+
+    @property
+    def action(self) -> np.ndarray:
+        """[5] float32 (r_path, phi_path, one-hot aperture), Section 7.1.2."""
+        a = np.zeros(5, dtype=np.float32)
+        a[0], a[1] = self.r_path, self.phi_path
+        a[2:] = Aperture.named(self.aperture).one_hot
+        return a
+
+
+@dataclass
+class InteractionResult:
+    """What the data set stores of one interaction; never NaN or inf."""
+
+    spec: InteractionSpec
+    depth: np.ndarray  # [H, W] float32 metres, before the action
+    effect: np.ndarray  # [5] float32 (dx, dy, dz, sin dphi, cos dphi)
+    flags: int
+    first_pose: np.ndarray  # [7] object (pos, quat) before
+    last_pose: np.ndarray  # [7] object (pos, quat) after
+    frames: list[np.ndarray] = field(default_factory=list)  # qpos snapshots if asked for
+
+
+def combination(cfg: TableTopConfig, index: int) -> tuple[str, str]:
+    """(object, aperture) of interaction ``index``: index mod the number of combinations,
+    so every block of ``n_combinations`` consecutive indices holds each once."""
+    k = index % cfg.n_combinations
+    return cfg.objects[k // len(cfg.apertures)], cfg.apertures[k % len(cfg.apertures)]
+
+
+def sample_interaction(cfg: TableTopConfig, seed: int, index: int) -> InteractionSpec:
+    """The parameters of interaction ``index``, uniform in their ranges (Section 7.2).
+
+    The random stream is keyed by ``SeedSequence([seed, index])``; five numbers are
+    always drawn in the same order, whatever the object, so streams never shift.
+    """
+    if index < 0:
+        raise ValueError(f"interaction index must be >= 0, got {index}")
+    obj_name, aperture = combination(cfg, index)
+    u = np.random.default_rng(np.random.SeedSequence([seed, index])).random(5)
+    r = cfg.path.r_path
+    yaw = float(2 * np.pi * u[2])
+    return InteractionSpec(
+        index=index,
+        object=object_from_unit(obj_name, (float(u[3]), float(u[4])), yaw, cfg.object_model),
+        aperture=aperture,
+        r_path=float(r.low + u[0] * (r.high - r.low)),
+        phi_path=float(2 * np.pi * u[1]),
+    )
+
+
+def validate_spec(cfg: TableTopConfig, spec: InteractionSpec) -> None:
+    """Refuse parameters outside the world's ranges with a message naming the value."""
+    r = cfg.path.r_path
+    if not np.isfinite(spec.r_path) or not r.low <= spec.r_path <= r.high:
+        raise ValueError(
+            f"r_path = {spec.r_path!r} m is outside [{r.low}, {r.high}] m (Section 7.1.2)"
+        )
+    if not np.isfinite(spec.phi_path):
+        raise ValueError(f"phi_path = {spec.phi_path!r} must be a finite angle in radians")
+    if spec.object.name not in cfg.objects:
+        raise ValueError(f"unknown object {spec.object.name!r}; choose from {cfg.objects}")
+    if spec.aperture not in cfg.apertures:
+        raise ValueError(f"unknown aperture {spec.aperture!r}; choose from {cfg.apertures}")
+
+
+def yaw_of(quat: np.ndarray) -> float:
+    """Rotation about the world z axis of a (w, x, y, z) quaternion (ZYX Euler yaw)."""
+    w, x, y, z = quat
+    return float(np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
+
+
+def wrap_angle(a: float) -> float:
+    """``a`` wrapped to [-pi, pi)."""
+    return float((a + np.pi) % (2 * np.pi) - np.pi)
+
+
+def effect_of(first_pose: np.ndarray, last_pose: np.ndarray) -> np.ndarray:
+    """Section 7.1.3: E = (dx, dy, dz, sin dphi_z, cos dphi_z) from two (pos, quat) poses.
+
+    >>> q0 = np.array([0, 0, 0.1, 1, 0, 0, 0.0])
+    >>> q1 = np.array([0.1, 0, 0.1, np.cos(np.pi / 4), 0, 0, np.sin(np.pi / 4)])
+    >>> np.round(effect_of(q0, q1), 3).tolist()
+    [0.1, 0.0, 0.0, 1.0, 0.0]
+    """
+    d = last_pose[:3] - first_pose[:3]
+    dphi = wrap_angle(yaw_of(last_pose[3:]) - yaw_of(first_pose[3:]))
+    return np.array([d[0], d[1], d[2], np.sin(dphi), np.cos(dphi)], dtype=np.float32)
+
+
+def _object_pose(model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
+    body = model.body(OBJECT_BODY).id
+    return np.concatenate([data.xpos[body], data.xquat[body]]).copy()
+
+
+_BADQACC = int(mujoco.mjtWarning.mjWARN_BADQACC)
+
+
+def _unstable(data: mujoco.MjData) -> bool:
+    """MuJoCo resets the state and counts a warning when accelerations blow up."""
+    return bool(data.warning[_BADQACC].number > 0)
+
+
+def _finite(data: mujoco.MjData) -> bool:
+    return bool(np.isfinite(data.qpos).all() and np.isfinite(data.qvel).all())
+
+
+class TableTopSimulator:
+    """Runs interactions of one world configuration. Reusable and deterministic.
+
+    >>> from latentim.config.tabletop import TableTopConfig
+    >>> sim = TableTopSimulator(TableTopConfig(carrier="floating"))
+    >>> res = sim.run(sample_interaction(sim.cfg, seed=0, index=0))
+    >>> res.depth.shape, res.effect.shape
+    ((128, 128), (5,))
+    """
+
+    def __init__(self, cfg: TableTopConfig, carrier: Carrier | None = None) -> None:
+        self.cfg = cfg
+        self.carrier = carrier if carrier is not None else make_carrier(cfg.carrier)
+        c = cfg.camera
+        self.camera = DepthCamera(c.height, c.fov_deg, c.image_size, c.max_depth)
+
+    def build(self, spec: InteractionSpec) -> tuple[mujoco.MjModel, mujoco.MjData, SemicirclePath]:
+        """The compiled scene of one interaction, the hand at the path's start."""
+        path = SemicirclePath(spec.r_path, spec.phi_path, self.cfg.path.clearance)
+        model, data = compile_scene(build_spec(self.cfg, spec.object, path, self.carrier))
+        return model, data, path
+
+    def run(self, spec: InteractionSpec, record_every: float | None = None) -> InteractionResult:
+        """Execute one interaction; ``record_every`` [s] keeps qpos snapshots for rendering."""
+        validate_spec(self.cfg, spec)
+        timestep = self.cfg.timestep
+        for _attempt in range(2):
+            result = self._attempt(spec, timestep, record_every)
+            if not result.flags & FLAG_UNSTABLE:
+                return result
+            timestep /= 2  # one retry with a smaller step, then the interaction is flagged
+        return result
+
+    def _attempt(
+        self, spec: InteractionSpec, timestep: float, record_every: float | None
+    ) -> InteractionResult:
+        cfg = self.cfg
+        model, data, path = self.build(spec)
+        model.opt.timestep = timestep
+        fingers = np.array([model.actuator(n).id for n in finger_joint_names()])
+        aperture = Aperture.named(spec.aperture)
+        k_way = cfg.path.ik_waypoints
+        waypoints = np.array(
+            [np.concatenate(hand_pose_at(path, s)) for s in np.linspace(0, 1, k_way)]
+        )
+        planned = self.carrier.plan(model, data, waypoints)
+        # fingers start in the aperture's pose (the thesis: the robot sets the gripper first)
+        for j, name in enumerate(finger_joint_names()):
+            data.qpos[model.jnt_qposadr[model.joint(name).id]] = finger_targets(aperture.pose)[j]
+        data.ctrl[fingers] = finger_targets(aperture.pose)
+        mujoco.mj_forward(model, data)
+
+        steps_per_control = max(1, round(CONTROL_PERIOD / timestep))
+        dt = steps_per_control * timestep
+        frames: list[np.ndarray] = []
+        record_period = None if record_every is None else max(1, round(record_every / dt))
+        tick = 0
+
+        def advance() -> bool:
+            nonlocal tick
+            mujoco.mj_step(model, data, nstep=steps_per_control)
+            if record_period is not None and tick % record_period == 0:
+                frames.append(data.qpos.copy())
+            tick += 1
+            return _unstable(data)
+
+        hand_pose0 = waypoints[0]
+        unstable = False
+        for _ in range(round(cfg.path.settle_time / dt)):
+            self.carrier.command(model, data, 0.0, hand_pose0) if planned else None
+            unstable |= advance()
+        depth = self.camera.render(model, data)
+        first = _object_pose(model, data)
+        if record_period is not None:
+            frames.clear()  # the recording starts at the picture the camera takes
+            frames.append(data.qpos.copy())
+        flags = 0
+        if not planned:
+            flags |= FLAG_IK_FAILED
+        else:
+            unstable |= self._follow(model, data, path, aperture, fingers, dt, spec.object, advance)
+        last = _object_pose(model, data)
+        if record_period is not None:
+            frames.append(data.qpos.copy())
+        if unstable or not (np.all(np.isfinite(last)) and np.all(np.isfinite(first))):
+            flags |= FLAG_UNSTABLE
+            effect = np.zeros(5, dtype=np.float32)
+            effect[4] = 1.0  # no rotation: sin 0, cos 0
+            last = first.copy()
+        else:
+            effect = (
+                effect_of(first, last) if planned else np.array([0, 0, 0, 0, 1], dtype=np.float32)
+            )
+            hs = cfg.table_half_size
+            if abs(last[0]) > hs or abs(last[1]) > hs or last[2] < -0.01:
+                flags |= FLAG_LEFT_TABLE
+        if not np.all(np.isfinite(depth)):
+            raise SimulationError(f"interaction {spec.index}: the depth image holds NaN or inf")
+        return InteractionResult(spec, depth, effect, flags, first, last, frames)
+
+    def _follow(self, model, data, path, aperture, fingers, dt, obj, advance) -> bool:  # type: ignore[no-untyped-def]
+        """Move along the path at constant speed; the open hand's reflex pauses it."""
+        cfg = self.cfg.path
+        n_path = max(1, round(cfg.duration / dt))
+        s_grid = np.arange(n_path + 1) / n_path
+        rot = path.rotation
+        positions = path.point(s_grid) - rot @ np.array([TCP_X, 0.0, 0.0])
+        poses = np.concatenate([positions, np.broadcast_to(path.quat, (n_path + 1, 4))], axis=1)
+        pause_ticks = round(cfg.reflex_pause / dt)
+        hand = model.body("hand").id
+        obj_body = model.body(OBJECT_BODY).id
+        reflex_armed = aperture.reflex
+        unstable = False
+        i = 0
+        while i <= n_path:
+            self.carrier.command(model, data, float(s_grid[i]), poses[i])
+            if reflex_armed and object_inside_hand(
+                data.xpos[hand],
+                data.xmat[hand].reshape(3, 3),
+                data.xpos[obj_body],
+                data.xpos[obj_body][2] + obj.height / 2,
+            ):
+                reflex_armed = False
+                data.ctrl[fingers] = finger_targets(REFLEX_POSE)
+                for _ in range(pause_ticks):
+                    unstable |= advance()
+            unstable |= advance()
+            if unstable:
+                return True
+            i += 1
+        return unstable or not _finite(data)
+
+
+__all__ = [
+    "InteractionResult",
+    "InteractionSpec",
+    "TableTopSimulator",
+    "combination",
+    "effect_of",
+    "sample_interaction",
+    "validate_spec",
+    "wrap_angle",
+    "yaw_of",
+]
