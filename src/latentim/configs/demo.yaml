@@ -7,7 +7,11 @@ iac:
   {}
 
 tabletop:
-  {}
+  # the same world as the thesis; 3 objects x 3 apertures x 32 = 288 interactions
+  collection:
+    n_per_combination: 32
+    chunk_size: 32
+    n_jobs: 2
 
 representation:
   {}
