@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from typing import Literal
 
-from pydantic import Field, field_validator, model_validator
+from pydantic import Field, ValidationInfo, field_validator
 
 from latentim.config.base import StrictModel
 
@@ -24,14 +24,14 @@ class AreaRect(StrictModel):
     y_min: float = Field(ge=0)
     y_max: float = Field(gt=0)
 
-    @model_validator(mode="after")
-    def _ordered(self) -> AreaRect:
-        if not (self.x_max > self.x_min and self.y_max > self.y_min):
-            raise ValueError(
-                f"needs x_min < x_max and y_min < y_max, got x [{self.x_min}, {self.x_max}), "
-                f"y [{self.y_min}, {self.y_max})"
-            )
-        return self
+    @field_validator("x_max", "y_max")
+    @classmethod
+    def _above_min(cls, v: float, info: ValidationInfo) -> float:
+        axis = (info.field_name or "x")[0]
+        low = info.data.get(f"{axis}_min")
+        if low is not None and not v > low:
+            raise ValueError(f"must be > {axis}_min = {low}")
+        return v
 
 
 class PlaygroundConfig(StrictModel):
@@ -63,17 +63,21 @@ class PlaygroundConfig(StrictModel):
         default_factory=lambda: AreaRect(x_min=1.0, x_max=8.0, y_min=0.0, y_max=1.0)
     )
 
-    @model_validator(mode="after")
-    def _consistent(self) -> PlaygroundConfig:
-        if not self.keep_from > self.reverse_below:
-            raise ValueError(
-                f"keep_from ({self.keep_from}) must be > reverse_below ({self.reverse_below})"
-            )
-        for name in ("sticky_area", "random_area"):
-            r: AreaRect = getattr(self, name)
-            if r.x_max > self.size or r.y_max > self.size:
-                raise ValueError(f"{name} reaches past the world size {self.size}")
-        return self
+    @field_validator("keep_from")
+    @classmethod
+    def _above_reverse(cls, v: float, info: ValidationInfo) -> float:
+        low = info.data.get("reverse_below")
+        if low is not None and not v > low:
+            raise ValueError(f"must be > reverse_below = {low}")
+        return v
+
+    @field_validator("sticky_area", "random_area")
+    @classmethod
+    def _inside(cls, v: AreaRect, info: ValidationInfo) -> AreaRect:
+        size = info.data.get("size")
+        if size is not None and (v.x_max > size or v.y_max > size):
+            raise ValueError(f"reaches past the world size {size} (x_max, y_max <= size)")
+        return v
 
 
 class IACConfig(StrictModel):
@@ -163,23 +167,17 @@ class IACConfig(StrictModel):
 
     @field_validator("training_sizes")
     @classmethod
-    def _sizes(cls, v: list[int]) -> list[int]:
+    def _sizes(cls, v: list[int], info: ValidationInfo) -> list[int]:
         if not v or any(s < 1 for s in v) or sorted(set(v)) != v:
-            raise ValueError(f"must be a non-empty increasing list of positive ints, got {v}")
+            raise ValueError("must be a non-empty increasing list of positive ints")
+        n = info.data.get("n_iterations")
+        if n is not None and v[-1] > n:
+            raise ValueError(f"sizes must be <= n_iterations = {n}")
         return v
 
     @field_validator("methods")
     @classmethod
     def _methods(cls, v: list[str]) -> list[str]:
         if not v or len(set(v)) != len(v):
-            raise ValueError(f"must name 'pe' and/or 'v' once each, got {v}")
+            raise ValueError("must name 'pe' and/or 'v' once each")
         return v
-
-    @model_validator(mode="after")
-    def _fits(self) -> IACConfig:
-        if self.training_sizes[-1] > self.n_iterations:
-            raise ValueError(
-                f"training_sizes up to {self.training_sizes[-1]} exceed "
-                f"n_iterations = {self.n_iterations}"
-            )
-        return self
