@@ -70,7 +70,7 @@ def test_other_config_is_recomputed_and_corrupt_run_is_reported(tmp_path, capsys
     path = tmp_path / "runs" / "v-seed0.json"
     assert load_run(path, "another-config") is None
     path.write_text('{"format": "latentim.iac.run/1", "run": ')
-    with pytest.raises(DataError, match="v-seed0.json"):
+    with pytest.raises(DataError, match=r"v-seed0\.json"):
         load_run(path)
     argv = ["iac", "--method", "v", "--out", str(tmp_path), "--seeds", "1", "-q"]
     for key, value in TINY["iac"].items():
