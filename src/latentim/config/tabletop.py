@@ -79,10 +79,10 @@ class PathConfig(StrictModel):
         gt=0,
         description="height of the hand's grasp centre above the table at the lowest point [m]",
     )
-    duration: float = Field(2.4, gt=0, description="time to follow the path [s]")
+    duration: float = Field(2.0, gt=0, description="time to follow the path [s]")
     settle_time: float = Field(0.1, ge=0, description="time the object settles before [s]")
     reflex_pause: float = Field(
-        0.35, ge=0, description="open aperture: the hand stops this long while the fingers close"
+        0.3, ge=0, description="open, half-open: the hand stops this long while the fingers close"
     )
     ik_waypoints: int = Field(
         13, ge=3, description="arm: IK solves along the path; joint targets interpolated between"
