@@ -46,7 +46,7 @@ from latentim.data.interactions import (
     Interactions,
 )
 from latentim.errors import DataError
-from latentim.regions.base import RegionFormer, RegionSpaces, SpaceName, check_finite_2d
+from latentim.regions.base import RegionFormer, RegionSpaces, SpaceName
 from latentim.regions.characterise import characterise_regions
 from latentim.regions.elbow import find_elbow
 from latentim.regions.formers import (
@@ -146,9 +146,13 @@ def validate_interactions(data: Any, image_size: int | None = None) -> None:
         )
     valid = np.asarray(data.flags) == 0
     for name in ("action", "effect"):
-        check_finite_2d(
-            f"data set field {name!r} (valid rows)", np.asarray(getattr(data, name))[valid]
-        )
+        bad = ~np.isfinite(np.asarray(getattr(data, name), dtype=np.float64)) & valid[:, None]
+        if bad.any():
+            row = int(np.argwhere(bad)[0][0])
+            raise DataError(
+                f"data set: field {name!r} has {int(bad.sum())} NaN/inf values in valid"
+                f" interactions (first in row {row}, index {int(np.asarray(data.index)[row])})"
+            )
     ot = np.asarray(data.object_type)[valid]
     if ot.size and (ot.min() < 0 or ot.max() >= len(OBJECT_NAMES)):
         raise DataError(
