@@ -123,7 +123,7 @@ def _check_finite(df: pd.DataFrame, columns: tuple[str, ...], path: Path) -> Non
             row = df.loc[bad].iloc[0]
             raise DataError(
                 f"{path}: column {col} has {int(bad.sum())} non-finite value(s), first at "
-                f"run_id={row['run_id']} step={row['step']} ({row[col]!r}); "
+                f"run_id={row['run_id']} step={row['step']} ({row[col]}); "
                 "the probe is broken: rerun that experiment"
             )
 
@@ -168,7 +168,8 @@ def load_experiment(path: str | Path) -> Experiment:
         orphans = set(df["run_id"].unique()) - known
         if orphans:
             raise DataError(
-                f"{root / (name + '.parquet')}: run_id(s) {sorted(orphans)[:5]} not in runs.parquet"
+                f"{root / (name + '.parquet')}: run_id(s) {[int(i) for i in sorted(orphans)[:5]]} "
+                "not in runs.parquet"
             )
     _check_finite(probes, _FINITE_PROBE_COLUMNS, root / "probes.parquet")
     if "grid" not in runs.columns:

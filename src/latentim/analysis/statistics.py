@@ -186,8 +186,10 @@ def kruskal_wallis(groups: Sequence[Sequence[float] | np.ndarray]) -> KruskalRes
     if len(clean) < 2:
         return KruskalResult(float("nan"), float("nan"), max(len(clean) - 1, 0))
     try:
-        res = stats.kruskal(*clean)
-    except ValueError:  # all values identical
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # all values identical: scipy warns, gives NaN
+            res = stats.kruskal(*clean)
+    except ValueError:  # older scipy raises on all-identical values
         return KruskalResult(float("nan"), float("nan"), len(clean) - 1)
     return KruskalResult(float(res.statistic), float(res.pvalue), len(clean) - 1)
 
