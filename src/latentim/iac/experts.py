@@ -80,7 +80,7 @@ class KNNExpert:
 def knn_online_errors(
     xs: FloatArray,
     y: FloatArray,
-    rank: IntArray | NDArray[np.int64],
+    rank: NDArray[np.integer],
     sides: NDArray[np.integer] | NDArray[np.bool_],
     k: int,
     max_columns: int = 64,
@@ -93,61 +93,60 @@ def knn_online_errors(
     the exemplars of its own child that come before it in ``rank`` order: the error
     it made before it was added, as if the child's expert had been trained one
     exemplar at a time (5.2.2). The first exemplar of a child has no prediction: NaN.
+    ``rank`` is ``[n]`` (one order for every partition) or ``[n_partitions, n]``.
 
-    Only the ``max_columns`` nearest neighbours of each exemplar are scanned; rows
-    that do not find k valid neighbours there fall back to an exact masked search,
-    so the result does not depend on ``max_columns``.
+    Only the ``max_columns`` nearest neighbours of each exemplar are scanned, for all
+    partitions at once; rows that do not find k valid neighbours there fall back to
+    an exact masked search, so the result does not depend on ``max_columns``.
 
     ``xs`` must already be scaled; returns ``[n_partitions, n]``.
     """
     xs = np.asarray(xs, dtype=np.float64)
     n = xs.shape[0]
     sides = np.atleast_2d(np.asarray(sides)).astype(np.int8)
-    rank = np.asarray(rank)
+    ranks = np.broadcast_to(np.asarray(rank), sides.shape)
     out = np.full(sides.shape, np.nan)
     if n < 2:
         return out
-    if d2 is None:
-        d2 = squared_distances(xs, xs)
-    d2 = d2.copy()
+    d2 = squared_distances(xs, xs) if d2 is None else d2.copy()
     np.fill_diagonal(d2, np.inf)
     n_cols = min(max_columns, n - 1)
     if n_cols < n - 1:
         nbr = np.argpartition(d2, n_cols - 1, axis=1)[:, :n_cols]
     else:
-        nbr = np.broadcast_to(np.arange(n), (n, n)).copy()
-        nbr = nbr[~np.eye(n, dtype=bool)].reshape(n, n - 1)
+        nbr = np.broadcast_to(np.arange(n), (n, n))[~np.eye(n, dtype=bool)].reshape(n, n - 1)
     order = np.argsort(np.take_along_axis(d2, nbr, axis=1), axis=1, kind="stable")
     nbr = np.take_along_axis(nbr, order, axis=1)
-    earlier = rank[nbr] < rank[:, None]
-    y_nbr = y[nbr]  # [n, n_cols, dy]
-    earlier_full = rank[None, :] < rank[:, None]
-    for c, side in enumerate(sides):
-        valid = earlier & (side[nbr] == side[:, None])
-        counts = np.cumsum(valid, axis=1, dtype=np.int32)
-        take = valid & (counts <= k)
-        ok = counts[:, -1] >= k
-        pred = np.einsum("np,npd->nd", take[ok], y_nbr[ok]) / k
-        out[c, ok] = prediction_error(y[ok], pred)
-        rows = np.flatnonzero(~ok)
-        if rows.size:
-            out[c, rows] = _exact_online_errors(d2, y, side, earlier_full, rows, k)
+    # valid[c, i, p]: the p-th nearest neighbour of i is in i's child and came before i.
+    valid = (ranks[:, nbr] < ranks[:, :, None]) & (sides[:, nbr] == sides[:, :, None])
+    counts = np.cumsum(valid, axis=2, dtype=np.int32)
+    ok = counts[:, :, -1] >= k
+    take = (valid & (counts <= k)).astype(np.float64)
+    # pred[c, i] = mean outcome of the k selected neighbours: a batched matmul over i.
+    pred = np.matmul(take.transpose(1, 0, 2), y[nbr]).transpose(1, 0, 2) / k
+    out[ok] = prediction_error(np.broadcast_to(y, pred.shape)[ok], pred[ok])
+    part, rows = np.nonzero(~ok)
+    if rows.size:
+        out[part, rows] = _exact_online_errors(d2, y, sides, ranks, part, rows, k)
     return out
 
 
 def _exact_online_errors(
     d2: FloatArray,
     y: FloatArray,
-    side: NDArray[np.int8],
-    earlier_full: NDArray[np.bool_],
+    sides: NDArray[np.int8],
+    ranks: NDArray[np.integer],
+    part: IntArray,
     rows: IntArray,
     k: int,
 ) -> FloatArray:
-    mask = earlier_full[rows] & (side[None, :] == side[rows, None])
+    """Online errors of the (partition, exemplar) pairs ``(part, rows)`` by a full masked scan."""
+    mask = (ranks[part] < ranks[part, rows][:, None]) & (sides[part] == sides[part, rows][:, None])
     dist = np.where(mask, d2[rows], np.inf)
     kk = min(k, dist.shape[1])
-    idx = np.argpartition(dist, kk - 1, axis=1)[:, :kk] if kk < dist.shape[1] else None
-    if idx is None:
+    if kk < dist.shape[1]:
+        idx = np.argpartition(dist, kk - 1, axis=1)[:, :kk]
+    else:
         idx = np.broadcast_to(np.arange(dist.shape[1]), (rows.size, kk))
     finite = np.isfinite(np.take_along_axis(dist, idx, axis=1))
     n_found = finite.sum(axis=1)

@@ -18,7 +18,7 @@ from typing import Literal, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from latentim.iac.experts import knn_online_errors, squared_distances
+from latentim.iac.experts import knn_online_errors
 
 FloatArray = NDArray[np.float64]
 
@@ -149,36 +149,30 @@ class PotentialErrorSplit:
 
     def find_split(self, x: FloatArray, y: FloatArray, order: NDArray[np.integer]) -> Split | None:
         xs = x * self.scale if self.scale is not None else x
-        d2 = squared_distances(xs, xs)
         time_rank = np.argsort(np.argsort(order, kind="stable"), kind="stable")
-        best: Split | None = None
-        best_errors: FloatArray | None = None
+        dims, values, lefts, ranks = [], [], [], []
         for dim in range(x.shape[1]):
             cuts = candidate_cuts(x[:, dim], self.n_cut_values, self.placement)
-            if cuts.size == 0:
-                continue
-            left = x[None, :, dim] < cuts[:, None]
-            if self.online_order == "time":
-                rank = time_rank
-            else:
-                # Ties along the dimension keep collection order.
-                rank = np.argsort(np.lexsort((time_rank, x[:, dim])), kind="stable")
-            errors = knn_online_errors(
-                xs, y, rank, ~left, self.k, max_columns=self.max_columns, d2=d2
-            )
-            scores = potential_errors(errors, left, self.aggregate)
-            i = int(np.argmin(scores))
-            if best is None or scores[i] < best.score:
-                best = Split(dim=dim, value=float(cuts[i]), score=float(scores[i]))
-                best_errors = errors[i]
-        if best is None or best_errors is None:
-            return best
-        go_left = x[:, best.dim] < best.value
+            dims += [dim] * cuts.size
+            values += cuts.tolist()
+            lefts.append(x[None, :, dim] < cuts[:, None])
+            if self.online_order == "sorted":
+                # along the cut dimension; ties keep collection order
+                along = np.argsort(np.lexsort((time_rank, x[:, dim])), kind="stable")
+                ranks.append(np.broadcast_to(along, (cuts.size, x.shape[0])))
+        if not dims:
+            return None
+        left = np.concatenate(lefts)
+        rank = np.concatenate(ranks) if ranks else time_rank
+        errors = knn_online_errors(xs, y, rank, ~left, self.k, max_columns=self.max_columns)
+        scores = potential_errors(errors, left, self.aggregate)
+        best = int(np.argmin(scores))  # first minimum: lowest dimension, then lowest cut
+        go_left = left[best]
         by_time = np.argsort(order, kind="stable")
         return Split(
-            dim=best.dim,
-            value=best.value,
-            score=best.score,
-            left_errors=best_errors[by_time[go_left[by_time]]],
-            right_errors=best_errors[by_time[~go_left[by_time]]],
+            dim=dims[best],
+            value=float(values[best]),
+            score=float(scores[best]),
+            left_errors=errors[best][by_time[go_left[by_time]]],
+            right_errors=errors[best][by_time[~go_left[by_time]]],
         )
