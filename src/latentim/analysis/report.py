@@ -43,7 +43,7 @@ from latentim.analysis.records import (
     with_run_info,
 )
 from latentim.analysis.smoothing import SmoothingMode
-from latentim.analysis.statistics import one_way_anova
+from latentim.analysis.statistics import kruskal_wallis, one_way_anova
 from latentim.config.base import StrictModel
 from latentim.errors import DataError
 
@@ -584,6 +584,18 @@ def _strategies(rep: Report, exp: Experiment, wmse: pd.DataFrame, s: ReportSetti
                 )
             )
     means_df = pd.DataFrame(means_rows)
+    # "in the first step of the exploration performances are not significantly different"
+    first = w[w["step"] == w["step"].min()]
+    kw0 = kruskal_wallis([g["wmse"].to_numpy() for _, g in first.groupby("strategy")])
+    rep.claims.append(
+        Claim(
+            "Sec. 8.4.3",
+            "At the first step the strategies do not differ (weighted MSE, Kruskal-Wallis)",
+            "not significant",
+            f"H({kw0.df}) = {kw0.h:.2f}, p = {fmt_p(kw0.p)}",
+            _verdict(bool(not kw0.p < 0.05)),
+        )
+    )
 
     def body(png: dict[str, bytes]) -> str:
         view = tests.assign(a=tests["a"].str.upper(), b=tests["b"].str.upper())
