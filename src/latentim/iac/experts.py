@@ -125,33 +125,35 @@ def knn_online_errors(
     # pred[c, i] = mean outcome of the k selected neighbours: a batched matmul over i.
     pred = np.matmul(take.transpose(1, 0, 2), y[nbr]).transpose(1, 0, 2) / k
     out[ok] = prediction_error(np.broadcast_to(y, pred.shape)[ok], pred[ok])
-    part, rows = np.nonzero(~ok)
-    if rows.size:
-        out[part, rows] = _exact_online_errors(d2, y, sides, ranks, part, rows, k)
+    # Exact fallback, child by child: a row only needs the columns of its own child.
+    for c in np.flatnonzero(~ok.all(axis=1)):
+        for side in (0, 1):
+            rows = np.flatnonzero(~ok[c] & (sides[c] == side))
+            if rows.size:
+                cols = np.flatnonzero(sides[c] == side)
+                out[c, rows] = _exact_online_errors(d2, y, ranks[c], rows, cols, k)
     return out
 
 
 def _exact_online_errors(
     d2: FloatArray,
     y: FloatArray,
-    sides: NDArray[np.int8],
-    ranks: NDArray[np.integer],
-    part: IntArray,
+    rank: NDArray[np.integer],
     rows: IntArray,
+    cols: IntArray,
     k: int,
 ) -> FloatArray:
-    """Online errors of the (partition, exemplar) pairs ``(part, rows)`` by a full masked scan."""
-    mask = (ranks[part] < ranks[part, rows][:, None]) & (sides[part] == sides[part, rows][:, None])
-    dist = np.where(mask, d2[rows], np.inf)
-    kk = min(k, dist.shape[1])
-    if kk < dist.shape[1]:
+    """Online errors of exemplars ``rows`` against the earlier ones among ``cols`` (full scan)."""
+    dist = np.where(rank[cols][None, :] < rank[rows][:, None], d2[np.ix_(rows, cols)], np.inf)
+    kk = min(k, cols.size)
+    if kk < cols.size:
         idx = np.argpartition(dist, kk - 1, axis=1)[:, :kk]
     else:
-        idx = np.broadcast_to(np.arange(dist.shape[1]), (rows.size, kk))
+        idx = np.broadcast_to(np.arange(cols.size), (rows.size, kk))
     finite = np.isfinite(np.take_along_axis(dist, idx, axis=1))
     n_found = finite.sum(axis=1)
     with np.errstate(invalid="ignore", divide="ignore"):
-        pred = np.einsum("rk,rkd->rd", finite, y[idx]) / n_found[:, None]
+        pred = np.einsum("rk,rkd->rd", finite, y[cols][idx]) / n_found[:, None]
     err = prediction_error(y[rows], pred)
     err[n_found == 0] = np.nan
     return err
