@@ -4,7 +4,12 @@
 seed: 0
 
 iac:
-  {}
+  # the thesis's world and IAC parameters; fewer seeds, iterations and test exemplars
+  n_seeds: 4
+  n_iterations: 3000
+  training_sizes: [1000, 2000, 3000]
+  n_test_sets: 3
+  test_set_size: 1000
 
 tabletop:
   # the same world as the thesis; 3 objects x 3 apertures x 32 = 288 interactions
@@ -14,7 +19,15 @@ tabletop:
     n_jobs: 2
 
 representation:
-  {}
+  # 288 interactions: more passes over fewer images, half of them for the VAE
+  autoencoder:
+    epochs: 15
+    batch_size: 32
+  vae:
+    train_fraction: 0.5
+    epochs: 100
+  regions:
+    elbow_max: 12
 
 exploration:
   {}
