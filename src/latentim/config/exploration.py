@@ -1,12 +1,107 @@
 """Sections 6.5, 6.6, 8.4.3: forward models, bootstrapping, learning progress, strategies, probes.
 
 Defaults are the thesis's values (configs/thesis.yaml); configs/demo.yaml shrinks them.
+Values the thesis does not give (batch size, Adam constants, initialisation, what happens
+with a short error history or an exhausted region) are documented in docs/exploration.md.
 """
 
 from __future__ import annotations
 
+from typing import Literal
+
+from pydantic import Field, model_validator
+
 from latentim.config.base import StrictModel
+
+Method = Literal["latent", "effect", "state", "action", "random"]
+
+
+class GridSpec(StrictModel):
+    """A named experiment grid: every combination of its lists, `runs` repetitions each."""
+
+    methods: list[Method] = Field(default_factory=lambda: list[Method](["latent"]), min_length=1)
+    # Any registered strategy name (latentim.exploration.strategies.register_strategy).
+    strategies: list[str] = Field(default_factory=lambda: ["ime"], min_length=1)
+    epsilons: list[float] | None = Field(None, description="None: exploration.epsilon")
+    region_counts: list[int] | None = Field(None, description="None: exploration.n_regions")
+    runs: int = Field(30, ge=1)
+
+    @model_validator(mode="after")
+    def _check_lists(self) -> GridSpec:
+        for eps in self.epsilons or []:
+            if not 0.0 <= eps <= 1.0:
+                raise ValueError(f"epsilons: {eps} is outside [0, 1]")
+        for k in self.region_counts or []:
+            if k < 1:
+                raise ValueError(f"region_counts: {k} must be >= 1")
+        return self
+
+
+def _thesis_grids() -> dict[str, GridSpec]:
+    three: list[Method] = ["latent", "effect", "random"]
+    return {
+        # Fig. 8.2 / 8.3 / 8.4: five region formers, 40 runs each.
+        "fig8_2": GridSpec(methods=["latent", "effect", "state", "action", "random"], runs=40),
+        # Table 8.1 and Fig. 8.5: epsilon.
+        "table8_1": GridSpec(methods=three, epsilons=[0.0, 0.5, 0.7, 1.0], runs=30),
+        # Table 8.2: number of regions.
+        "table8_2": GridSpec(methods=three, region_counts=[2, 3, 4, 5, 6, 7], runs=30),
+        # Section 8.4.3: exploration strategies in the latent space.
+        "strategies": GridSpec(methods=["latent"], strategies=["ime", "fc", "sgs"], runs=30),
+    }
 
 
 class ExplorationConfig(StrictModel):
     """Forward models, bootstrapping, learning progress, strategies and probes."""
+
+    # Forward model (6.5): 13 -> hidden (ReLU) -> 5, MSE, Adam.
+    hidden_units: int = Field(512, ge=1, description="hidden layer of every forward model")
+    epochs: int = Field(5, ge=1, description="epochs on all the FM's data at each step (6.5)")
+    batch_size: int = Field(32, ge=1, description="FM minibatch size (thesis silent; Keras's)")
+    learning_rate: float = Field(1e-3, gt=0, description="Adam lr (thesis silent; Keras's)")
+    adam_beta1: float = Field(0.9, ge=0, lt=1)
+    adam_beta2: float = Field(0.999, ge=0, lt=1)
+    adam_eps: float = Field(1e-7, gt=0, description="Keras's default epsilon")
+
+    # Bootstrapping (6.6) and the exploration loop (6.6, 8).
+    K: int = Field(128, ge=1, description="bootstrap samples per forward model")
+    kappa: int = Field(16, ge=1, description="samples per bootstrap batch / exploration step")
+    theta: int = Field(16, ge=1, description="LP window (Eq. 6.1-6.2)")
+    epsilon: float = Field(0.3, ge=0.0, le=1.0, description="IME epsilon-greedy")
+    steps: int = Field(400, ge=1, description="exploration steps per run")
+    n_regions: int = Field(5, ge=1, description="regions per run unless a grid says otherwise")
+    probe_every: int = Field(10, ge=1, description="probe all regions every this many steps")
+
+    # Choices where the thesis is silent (docs/exploration.md).
+    lp_short_history: Literal["truncate", "unexplored_first"] = Field(
+        "truncate",
+        description="fewer than 2*theta+1 errors: truncate the windows at the first record, "
+        "or leave LP undefined (NaN), which the greedy choice treats as +inf",
+    )
+    exhausted_sampling: Literal["recycle", "duplicate"] = Field(
+        "recycle",
+        description="a region whose points are all taken starts a new random pass; "
+        "recycle: the training set stays the distinct points; duplicate: repeats are appended",
+    )
+    tie_break: Literal["random", "lowest"] = Field("random", description="ties of the LP argmax")
+    sgs_region: int | None = Field(
+        None, ge=0, description="the region SGS explores; None: drawn per run from its seed"
+    )
+
+    # Engine.
+    shard_runs: int = Field(50, ge=1, description="runs per lockstep shard (the unit of resume)")
+    engine_chunk: int = Field(
+        64, ge=0, description="models per batched matmul (fits L2; 0: all active at once)"
+    )
+    torch_threads: int = Field(1, ge=1, description="torch threads per process")
+
+    grids: dict[str, GridSpec] = Field(default_factory=_thesis_grids)
+
+    @model_validator(mode="after")
+    def _check_bootstrap(self) -> ExplorationConfig:
+        if self.K % self.kappa != 0:
+            raise ValueError(
+                f"K = {self.K} is not a multiple of kappa = {self.kappa}: bootstrapping records "
+                "K/kappa errors per forward model; choose K = n * kappa"
+            )
+        return self

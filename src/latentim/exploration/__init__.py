@@ -1,0 +1,41 @@
+"""Active exploration (Sections 6.5, 6.6, 8): per-region forward models, learning progress,
+selection strategies, a plain one-run reference loop and the lockstep engine.
+
+>>> from latentim.exploration import learning_progress
+>>> import numpy as np
+>>> learning_progress(np.array([1.0, 0.5]), theta=16)
+0.25
+"""
+
+from latentim.exploration.engine import LockstepEngine, run_lockstep
+from latentim.exploration.learning_progress import learning_progress, mean_error
+from latentim.exploration.reference import run_reference
+from latentim.exploration.spec import ExplorationData, RunResult, RunSpec, labels_key
+from latentim.exploration.strategies import (
+    EpsilonGreedy,
+    FixedCurriculum,
+    RandomSelection,
+    SelectionStrategy,
+    SingleGoal,
+    make_strategy,
+    register_strategy,
+)
+
+__all__ = [
+    "EpsilonGreedy",
+    "ExplorationData",
+    "FixedCurriculum",
+    "LockstepEngine",
+    "RandomSelection",
+    "RunResult",
+    "RunSpec",
+    "SelectionStrategy",
+    "SingleGoal",
+    "labels_key",
+    "learning_progress",
+    "make_strategy",
+    "mean_error",
+    "register_strategy",
+    "run_lockstep",
+    "run_reference",
+]

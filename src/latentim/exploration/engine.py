@@ -1,0 +1,391 @@
+"""The lockstep engine: many exploration runs advanced together, one step at a time.
+
+Every forward model of every run lives in one row of a flat parameter tensor
+``[models, P]`` (P = 13*h + h + h*5 + 5), with Adam's moments beside it. At each step
+every run picks a region (its strategy, its own stream); the picked models (one per run,
+or every model during bootstrapping) are gathered into contiguous work tensors, sorted by
+how many minibatches they must do, and trained together: minibatch ``j`` of every model
+that still has one is a prefix of the sorted work tensors, so models that finish drop off
+the end and no Python loop runs over runs or models. Forward and backward are written out
+with ``baddbmm``/``bmm`` (no autograd, no input gradient); Adam is applied to the prefix of
+the flat rows in a handful of fused element-wise calls, with per-model bias corrections.
+
+Random numbers come from the same keyed streams as the reference loop (reference.py), so
+a replayed selection sequence reproduces it within float tolerance.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+
+import numpy as np
+import torch
+
+from latentim.config.exploration import ExplorationConfig
+from latentim.exploration.forward_model import init_weights
+from latentim.exploration.learning_progress import learning_progress
+from latentim.exploration.probes import probe_sums, sums_to_metrics
+from latentim.exploration.sampling import RegionSampler, epoch_orders
+from latentim.exploration.spec import (
+    N_EFFECT,
+    PROBE_METRICS,
+    ExplorationData,
+    RunResult,
+    RunSpec,
+    probe_schedule,
+)
+from latentim.exploration.strategies import SelectionStrategy, make_strategy
+from latentim.exploration.streams import stream
+
+PROBE_CACHE_FLOATS = 1 << 20  # hidden activations per probe chunk (4 MB)
+
+
+class LockstepEngine:
+    """Advance ``specs`` (runs of any methods, strategies, epsilons, region counts) together.
+
+    All runs must share K, kappa and steps (they set the lockstep's schedule).
+
+    >>> from latentim.exploration.synthetic import synthetic_data
+    >>> cfg = ExplorationConfig(hidden_units=16, K=32, steps=3, probe_every=3)
+    >>> data = synthetic_data(n=400, n_regions=2, seed=0)
+    >>> specs = [RunSpec(i, "latent", "ime", 0.3, 2, seed=i, K=32, steps=3) for i in range(3)]
+    >>> [r.chosen.shape for r in LockstepEngine(data, specs, cfg).run()]
+    [(5,), (5,), (5,)]
+    """
+
+    def __init__(
+        self, data: ExplorationData, specs: Sequence[RunSpec], config: ExplorationConfig
+    ) -> None:
+        if not specs:
+            raise ValueError("no runs to advance")
+        schedule = {(s.K, s.kappa, s.steps) for s in specs}
+        if len(schedule) != 1:
+            raise ValueError(f"runs in one lockstep batch must share (K, kappa, steps): {schedule}")
+        ids = [s.run_id for s in specs]
+        if len(set(ids)) != len(ids):
+            raise ValueError("run ids in one batch must be unique")
+        self.data, self.specs, self.cfg = data, list(specs), config
+        first = self.specs[0]
+        self.K, self.kappa, self.steps, self.n_boot = (
+            first.K,
+            first.kappa,
+            first.steps,
+            first.n_boot,
+        )
+        self.n_in, self.hidden = data.x.shape[1], config.hidden_units
+        h, n_in = self.hidden, self.n_in
+        # Offsets of w1, b1, w2, b2 inside a model's flat row.
+        self.o_b1 = n_in * h
+        self.o_w2 = self.o_b1 + h
+        self.o_b2 = self.o_w2 + h * N_EFFECT
+        self.n_params = self.o_b2 + N_EFFECT
+
+        points_by_key: dict[str, list[np.ndarray]] = {}
+        for s in self.specs:
+            if s.labels_key not in points_by_key:
+                points_by_key[s.labels_key] = data.region_points(s.labels_key, s.n_regions)
+        self.points_by_key = points_by_key
+        self.n_regions = np.array([s.n_regions for s in self.specs])
+        self.offsets = np.r_[0, np.cumsum(self.n_regions)[:-1]]
+        self.n_models = int(self.n_regions.sum())
+        self.max_regions = int(self.n_regions.max())
+
+        flat = np.stack(
+            [
+                init_weights(s.seed, m, n_in, h, N_EFFECT).flat()
+                for s in self.specs
+                for m in range(s.n_regions)
+            ]
+        )
+        self.params = torch.from_numpy(flat)
+        self.exp_avg = torch.zeros_like(self.params)
+        self.exp_avg_sq = torch.zeros_like(self.params)
+        self.adam_steps = np.zeros(self.n_models, dtype=np.int64)
+        self.samplers = [
+            RegionSampler(p, s.seed, m, config.exhausted_sampling)
+            for s in self.specs
+            for m, p in enumerate(points_by_key[s.labels_key])
+        ]
+        self.model_seed = np.repeat([s.seed for s in self.specs], self.n_regions)
+        self.model_region = np.concatenate([np.arange(k) for k in self.n_regions])
+        self.strategies: list[SelectionStrategy] = [
+            make_strategy(s.strategy, s, config.tie_break) for s in self.specs
+        ]
+        self.x = torch.from_numpy(data.x)
+        self.x1 = torch.cat([self.x, torch.ones(len(data.x), 1)], dim=1)  # x and a bias column
+        self.y = torch.from_numpy(data.y)
+        self._dirty = np.ones(self.n_models, dtype=bool)  # trained since the last probe
+        self._probe_cache = np.full((self.n_models, len(PROBE_METRICS)), np.nan)
+        self.history: list[list[float]] = [[] for _ in range(self.n_models)]
+
+    # ---------------------------------------------------------------- model maths
+    def _views(self, flat: torch.Tensor) -> tuple[torch.Tensor, ...]:
+        """(w1 [n,13,h], b1 [n,1,h], w2 [n,h,5], b2 [n,1,5]) views of flat rows [n, P]."""
+        n, h = flat.shape[0], self.hidden
+        return (
+            flat[:, : self.o_b1].view(n, self.n_in, h),
+            flat[:, self.o_b1 : self.o_w2].view(n, 1, h),
+            flat[:, self.o_w2 : self.o_b2].view(n, h, N_EFFECT),
+            flat[:, self.o_b2 :].view(n, 1, N_EFFECT),
+        )
+
+    def _w1_with_bias(self, flat: torch.Tensor) -> torch.Tensor:
+        """[n, 14, h]: w1 with b1 as its last row (they are adjacent in a flat row)."""
+        return flat[:, : self.o_w2].view(flat.shape[0], self.n_in + 1, self.hidden)
+
+    def _errors(self, models: np.ndarray, samples: np.ndarray) -> np.ndarray:
+        """MSE of each model on its new samples [n_models, kappa] (before it trains)."""
+        w1, b1, w2, b2 = self._views(self.params[torch.from_numpy(models)])
+        idx = torch.from_numpy(samples)
+        x, y = self.x[idx], self.y[idx]
+        with torch.no_grad():
+            pred = torch.baddbmm(b2, torch.baddbmm(b1, x, w1).relu_(), w2)
+        return (pred - y).square().mean(dim=(1, 2)).double().numpy()
+
+    def _train(self, models: np.ndarray, global_step: int) -> None:
+        """Train each model ``epochs`` epochs on its whole training set, all at once."""
+        cfg, bsz = self.cfg, self.cfg.batch_size
+        sets = [self.samplers[m].training_set() for m in models]
+        sizes = np.array([len(s) for s in sets])
+        per_epoch = -(-sizes // bsz)
+        n_batches = cfg.epochs * per_epoch
+        order = np.argsort(-n_batches, kind="stable")
+        models, sizes, per_epoch, n_batches = (
+            models[order],
+            sizes[order],
+            per_epoch[order],
+            n_batches[order],
+        )
+        sets = [sets[i] for i in order]
+        n_units, longest = len(models), int(n_batches[0])
+
+        # [batch j, unit, slot]: global point index and loss weight (2 / (5 * batch count),
+        # 0 on padding), so that minibatch j of the active units is a contiguous prefix.
+        index = np.zeros((n_units, longest * bsz), dtype=np.int64)
+        weight = np.zeros((n_units, longest * bsz), dtype=np.float32)
+        for u in range(n_units):
+            n, nb = int(sizes[u]), int(per_epoch[u])
+            orders = epoch_orders(
+                int(self.model_seed[models[u]]),
+                global_step,
+                int(self.model_region[models[u]]),
+                n,
+                cfg.epochs,
+            )
+            padded = np.zeros((cfg.epochs, nb * bsz), dtype=np.int64)
+            padded[:, :n] = sets[u][orders]
+            index[u, : nb * bsz * cfg.epochs] = padded.ravel()
+            w = np.zeros(nb * bsz, dtype=np.float32)
+            w[:n] = 2.0 / (N_EFFECT * bsz)
+            last = n - (nb - 1) * bsz
+            w[(nb - 1) * bsz : n] = 2.0 / (N_EFFECT * last)
+            weight[u, : nb * bsz * cfg.epochs] = np.tile(w, cfg.epochs)
+        index_t = torch.from_numpy(index.reshape(n_units, longest, bsz).transpose(1, 0, 2).copy())
+        weight_t = torch.from_numpy(
+            weight.reshape(n_units, longest, bsz).transpose(1, 0, 2)[..., None].copy()
+        )
+        active = (n_batches[None, :] > np.arange(longest)[:, None]).sum(axis=1)
+
+        sel = torch.from_numpy(models)
+        params = self.params[sel]
+        exp_avg = self.exp_avg[sel]
+        exp_avg_sq = self.exp_avg_sq[sel]
+        grads = torch.empty_like(params)
+        steps = torch.from_numpy(self.adam_steps[models].astype(np.float32))
+        # Row views for the fused Adam kernel: each model keeps its own step count.
+        rows = [list(t.unbind(0)) for t in (params, grads, exp_avg, exp_avg_sq, steps)]
+        _, _, w2, b2 = self._views(params)
+        w1b = self._w1_with_bias(params)
+        g_w1b = self._w1_with_bias(grads)
+        _, _, g_w2, g_b2 = self._views(grads)
+        chunk = self.cfg.engine_chunk or n_units
+        hidden_buf = torch.empty(min(chunk, n_units), bsz, self.hidden)
+        d_hidden_buf = torch.empty_like(hidden_buf)
+        out_buf = torch.empty(min(chunk, n_units), bsz, N_EFFECT)
+        x_buf = torch.empty(min(chunk, n_units) * bsz, self.n_in + 1)
+        y_buf = torch.empty(min(chunk, n_units) * bsz, N_EFFECT)
+        x_all, y_all = self.x1, self.y
+        threshold_backward = torch.ops.aten.threshold_backward.grad_input
+        for j in range(longest):
+            active_j = int(active[j])
+            for c0 in range(0, active_j, chunk):
+                c1 = min(active_j, c0 + chunk)
+                a = c1 - c0
+                idx = index_t[j, c0:c1].reshape(-1)
+                x = torch.index_select(x_all, 0, idx, out=x_buf[: a * bsz]).view(a, bsz, -1)
+                y = torch.index_select(y_all, 0, idx, out=y_buf[: a * bsz]).view(a, bsz, -1)
+                # Forward: bias of layer 1 folded in by the column of ones of x.
+                hidden = torch.bmm(x, w1b[c0:c1], out=hidden_buf[:a]).relu_()
+                d_out = torch.baddbmm(b2[c0:c1], hidden, w2[c0:c1], out=out_buf[:a])
+                d_out.sub_(y).mul_(weight_t[j, c0:c1])  # d(batch MSE)/d(output)
+                # Backward, no input gradient.
+                torch.bmm(hidden.transpose(1, 2), d_out, out=g_w2[c0:c1])
+                torch.sum(d_out, dim=1, keepdim=True, out=g_b2[c0:c1])
+                d_hidden = torch.bmm(d_out, w2[c0:c1].transpose(1, 2), out=d_hidden_buf[:a])
+                threshold_backward(d_hidden, hidden, 0.0, grad_input=d_hidden)
+                torch.bmm(x.transpose(1, 2), d_hidden, out=g_w1b[c0:c1])
+            steps[:active_j].add_(1.0)
+            torch._fused_adam_(
+                rows[0][:active_j],
+                rows[1][:active_j],
+                rows[2][:active_j],
+                rows[3][:active_j],
+                [],
+                rows[4][:active_j],
+                lr=cfg.learning_rate,
+                beta1=cfg.adam_beta1,
+                beta2=cfg.adam_beta2,
+                weight_decay=0.0,
+                eps=cfg.adam_eps,
+                amsgrad=False,
+                maximize=False,
+            )
+        self.params[sel] = params
+        self.exp_avg[sel] = exp_avg
+        self.exp_avg_sq[sel] = exp_avg_sq
+        self.adam_steps[models] += n_batches
+        self._dirty[models] = True
+
+    def _probe(self) -> np.ndarray:
+        """[runs, max_regions, 5] metrics of every model on every point of its region.
+
+        Models not trained since the last probe keep their cached metrics (same weights,
+        same numbers), so an SGS run only pays for the one model it trains.
+        """
+        e_min = torch.from_numpy(self.data.effect_min)
+        e_span = torch.from_numpy(self.data.effect_max - self.data.effect_min)
+        keys = np.array([s.labels_key for s in self.specs])
+        h = self.hidden
+        for key, points in self.points_by_key.items():
+            runs_with_key = np.flatnonzero(keys == key)
+            for m, pts in enumerate(points):
+                model_ids = self.offsets[runs_with_key] + m
+                model_ids = model_ids[self._dirty[model_ids]]
+                if len(model_ids) == 0:
+                    continue
+                g = len(model_ids)
+                w1, b1, w2, b2 = self._views(self.params[torch.from_numpy(model_ids)])
+                # One wide matmul for the hidden layer of all g models: [n, 13] @ [13, g*h],
+                # in chunks of points small enough for the hidden activations to stay in cache.
+                w1_cat = w1.permute(1, 0, 2).reshape(self.n_in, g * h)
+                b1_cat = b1.reshape(1, g * h)
+                chunk = max(32, PROBE_CACHE_FLOATS // (g * h))
+                sums = torch.zeros(g, len(PROBE_METRICS), dtype=torch.float64)
+                for start in range(0, len(pts), chunk):
+                    idx = torch.from_numpy(pts[start : start + chunk])
+                    hidden = torch.addmm(b1_cat, self.x[idx], w1_cat).relu_()
+                    hidden_g = hidden.view(len(idx), g, h).transpose(0, 1)
+                    pred = torch.baddbmm(b2, hidden_g, w2)  # [g, n, 5]
+                    sums += probe_sums(pred.double(), self.y[idx].double(), e_min, e_span)
+                self._probe_cache[model_ids] = sums_to_metrics(sums, len(pts)).numpy()
+        self._dirty[:] = False
+        out = np.full((len(self.specs), self.max_regions, len(PROBE_METRICS)), np.nan)
+        run_of_model = np.repeat(np.arange(len(self.specs)), self.n_regions)
+        out[run_of_model, self.model_region] = self._probe_cache
+        return out
+
+    # ---------------------------------------------------------------- the loop
+    def _record_errors(self, models: np.ndarray, global_step: int) -> np.ndarray:
+        samples = np.stack([self.samplers[m].draw(self.kappa) for m in models])
+        errs = self._errors(models, samples)
+        for m, e in zip(models, errs, strict=True):
+            self.history[m].append(float(e))
+        return errs
+
+    def _lp(self, model: int, theta: int) -> float:
+        return learning_progress(np.array(self.history[model]), theta, self.cfg.lp_short_history)
+
+    def run(
+        self,
+        replay: dict[int, Sequence[int]] | None = None,
+        on_step: Callable[[int], None] | None = None,
+    ) -> list[RunResult]:
+        """Bootstrapping, ``steps`` exploration steps and probes for every run.
+
+        ``replay`` maps run ids to selection sequences to follow instead of the strategy;
+        ``on_step(global_step)`` is called after each bootstrap round and step (progress).
+        """
+        n_runs, n_global, kmax = len(self.specs), self.n_boot + self.steps, self.max_regions
+        run_of_model = np.repeat(np.arange(n_runs), self.n_regions)
+        chosen = np.full((n_runs, n_global), -1, dtype=np.int64)
+        errors = np.full((n_runs, n_global, kmax), np.nan)
+        lp_rec = np.full((n_runs, n_global, kmax), np.nan)
+        n_train = np.zeros((n_runs, n_global, kmax), dtype=np.int64)
+        probe_steps = probe_schedule(self.steps, self.cfg.probe_every)
+        probes = np.full((n_runs, len(probe_steps), kmax, len(PROBE_METRICS)), np.nan)
+        lp_now = np.full((n_runs, kmax), np.nan)
+        all_models = np.arange(self.n_models)
+
+        def snapshot_n_train(g: int) -> None:
+            sizes = np.array([s.n_train for s in self.samplers])
+            n_train[run_of_model, g, self.model_region] = sizes
+
+        for b in range(self.n_boot):
+            errs = self._record_errors(all_models, b)
+            errors[run_of_model, b, self.model_region] = errs
+            self._train(all_models, b)
+            snapshot_n_train(b)
+            if on_step is not None:
+                on_step(b)
+        for model in all_models:
+            r = run_of_model[model]
+            lp_now[r, self.model_region[model]] = self._lp(int(model), self.specs[r].theta)
+
+        next_probe = 0
+        for s in range(self.steps + 1):
+            if next_probe < len(probe_steps) and probe_steps[next_probe] == s:
+                probes[:, next_probe] = self._probe()
+                next_probe += 1
+            if s == self.steps:
+                break
+            g = self.n_boot + s
+            lp_rec[:, g] = lp_now
+            picks = np.empty(n_runs, dtype=np.int64)
+            for r, spec in enumerate(self.specs):
+                if replay is not None and spec.run_id in replay:
+                    picks[r] = int(replay[spec.run_id][s])
+                else:
+                    lp = lp_now[r, : spec.n_regions].copy()
+                    picks[r] = self.strategies[r].select(s, lp, stream(spec.seed, "select", g))
+            chosen[:, g] = picks
+            models = self.offsets + picks
+            errors[np.arange(n_runs), g, picks] = self._record_errors(models, g)
+            self._train(models, g)
+            snapshot_n_train(g)
+            for r, model in enumerate(models):
+                lp_now[r, picks[r]] = self._lp(int(model), self.specs[r].theta)
+            if on_step is not None:
+                on_step(g)
+
+        results = []
+        for r, spec in enumerate(self.specs):
+            k = spec.n_regions
+            first = self.offsets[r]
+            results.append(
+                RunResult(
+                    spec=spec,
+                    chosen=chosen[r],
+                    errors=errors[r, :, :k],
+                    lp=lp_rec[r, :, :k],
+                    n_train=n_train[r, :, :k],
+                    probe_steps=probe_steps,
+                    probes=probes[r, :, :k],
+                    n_points=np.array([len(p) for p in self.points_by_key[spec.labels_key]]),
+                    exhausted=np.array([self.samplers[first + m].exhausted for m in range(k)]),
+                )
+            )
+        return results
+
+    def weights(self, run_index: int, region: int) -> np.ndarray:
+        """Flat weights (w1, b1, w2, b2 in Keras layout) of one model, for comparisons."""
+        return self.params[self.offsets[run_index] + region].numpy().copy()
+
+
+def run_lockstep(
+    data: ExplorationData,
+    specs: Sequence[RunSpec],
+    config: ExplorationConfig,
+    replay: dict[int, Sequence[int]] | None = None,
+) -> list[RunResult]:
+    """Run ``specs`` together; results in the order of ``specs``."""
+    return LockstepEngine(data, specs, config).run(replay)

@@ -1,0 +1,69 @@
+"""Reading ``exploration_inputs.npz`` (the edge): validated, with one-line errors."""
+
+from __future__ import annotations
+
+import hashlib
+import zipfile
+from pathlib import Path
+
+import numpy as np
+
+from latentim.errors import DataError
+from latentim.exploration.spec import ExplorationData
+
+INPUTS_NAME = "exploration_inputs.npz"
+REQUIRED = ("state", "action", "effect", "effect_min", "effect_max")
+
+
+def inputs_file(path: Path) -> Path:
+    """``MODELS`` folder or the npz itself -> the npz path (DataError if missing)."""
+    path = Path(path)
+    file = path / INPUTS_NAME if path.is_dir() else path
+    if not file.is_file():
+        raise DataError(
+            f"{file}: exploration inputs not found; run `latentim fit --out {path}` first"
+        )
+    return file
+
+
+def file_sha256(path: Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def load_inputs(path: Path) -> ExplorationData:
+    """Load and check the arrays; labels stay keyed ``labels_<method>_k<K>``."""
+    file = inputs_file(path)
+    try:
+        with np.load(file, allow_pickle=False) as npz:
+            arrays = {k: npz[k] for k in npz.files}
+    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as err:
+        raise DataError(
+            f"{file}: cannot be read ({err.__class__.__name__}: {err}); "
+            "refit the models to rewrite it"
+        ) from None
+    missing = [k for k in REQUIRED if k not in arrays]
+    if missing:
+        raise DataError(f"{file}: missing array(s) {', '.join(missing)}")
+    state, action = arrays["state"], arrays["action"]
+    if state.ndim != 2 or state.shape[1] != 8 or action.shape != (len(state), 5):
+        raise DataError(
+            f"{file}: state {state.shape} / action {action.shape} must be [N, 8] / [N, 5]"
+        )
+    labels = {k: v for k, v in arrays.items() if k.startswith("labels_")}
+    for key, lab in labels.items():
+        if lab.shape != (len(state),):
+            raise DataError(f"{file}: {key} has shape {lab.shape}, expected [{len(state)}]")
+    try:
+        return ExplorationData(
+            x=np.concatenate([state, action], axis=1),
+            y=arrays["effect"],
+            effect_min=arrays["effect_min"],
+            effect_max=arrays["effect_max"],
+            labels=labels,
+        )
+    except DataError as err:
+        raise DataError(f"{file}: {err}") from None

@@ -1,0 +1,107 @@
+"""Experiment records (the edge): RunResults -> the Parquet tables of the shared contract.
+
+``runs.parquet`` one row per run, ``steps.parquet`` one row per (run, step, region),
+``probes.parquet`` one row per (run, probe step, region). Shards are written to
+``EXP/shards/shard_XXXX/`` and concatenated at the end.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from latentim.exploration.spec import PROBE_METRICS, RunResult
+
+RUN_COLUMNS = [
+    "run_id", "grid", "method", "strategy", "epsilon", "n_regions", "seed", "sgs_region",
+    "theta", "K", "kappa", "steps",
+]  # fmt: skip
+STEP_COLUMNS = ["run_id", "step", "phase", "region", "chosen", "error", "lp", "n_train"]
+PROBE_COLUMNS = ["run_id", "step", "region", "n_points", *PROBE_METRICS]
+
+
+def runs_frame(results: Sequence[RunResult]) -> pd.DataFrame:
+    rows = []
+    for r in results:
+        row = {k: v for k, v in asdict(r.spec).items() if k in RUN_COLUMNS}
+        row["n_exhausted_regions"] = int(r.exhausted.sum())
+        row["min_region_points"] = int(r.n_points.min())
+        rows.append(row)
+    frame = pd.DataFrame(rows, columns=[*RUN_COLUMNS, "n_exhausted_regions", "min_region_points"])
+    return frame.astype({"run_id": "int64", "seed": "int64", "epsilon": "float64"})
+
+
+def steps_frame(results: Sequence[RunResult]) -> pd.DataFrame:
+    parts = []
+    for r in results:
+        n_global, k = r.errors.shape
+        n_boot = r.spec.n_boot
+        step = np.arange(n_global) - n_boot
+        chosen = np.zeros((n_global, k), dtype=bool)
+        chosen[:n_boot] = True
+        rows = np.arange(n_boot, n_global)
+        chosen[rows, r.chosen[n_boot:]] = True
+        parts.append(
+            pd.DataFrame(
+                {
+                    "run_id": np.full(n_global * k, r.spec.run_id, dtype=np.int64),
+                    "step": np.repeat(step, k).astype(np.int64),
+                    "phase": np.repeat(np.where(step < 0, "bootstrap", "explore"), k),
+                    "region": np.tile(np.arange(k), n_global).astype(np.int64),
+                    "chosen": chosen.ravel(),
+                    "error": r.errors.ravel(),
+                    "lp": r.lp.ravel(),
+                    "n_train": r.n_train.ravel().astype(np.int64),
+                }
+            )
+        )
+    frame = pd.concat(parts, ignore_index=True) if parts else pd.DataFrame(columns=STEP_COLUMNS)
+    frame["phase"] = frame["phase"].astype("category")
+    return frame
+
+
+def probes_frame(results: Sequence[RunResult]) -> pd.DataFrame:
+    parts = []
+    for r in results:
+        n_probe, k, _ = r.probes.shape
+        data = {
+            "run_id": np.full(n_probe * k, r.spec.run_id, dtype=np.int64),
+            "step": np.repeat(r.probe_steps, k).astype(np.int64),
+            "region": np.tile(np.arange(k), n_probe).astype(np.int64),
+            "n_points": np.tile(r.n_points, n_probe).astype(np.int64),
+        }
+        for i, name in enumerate(PROBE_METRICS):
+            data[name] = r.probes[:, :, i].ravel()
+        parts.append(pd.DataFrame(data))
+    return pd.concat(parts, ignore_index=True) if parts else pd.DataFrame(columns=PROBE_COLUMNS)
+
+
+def write_shard(results: Sequence[RunResult], folder: Path) -> None:
+    """Write one shard's three tables; the ``done`` marker is written last, atomically."""
+    folder.mkdir(parents=True, exist_ok=True)
+    runs_frame(results).to_parquet(folder / "runs.parquet", index=False)
+    steps_frame(results).to_parquet(folder / "steps.parquet", index=False)
+    probes_frame(results).to_parquet(folder / "probes.parquet", index=False)
+    tmp = folder / "done.tmp"
+    tmp.write_text(",".join(str(r.spec.run_id) for r in results) + "\n")
+    tmp.replace(folder / "done")
+
+
+def shard_done(folder: Path) -> bool:
+    return (folder / "done").is_file()
+
+
+def merge_shards(shard_folders: Sequence[Path], out_dir: Path) -> None:
+    """Concatenate the shards' tables into ``out_dir/{runs,steps,probes}.parquet``."""
+    for name in ("runs", "steps", "probes"):
+        frames = [pd.read_parquet(f / f"{name}.parquet") for f in shard_folders]
+        frame = pd.concat(frames, ignore_index=True).sort_values(
+            ["run_id", "step", "region"] if name != "runs" else ["run_id"], kind="stable"
+        )
+        tmp = out_dir / f"{name}.parquet.tmp"
+        frame.to_parquet(tmp, index=False)
+        tmp.replace(out_dir / f"{name}.parquet")

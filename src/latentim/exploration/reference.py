@@ -1,0 +1,139 @@
+"""The plain reference: one run, one ``nn.Module`` per region, read top to bottom.
+
+The lockstep engine (engine.py) is held to this loop: given the same run seed (and, with
+``replay``, the same selection sequence) both produce the same errors, LPs and weights
+within float tolerance, because every random draw comes from the same keyed stream.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import torch
+
+from latentim.config.exploration import ExplorationConfig
+from latentim.exploration.forward_model import TorchForwardModel, init_weights
+from latentim.exploration.learning_progress import learning_progress
+from latentim.exploration.probes import probe_sums, sums_to_metrics
+from latentim.exploration.sampling import RegionSampler, epoch_orders
+from latentim.exploration.spec import (
+    N_EFFECT,
+    PROBE_METRICS,
+    ExplorationData,
+    RunResult,
+    RunSpec,
+    probe_schedule,
+)
+from latentim.exploration.strategies import make_strategy
+from latentim.exploration.streams import stream
+
+
+def run_reference(
+    data: ExplorationData,
+    spec: RunSpec,
+    config: ExplorationConfig,
+    replay: Sequence[int] | None = None,
+) -> RunResult:
+    """Run one exploration (bootstrapping, ``spec.steps`` steps, probes).
+
+    ``replay``: a selection sequence to follow instead of the strategy's choices.
+
+    >>> from latentim.exploration.synthetic import synthetic_data
+    >>> from latentim.config.exploration import ExplorationConfig
+    >>> cfg = ExplorationConfig(hidden_units=16, K=32, steps=3, probe_every=3)
+    >>> data = synthetic_data(n=400, n_regions=2, seed=0)
+    >>> spec = RunSpec(0, "latent", "ime", 0.3, 2, seed=1, K=32, steps=3)
+    >>> run_reference(data, spec, cfg).probes.shape
+    (2, 2, 5)
+    """
+    n_regions, n_boot = spec.n_regions, spec.n_boot
+    n_global = n_boot + spec.steps
+    region_points = data.region_points(spec.labels_key, n_regions)
+    samplers = [
+        RegionSampler(p, spec.seed, m, config.exhausted_sampling)
+        for m, p in enumerate(region_points)
+    ]
+    models = [
+        TorchForwardModel(
+            init_weights(spec.seed, m, data.x.shape[1], config.hidden_units, N_EFFECT),
+            lr=config.learning_rate,
+            betas=(config.adam_beta1, config.adam_beta2),
+            eps=config.adam_eps,
+            batch_size=config.batch_size,
+        )
+        for m in range(n_regions)
+    ]
+    strategy = make_strategy(spec.strategy, spec, config.tie_break)
+    history: list[list[float]] = [[] for _ in range(n_regions)]
+
+    chosen = np.full(n_global, -1, dtype=np.int64)
+    errors = np.full((n_global, n_regions), np.nan)
+    lp = np.full((n_global, n_regions), np.nan)
+    n_train = np.zeros((n_global, n_regions), dtype=np.int64)
+    probe_steps = probe_schedule(spec.steps, config.probe_every)
+    probes = np.full((len(probe_steps), n_regions, len(PROBE_METRICS)), np.nan)
+
+    def explore_region(g: int, m: int) -> None:
+        """Region m takes kappa samples, records its error on them, trains on all its data."""
+        new = samplers[m].draw(spec.kappa)
+        pred = models[m].predict(data.x[new])
+        errors[g, m] = float(np.mean((pred - data.y[new]) ** 2))
+        history[m].append(errors[g, m])
+        train = samplers[m].training_set()
+        orders = epoch_orders(spec.seed, g, m, len(train), config.epochs)
+        models[m].train_epochs(data.x[train], data.y[train], orders)
+
+    def current_lp() -> np.ndarray:
+        return np.array(
+            [learning_progress(np.array(h), spec.theta, config.lp_short_history) for h in history]
+        )
+
+    def probe(p: int) -> None:
+        for m in range(n_regions):
+            pts = region_points[m]
+            with torch.no_grad():
+                pred = models[m](torch.from_numpy(data.x[pts]))
+            sums = probe_sums(
+                pred.double(),
+                torch.from_numpy(data.y[pts]).double(),
+                torch.from_numpy(data.effect_min),
+                torch.from_numpy(data.effect_max - data.effect_min),
+            )
+            probes[p, m] = sums_to_metrics(sums, len(pts)).numpy()
+
+    # Bootstrapping (6.6): every FM takes K samples in K/kappa batches; each batch's
+    # error is recorded before the FM trains on it.
+    for b in range(n_boot):
+        for m in range(n_regions):
+            explore_region(b, m)
+        n_train[b] = [s.n_train for s in samplers]
+
+    next_probe = 0
+    for s in range(spec.steps + 1):
+        if next_probe < len(probe_steps) and probe_steps[next_probe] == s:
+            probe(next_probe)
+            next_probe += 1
+        if s == spec.steps:
+            break
+        g = n_boot + s
+        lp[g] = current_lp()
+        if replay is not None:
+            region = int(replay[s])
+        else:
+            region = strategy.select(s, lp[g].copy(), stream(spec.seed, "select", g))
+        chosen[g] = region
+        explore_region(g, region)
+        n_train[g] = [sm.n_train for sm in samplers]
+
+    return RunResult(
+        spec=spec,
+        chosen=chosen,
+        errors=errors,
+        lp=lp,
+        n_train=n_train,
+        probe_steps=probe_steps,
+        probes=probes,
+        n_points=np.array([len(p) for p in region_points]),
+        exhausted=np.array([s.exhausted for s in samplers]),
+    )

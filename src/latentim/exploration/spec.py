@@ -1,0 +1,141 @@
+"""What a run is (RunSpec), what it produced (RunResult), and the data it explores."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from latentim.errors import DataError
+
+N_STATE, N_ACTION, N_EFFECT = 8, 5, 5
+PROBE_METRICS = ("mse", "mae_dx_cm", "mae_dy_cm", "mae_dz_cm", "mae_dphi_deg")
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One exploration run: its region former, strategy and the loop's sizes."""
+
+    run_id: int
+    method: str
+    strategy: str
+    epsilon: float
+    n_regions: int
+    seed: int
+    sgs_region: int = -1
+    theta: int = 16
+    K: int = 128
+    kappa: int = 16
+    steps: int = 400
+    grid: str = "custom"
+
+    def __post_init__(self) -> None:
+        if self.theta < 1:
+            raise ValueError(f"run {self.run_id}: theta = {self.theta} must be >= 1")
+        if not 0.0 <= self.epsilon <= 1.0:
+            raise ValueError(f"run {self.run_id}: epsilon = {self.epsilon} is outside [0, 1]")
+        if self.kappa < 1 or self.K % self.kappa != 0:
+            raise ValueError(
+                f"run {self.run_id}: K = {self.K} is not a multiple of kappa = {self.kappa}"
+            )
+        if self.strategy == "sgs" and not 0 <= self.sgs_region < self.n_regions:
+            raise ValueError(
+                f"run {self.run_id}: sgs_region = {self.sgs_region} "
+                f"is not in 0..{self.n_regions - 1}"
+            )
+
+    @property
+    def n_boot(self) -> int:
+        """Bootstrap records per forward model, K / kappa."""
+        return self.K // self.kappa
+
+    @property
+    def labels_key(self) -> str:
+        return labels_key(self.method, self.n_regions)
+
+
+def labels_key(method: str, n_regions: int) -> str:
+    """Name of a label array in exploration_inputs.npz."""
+    return f"labels_{method}_k{n_regions}"
+
+
+@dataclass
+class ExplorationData:
+    """The scaled interactions: x = (state, action) [N, 13], y = effect [N, 5], in [0, 1].
+
+    ``effect_min``/``effect_max`` undo the effect scaling (physical = min + y * (max - min),
+    metres for dx, dy, dz); ``labels`` maps ``labels_<method>_k<K>`` to region labels [N].
+    """
+
+    x: np.ndarray
+    y: np.ndarray
+    effect_min: np.ndarray
+    effect_max: np.ndarray
+    labels: dict[str, np.ndarray] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        n = len(self.x)
+        if self.x.ndim != 2 or self.x.shape[1] != N_STATE + N_ACTION:
+            raise DataError(f"inputs: state+action has shape {self.x.shape}, expected [N, 13]")
+        if self.y.shape != (n, N_EFFECT):
+            raise DataError(f"inputs: effect has shape {self.y.shape}, expected [{n}, 5]")
+        for name, arr in (("state/action", self.x), ("effect", self.y)):
+            if not np.isfinite(arr).all():
+                bad = int((~np.isfinite(arr)).any(axis=1).sum())
+                raise DataError(f"inputs: {name} has {bad} rows with NaN/inf; refit the inputs")
+        self.x = np.ascontiguousarray(self.x, dtype=np.float32)
+        self.y = np.ascontiguousarray(self.y, dtype=np.float32)
+        self.effect_min = np.asarray(self.effect_min, dtype=np.float64)
+        self.effect_max = np.asarray(self.effect_max, dtype=np.float64)
+        if self.effect_min.shape != (N_EFFECT,) or self.effect_max.shape != (N_EFFECT,):
+            raise DataError("inputs: effect_min and effect_max must have 5 values each")
+
+    def region_points(self, key: str, n_regions: int) -> list[np.ndarray]:
+        """Global indices of each region's points; raises DataError on unusable labels."""
+        if key not in self.labels:
+            known = ", ".join(sorted(self.labels)) or "none"
+            raise DataError(f"inputs: no label array {key!r}; available: {known}")
+        labels = np.asarray(self.labels[key])
+        if labels.shape != (len(self.x),):
+            raise DataError(
+                f"inputs: {key} has shape {labels.shape} but there are {len(self.x)} interactions"
+            )
+        if len(labels) and (labels.min() < 0 or labels.max() >= n_regions):
+            raise DataError(
+                f"inputs: {key} has labels in {labels.min()}..{labels.max()}, "
+                f"expected 0..{n_regions - 1}"
+            )
+        points = [np.flatnonzero(labels == m) for m in range(n_regions)]
+        empty = [m for m, p in enumerate(points) if len(p) == 0]
+        if empty:
+            raise DataError(
+                f"inputs: {key}: region(s) {empty} have no points; "
+                "refit with fewer regions or another region former"
+            )
+        return points
+
+
+@dataclass
+class RunResult:
+    """Everything a run records. Rows of ``errors``/``lp``/``n_train`` are global steps:
+    0..n_boot-1 are bootstrap batches, n_boot + s is exploration step s."""
+
+    spec: RunSpec
+    chosen: np.ndarray  # [n_boot + steps] region, -1 for bootstrap rows (all regions)
+    errors: np.ndarray  # [n_boot + steps, n_regions], NaN where not recorded
+    lp: np.ndarray  # [n_boot + steps, n_regions], the LP when the step's choice was made
+    n_train: np.ndarray  # [n_boot + steps, n_regions], training-set size after the step
+    probe_steps: np.ndarray  # [P] exploration steps done when probed (0 = after bootstrap)
+    probes: np.ndarray  # [P, n_regions, len(PROBE_METRICS)]
+    n_points: np.ndarray  # [n_regions]
+    exhausted: np.ndarray  # [n_regions] bool: all points were taken at some step
+
+    def weighted_mse(self) -> np.ndarray:
+        """Sum(n_points * mse) / sum(n_points) at every probe (Section 8.2)."""
+        w = self.n_points.astype(np.float64)
+        return np.asarray(self.probes[:, :, 0] @ w / w.sum())
+
+
+def probe_schedule(steps: int, every: int) -> np.ndarray:
+    """Probe times: 0 (after bootstrapping), every ``every`` steps, and ``steps`` (the end)."""
+    return np.unique(np.r_[np.arange(0, steps + 1, every), steps])

@@ -1,0 +1,123 @@
+"""Region selection strategies (Sections 6.6 and 8.4.3), one interface.
+
+A strategy sees the step, every region's current LP and a generator keyed by (run, step),
+and returns a region. Adding one is a few lines, e.g. a softmax on LP:
+
+>>> class Softmax:
+...     def __init__(self, temperature: float) -> None:
+...         self.temperature = temperature
+...     def select(self, step: int, lp: np.ndarray, rng: np.random.Generator) -> int:
+...         z = np.nan_to_num(lp, nan=0.0) / self.temperature
+...         p = np.exp(z - z.max())
+...         return int(rng.choice(len(lp), p=p / p.sum()))
+>>> register_strategy("softmax", lambda spec: Softmax(0.01))
+>>> Softmax(0.01).select(0, np.array([0.0, 1.0]), np.random.default_rng(0))
+1
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Literal, Protocol, runtime_checkable
+
+import numpy as np
+
+
+@runtime_checkable
+class SelectionStrategy(Protocol):
+    """Chooses the region to explore at an exploration step."""
+
+    def select(self, step: int, lp: np.ndarray, rng: np.random.Generator) -> int:
+        """``lp``: one value per region (NaN = undefined); ``rng``: this step's stream."""
+        ...
+
+
+TieBreak = Literal["random", "lowest"]
+
+
+def greedy(lp: np.ndarray, rng: np.random.Generator, tie_break: TieBreak = "random") -> int:
+    """The region of maximal LP; NaN (undefined LP) counts as +inf, so it is tried first."""
+    values = np.where(np.isnan(lp), np.inf, lp)
+    best = np.flatnonzero(values == values.max())
+    if len(best) == 1 or tie_break == "lowest":
+        return int(best[0])
+    return int(best[rng.integers(len(best))])
+
+
+@dataclass(frozen=True)
+class EpsilonGreedy:
+    """IME (6.6): with probability epsilon a uniformly random region, else the max-LP one."""
+
+    epsilon: float
+    tie_break: TieBreak = "random"
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.epsilon <= 1.0:
+            raise ValueError(f"epsilon = {self.epsilon} is outside [0, 1]")
+
+    def select(self, step: int, lp: np.ndarray, rng: np.random.Generator) -> int:
+        # The uniform draw happens every step, so a run's stream does not depend on epsilon.
+        if rng.random() < self.epsilon:
+            return int(rng.integers(len(lp)))
+        return greedy(lp, rng, self.tie_break)
+
+
+@dataclass(frozen=True)
+class FixedCurriculum:
+    """FC (8.4.3): region = exploration step mod number of regions."""
+
+    def select(self, step: int, lp: np.ndarray, rng: np.random.Generator) -> int:
+        return step % len(lp)
+
+
+@dataclass(frozen=True)
+class SingleGoal:
+    """SGS (8.4.3): the same region throughout."""
+
+    region: int
+
+    def select(self, step: int, lp: np.ndarray, rng: np.random.Generator) -> int:
+        if not 0 <= self.region < len(lp):
+            raise ValueError(f"sgs_region = {self.region} but the run has {len(lp)} regions")
+        return self.region
+
+
+@dataclass(frozen=True)
+class RandomSelection:
+    """Uniformly random region every step (IME with epsilon = 1, without the LP)."""
+
+    def select(self, step: int, lp: np.ndarray, rng: np.random.Generator) -> int:
+        return int(rng.integers(len(lp)))
+
+
+class _SpecLike(Protocol):
+    @property
+    def epsilon(self) -> float: ...
+    @property
+    def sgs_region(self) -> int: ...
+
+
+StrategyFactory = Callable[[_SpecLike], SelectionStrategy]
+
+STRATEGIES: dict[str, StrategyFactory] = {
+    "ime": lambda spec: EpsilonGreedy(spec.epsilon),
+    "fc": lambda spec: FixedCurriculum(),
+    "sgs": lambda spec: SingleGoal(spec.sgs_region),
+    "random": lambda spec: RandomSelection(),
+}
+
+
+def register_strategy(name: str, factory: StrategyFactory) -> None:
+    """Make ``name`` usable as a run's strategy; ``factory(run_spec)`` builds it."""
+    STRATEGIES[name] = factory
+
+
+def make_strategy(name: str, spec: _SpecLike, tie_break: TieBreak = "random") -> SelectionStrategy:
+    """The strategy ``name`` for a run (``spec`` gives epsilon and sgs_region)."""
+    if name not in STRATEGIES:
+        raise ValueError(f"strategy {name!r} is unknown; known: {', '.join(sorted(STRATEGIES))}")
+    strategy = STRATEGIES[name](spec)
+    if isinstance(strategy, EpsilonGreedy) and strategy.tie_break != tie_break:
+        strategy = EpsilonGreedy(strategy.epsilon, tie_break)
+    return strategy
