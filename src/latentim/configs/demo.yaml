@@ -30,4 +30,10 @@ representation:
     elbow_max: 12
 
 exploration:
-  {}
+  # 100 steps instead of 400 and 2-3 runs per grid cell: the full pipeline in about a minute.
+  steps: 100
+  grids:
+    fig8_2: {methods: [latent, effect, state, action, random], runs: 3}
+    table8_1: {methods: [latent, effect, random], epsilons: [0.0, 0.5, 0.7, 1.0], runs: 2}
+    table8_2: {methods: [latent, effect, random], region_counts: [2, 3, 4, 5, 6, 7], runs: 2}
+    strategies: {methods: [latent], strategies: [ime, fc, sgs], runs: 2}
