@@ -46,6 +46,7 @@ def write_experiment(
     steps: int = 121,
     seed: int = 0,
     with_grid_column: bool = True,
+    region_counts: tuple[int, ...] = (2, 5),
 ) -> Path:
     """Write one synthetic experiment folder for ``grid`` under ``root``; return it."""
     rng = np.random.default_rng(seed)
@@ -60,7 +61,9 @@ def write_experiment(
         ]
     elif grid == "table8_2":
         conditions = [
-            {"method": m, "n_regions": k} for k in (2, 5) for m in ("latent", "effect", "random")
+            {"method": m, "n_regions": k}
+            for k in region_counts
+            for m in ("latent", "effect", "random")
         ]
     elif grid == "strategies":
         conditions = [
@@ -98,22 +101,24 @@ def write_experiment(
             floor = FLOORS[method] * (1.0 + 0.04 * abs(k - 5))
             if strategy == "sgs":
                 floor *= 1.3
-            sizes = REGION_SIZES[:k] if k <= 5 else np.full(k, 900)
+            sizes = REGION_SIZES[:k] if k <= len(REGION_SIZES) else np.full(k, 900)
             lp = _lp_curves(rng, method, k, steps)
-            for t in range(-8, steps):
-                chosen = int(rng.integers(k))
-                for r in range(k):
-                    step_rows.append(
-                        (
-                            run_id,
-                            t,
-                            "bootstrap" if t < 0 else "exploration",
-                            r,
-                            r == chosen,
-                            float(rng.uniform(0.01, 0.02)),
-                            float("nan") if t < 0 else float(lp[r, t]),
-                        )
-                    )
+            t_all = np.arange(-8, steps)
+            chosen = rng.integers(k, size=t_all.size)
+            lp_full = np.vstack([np.full((8, k), np.nan), lp.T])  # [step, region]
+            step_rows.append(
+                pd.DataFrame(
+                    {
+                        "run_id": run_id,
+                        "step": np.repeat(t_all, k),
+                        "phase": np.repeat(np.where(t_all < 0, "bootstrap", "explore"), k),
+                        "region": np.tile(np.arange(k), t_all.size),
+                        "chosen": (np.arange(k)[None, :] == chosen[:, None]).ravel(),
+                        "error": rng.uniform(0.01, 0.02, t_all.size * k),
+                        "lp": lp_full.ravel(),
+                    }
+                )
+            )
             dy, dphi = STRATEGY_ERRORS.get(strategy, (5.0, 9.0))
             for t in probe_steps:
                 decay = np.exp(-t / 40.0)
@@ -139,9 +144,7 @@ def write_experiment(
     if not with_grid_column:
         runs_df = runs_df.drop(columns="grid")
     runs_df.to_parquet(folder / "runs.parquet")
-    pd.DataFrame(
-        step_rows, columns=["run_id", "step", "phase", "region", "chosen", "error", "lp"]
-    ).to_parquet(folder / "steps.parquet")
+    pd.concat(step_rows, ignore_index=True).to_parquet(folder / "steps.parquet")
     pd.DataFrame(
         probe_rows,
         columns=[

@@ -92,3 +92,10 @@ def test_cli_exit_codes(make_experiment, tmp_path, capsys):
     assert bad.value.code == 2
     err = capsys.readouterr().err
     assert "smoothing_mode = 'ahead'" in err and len(err.strip().splitlines()) == 1
+
+
+def test_one_run_per_method_is_untestable_not_differs(make_experiment):
+    exp = load_experiment(make_experiment("table8_1", n_runs=1, steps=11))
+    rep = compute_report(exp)
+    table = [c for c in rep.claims if c.where.startswith("Table 8.1")]
+    assert len(table) == 4 and {c.verdict for c in table} == {"untestable"}

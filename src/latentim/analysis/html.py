@@ -6,6 +6,7 @@ import base64
 import html
 import io
 import math
+import warnings
 from collections.abc import Callable, Mapping, Sequence
 
 import pandas as pd
@@ -46,6 +47,7 @@ figcaption { color:var(--muted); font-size:13px; margin-top:4px; }
 .badge.reproduced { color:var(--ok); background:var(--ok-bg); }
 .badge.differs { color:var(--bad); background:var(--bad-bg); }
 .badge.missing { color:var(--miss); background:var(--miss-bg); }
+.badge.untestable { color:#555; background:#eceef2; }
 .cards { display:flex; gap:14px; flex-wrap:wrap; margin:6px 0 4px; }
 .card { flex:1 1 150px; border:1px solid var(--line); border-radius:8px; padding:10px 14px; }
 .card b { display:block; font-size:24px; }
@@ -66,7 +68,10 @@ def esc(text: object) -> str:
 def figure_png(fig: Figure, dpi: int = 110) -> bytes:
     """Render a matplotlib figure to PNG bytes."""
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=dpi, facecolor="white")
+    with warnings.catch_warnings():
+        # a figure of a degenerate grid (one run, all p undefined) cannot lay out: still draw it
+        warnings.filterwarnings("ignore", message="constrained_layout not applied")
+        fig.savefig(buf, format="png", dpi=dpi, facecolor="white")
     return buf.getvalue()
 
 

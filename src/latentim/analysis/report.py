@@ -48,6 +48,7 @@ from latentim.config.base import StrictModel
 from latentim.errors import DataError
 
 REPRODUCED, DIFFERS, MISSING = "reproduced", "differs", "missing"
+UNTESTABLE = "untestable"  # too few runs / steps for the test (p undefined), or no labels
 GRID_CONTENT = {
     "fig8_2": "Figures 8.2-8.4, Sections 8.2-8.3",
     "table8_1": "Table 8.1, Figure 8.5",
@@ -92,7 +93,10 @@ class Report:
     overview: pd.DataFrame = field(default_factory=pd.DataFrame)
 
 
-def _verdict(ok: bool) -> str:
+def _verdict(ok: bool, *p_values: float) -> str:
+    """reproduced / differs; untestable when a p the claim rests on is undefined (NaN)."""
+    if any(not np.isfinite(p) for p in p_values):
+        return UNTESTABLE
     return REPRODUCED if ok else DIFFERS
 
 
@@ -201,7 +205,7 @@ def _fig8_2(rep: Report, exp: Experiment, wmse: pd.DataFrame, s: ReportSettings)
                     f"LatentIM beats EffectIM with p < {s.fig8_2b_alpha:g} from a step on",
                     f"after t = {TV.FIG8_2B_STEP}",
                     ours,
-                    _verdict(first is not None and first <= TV.FIG8_2B_STEP),
+                    _verdict(first is not None and first <= TV.FIG8_2B_STEP, last_p),
                 )
             )
 
@@ -239,7 +243,7 @@ def _fig8_2(rep: Report, exp: Experiment, wmse: pd.DataFrame, s: ReportSettings)
                 f"Kruskal-Wallis over the regions' LP on t = [{lo}, {hi}]",
                 f"H(4), p < {TV.KRUSKAL_P:g}",
                 f"H({df}) = {h:.2f}, p = {fmt_p(p)} on [{lo}, {hi_eff}]",
-                _verdict(bool(p < TV.KRUSKAL_P)),
+                _verdict(bool(p < TV.KRUSKAL_P), p),
             )
         )
         tests = T.point_tests(cube, points, s.smoothing_window, s.smoothing_mode)
@@ -258,7 +262,11 @@ def _fig8_2(rep: Report, exp: Experiment, wmse: pd.DataFrame, s: ReportSettings)
                 ", ".join(TV.DEVELOPMENTAL_ORDER),
                 ", ".join(names)
                 + f" (Kendall's W = {dev.kendall_w:.2f} over {len(cube.run_ids)} runs)",
-                _verdict(tuple(names) == TV.DEVELOPMENTAL_ORDER),
+                _verdict(
+                    tuple(names) == TV.DEVELOPMENTAL_ORDER,
+                    # without the thesis's labels (no regions.parquet) the order cannot be compared
+                    1.0 if set(names) == set(TV.DEVELOPMENTAL_ORDER) else float("nan"),
+                ),
             )
         )
 
@@ -424,7 +432,7 @@ def _table8_1(rep: Report, exp: Experiment, wmse: pd.DataFrame, s: ReportSetting
                     f"{k.replace('_', '-')} {row.get(f'stars_{k}', '')}"
                     for k in ("L_E", "L_R", "E_R")
                 ),
-                _verdict(bool(ok)),
+                _verdict(bool(ok), *(row.get(f"p_{k}", np.nan) for k in ("L_E", "L_R", "E_R"))),
             )
         )
         cells = _pair_cells(row)
@@ -456,7 +464,7 @@ def _table8_1(rep: Report, exp: Experiment, wmse: pd.DataFrame, s: ReportSetting
                 "LatentIM's last-step MSE does not change significantly across ε > 0",
                 "not significant",
                 f"ANOVA F({a.df_between}, {a.df_within}) = {a.f:.2f}, p = {fmt_p(a.p)}",
-                _verdict(bool(a.p >= 0.05)),
+                _verdict(bool(a.p >= 0.05), a.p),
             )
         )
 
@@ -521,7 +529,9 @@ def _table8_2(rep: Report, exp: Experiment, wmse: pd.DataFrame, s: ReportSetting
                     "lowest mean that is significantly lowest",
                     F.METHOD_NAMES.get(str(th[9]), "none") if th[9] else "none",
                     F.METHOD_NAMES.get(str(lowest), "none") if lowest else "none",
-                    _verdict(lowest == th[9]),
+                    _verdict(
+                        lowest == th[9], *(row.get(f"p_{k}", np.nan) for k in ("L_E", "L_R", "E_R"))
+                    ),
                 )
             )
     view_df = pd.DataFrame(view)
@@ -580,7 +590,7 @@ def _strategies(rep: Report, exp: Experiment, wmse: pd.DataFrame, s: ReportSetti
                     f"{unit[channel]}, p < {bound:g}",
                     f"{rec.mean_a:.3f} vs {rec.mean_b:.3f} {unit[channel]}, "
                     f"p = {fmt_p(rec.p_less)}",
-                    _verdict(bool(rec.p_less < bound)),
+                    _verdict(bool(rec.p_less < bound), rec.p_less),
                 )
             )
     means_df = pd.DataFrame(means_rows)
@@ -593,7 +603,7 @@ def _strategies(rep: Report, exp: Experiment, wmse: pd.DataFrame, s: ReportSetti
             "At the first step the strategies do not differ (weighted MSE, Kruskal-Wallis)",
             "not significant",
             f"H({kw0.df}) = {kw0.h:.2f}, p = {fmt_p(kw0.p)}",
-            _verdict(bool(not kw0.p < 0.05)),
+            _verdict(bool(not kw0.p < 0.05), kw0.p),
         )
     )
 
@@ -710,12 +720,21 @@ def compute_report(exp: Experiment, settings: ReportSettings | None = None) -> R
 
 
 def _summary_html(rep: Report) -> str:
-    counts = {v: sum(c.verdict == v for c in rep.claims) for v in (REPRODUCED, DIFFERS, MISSING)}
+    counts = {
+        v: sum(c.verdict == v for c in rep.claims)
+        for v in (REPRODUCED, DIFFERS, MISSING, UNTESTABLE)
+    }
     cards = (
         "<div class='cards'>"
         f"<div class='card ok'><b>{counts[REPRODUCED]}</b>claims reproduced</div>"
         f"<div class='card bad'><b>{counts[DIFFERS]}</b>claims differ</div>"
-        f"<div class='card miss'><b>{counts[MISSING]}</b>grids missing</div></div>"
+        f"<div class='card miss'><b>{counts[MISSING]}</b>grids missing</div>"
+        + (
+            f"<div class='card'><b>{counts[UNTESTABLE]}</b>claims untestable</div>"
+            if counts[UNTESTABLE]
+            else ""
+        )
+        + "</div>"
     )
     claims = pd.DataFrame(
         [
