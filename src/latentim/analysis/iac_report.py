@@ -16,6 +16,7 @@ import pandas as pd
 
 from latentim.analysis.statistics import mann_whitney, stars
 from latentim.config.iac import IACConfig
+from latentim.envs.playground2d import Playground2D
 from latentim.iac.evaluation import SM_DIM_NAMES, RunResult
 
 METHOD_LABEL = {"pe": "PE-IAC", "v": "V-IAC"}
@@ -63,6 +64,11 @@ def summarise(config: IACConfig, runs: dict[str, list[RunResult]]) -> dict[str, 
             row["mann_whitney"] = {"U": two.u, "p_two_sided": two.p, "p_pe_less": less.p}
         table.append(row)
     out["test_error"] = table
+    world = Playground2D(config.playground)
+    grid = (np.arange(400) + 0.5) * config.playground.size / 400
+    gx, gy = np.meshgrid(grid, grid)
+    grid_area = world.area_of(gx.ravel(), gy.ravel())
+    out["uniform_share_by_area"] = {f"A{a}": float(np.mean(grid_area == a)) for a in (1, 2, 3)}
     trees: dict[str, Any] = {}
     for m, rs in runs.items():
         dims = [d for r in rs for d in r.cuts_on]
@@ -75,7 +81,18 @@ def summarise(config: IACConfig, runs: dict[str, list[RunResult]]) -> dict[str, 
             a: float(np.mean([r.test_mse_by_area.get(a, np.nan) for r in rs]))
             for a in ("A1", "A2", "A3")
         }
+        tail = max(1, len(rs[0].sm) // 5)
+        f_tail = np.concatenate([r.sm[-tail:, 2] for r in rs])
+        pg = config.playground
+        bands = {
+            "reverse": float(np.mean(f_tail < pg.reverse_below)),
+            "cancel": float(np.mean((f_tail >= pg.reverse_below) & (f_tail < pg.keep_from))),
+            "keep": float(np.mean(f_tail >= pg.keep_from)),
+        }
+        areas = np.concatenate([world.area_of(r.sm[:, 3], r.sm[:, 4]) for r in rs])
         trees[m] = {
+            "exemplar_share_by_area": {f"A{a}": float(np.mean(areas == a)) for a in (1, 2, 3)},
+            "f_band_share_last_fifth": bands,
             "share_of_trees_cutting_on_f": float(np.mean(["f" in r.cuts_on for r in rs])),
             "splits_per_tree": _mean_sd(np.array([len(r.cuts_on) for r in rs], dtype=float)),
             "cut_dimension_counts": {d: dims.count(d) for d in SM_DIM_NAMES},
@@ -162,6 +179,15 @@ def render_markdown(
     trow(
         "recent error of the other leaves",
         lambda d: f"{_fmt(d['other_leaves']['mean'])} (n = {d['other_leaves']['n']})",
+    )
+    uniform = " / ".join(f"{v:.2f}" for v in summary["uniform_share_by_area"].values())
+    trow(
+        f"share of exemplars in A1 / A2 / A3 (uniform sampling: {uniform})",
+        lambda d: " / ".join(f"{v:.2f}" for v in d["exemplar_share_by_area"].values()),
+    )
+    trow(
+        "chosen f in the last fifth of a run: reverse / cancel / keep",
+        lambda d: " / ".join(f"{v:.2f}" for v in d["f_band_share_last_fifth"].values()),
     )
     for area in ("A1", "A2", "A3"):
         trow(f"final test MSE in {area}", lambda d, a=area: _fmt(d["final_test_mse_by_area"][a]))
