@@ -22,6 +22,7 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 from pydantic import Field
+from scipy.stats import kendalltau
 
 from latentim.analysis import ch8_figures as F
 from latentim.analysis import ch8_tables as T
@@ -253,6 +254,11 @@ def _fig8_2(rep: Report, exp: Experiment, wmse: pd.DataFrame, s: ReportSettings)
             rep.tables["fig8_4_point_orderings"] = orderings
         dev = T.developmental_order(cube, s.smoothing_window, s.smoothing_mode)
         names = [_plain_label(cube.labels[r]) for r in dev.mean_order]
+        comparable = set(names) == set(TV.DEVELOPMENTAL_ORDER)
+        tau_text = ""
+        if comparable:
+            tau = kendalltau(range(len(names)), [names.index(x) for x in TV.DEVELOPMENTAL_ORDER])
+            tau_text = f"; Kendall's τ with the thesis's order = {tau.statistic:.2f}"
         rep.tables["developmental_order_per_run"] = dev.per_run
         rep.tables["developmental_order_precedence"] = dev.precedence.reset_index(names="region")
         rep.claims.append(
@@ -261,11 +267,11 @@ def _fig8_2(rep: Report, exp: Experiment, wmse: pd.DataFrame, s: ReportSettings)
                 "Developmental order of the LatentIM regions (LP peaks)",
                 ", ".join(TV.DEVELOPMENTAL_ORDER),
                 ", ".join(names)
-                + f" (Kendall's W = {dev.kendall_w:.2f} over {len(cube.run_ids)} runs)",
+                + f" (Kendall's W = {dev.kendall_w:.2f} over {len(cube.run_ids)} runs{tau_text})",
                 _verdict(
                     tuple(names) == TV.DEVELOPMENTAL_ORDER,
                     # without the thesis's labels (no regions.parquet) the order cannot be compared
-                    1.0 if set(names) == set(TV.DEVELOPMENTAL_ORDER) else float("nan"),
+                    1.0 if comparable else float("nan"),
                 ),
             )
         )
@@ -378,6 +384,11 @@ def _fig8_2(rep: Report, exp: Experiment, wmse: pd.DataFrame, s: ReportSettings)
             peaks = ", ".join(
                 f"{esc(cube.labels[r])} (t = {dev.mean_peaks[r]})" for r in dev.mean_order
             )
+            if points is not None and len(points):
+                leaders = " → ".join(
+                    f"{p.point} {esc(cube.labels[int(p.leader)])}" for p in points.itertuples()
+                )
+                out.append(f"<p>Order of leadership (the points): {leaders}.</p>")
             out.append(
                 f"<p>Order of the LP peaks on the mean curve: {peaks}. Thesis: "
                 f"{', '.join(TV.DEVELOPMENTAL_ORDER)}.</p>"
@@ -616,7 +627,11 @@ def _strategies(rep: Report, exp: Experiment, wmse: pd.DataFrame, s: ReportSetti
                 "SGS (single goal space, all selected regions pooled), mean ± std.",
             )
             + "<h3>Last step: error means (Δy in cm, Δφz in degrees)</h3>"
-            + table_html(means_df, left=["channel", "strategy"])
+            + table_html(
+                means_df,
+                left=["channel", "strategy"],
+                formats={"ours": lambda v: f"{v:.3f}", "thesis": lambda v: f"{v:g}"},
+            )
             + "<h3>Mann-Whitney U: is the error of a less than that of b?</h3>"
             + table_html(
                 view[
