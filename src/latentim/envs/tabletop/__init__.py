@@ -14,6 +14,7 @@ Importing this package also registers the Gymnasium environment ``latentim/Table
 
 from __future__ import annotations
 
+from .gym_env import ENV_ID, TableTopEnv, register_envs
 from .interaction import (
     InteractionResult,
     InteractionSpec,
@@ -27,18 +28,23 @@ from .objects import ObjectParams
 from .path import SemicirclePath
 from .robot import Carrier, FloatingCarrier, UR10Carrier, make_carrier
 
+register_envs()
+
 __all__ = [
+    "ENV_ID",
     "Carrier",
     "FloatingCarrier",
     "InteractionResult",
     "InteractionSpec",
     "ObjectParams",
     "SemicirclePath",
+    "TableTopEnv",
     "TableTopSimulator",
     "UR10Carrier",
     "combination",
     "effect_of",
     "make_carrier",
+    "register_envs",
     "sample_interaction",
     "validate_spec",
 ]

@@ -68,6 +68,7 @@ class InteractionResult:
     first_pose: np.ndarray  # [7] object (pos, quat) before
     last_pose: np.ndarray  # [7] object (pos, quat) after
     frames: list[np.ndarray] = field(default_factory=list)  # qpos snapshots if asked for
+    depth_after: np.ndarray | None = None  # [H, W] after the action, if asked for
 
 
 def combination(cfg: TableTopConfig, index: int) -> tuple[str, str]:
@@ -129,7 +130,7 @@ def effect_of(first_pose: np.ndarray, last_pose: np.ndarray) -> np.ndarray:
 
     >>> q0 = np.array([0, 0, 0.1, 1, 0, 0, 0.0])
     >>> q1 = np.array([0.1, 0, 0.1, np.cos(np.pi / 4), 0, 0, np.sin(np.pi / 4)])
-    >>> np.round(effect_of(q0, q1), 3).tolist()
+    >>> [round(float(v), 3) for v in effect_of(q0, q1)]
     [0.1, 0.0, 0.0, 1.0, 0.0]
     """
     d = last_pose[:3] - first_pose[:3]
@@ -176,19 +177,22 @@ class TableTopSimulator:
         model, data = compile_scene(build_spec(self.cfg, spec.object, path, self.carrier))
         return model, data, path
 
-    def run(self, spec: InteractionSpec, record_every: float | None = None) -> InteractionResult:
-        """Execute one interaction; ``record_every`` [s] keeps qpos snapshots for rendering."""
+    def run(
+        self, spec: InteractionSpec, record_every: float | None = None, depth_after: bool = False
+    ) -> InteractionResult:
+        """Execute one interaction; ``record_every`` [s] keeps qpos snapshots for rendering,
+        ``depth_after`` also takes the depth image at the end."""
         validate_spec(self.cfg, spec)
         timestep = self.cfg.timestep
         for _attempt in range(2):
-            result = self._attempt(spec, timestep, record_every)
+            result = self._attempt(spec, timestep, record_every, depth_after)
             if not result.flags & FLAG_UNSTABLE:
                 return result
             timestep /= 2  # one retry with a smaller step, then the interaction is flagged
         return result
 
     def _attempt(
-        self, spec: InteractionSpec, timestep: float, record_every: float | None
+        self, spec: InteractionSpec, timestep: float, record_every: float | None, want_after: bool
     ) -> InteractionResult:
         cfg = self.cfg
         model, data, path = self.build(spec)
@@ -252,7 +256,8 @@ class TableTopSimulator:
                 flags |= FLAG_LEFT_TABLE
         if not np.all(np.isfinite(depth)):
             raise SimulationError(f"interaction {spec.index}: the depth image holds NaN or inf")
-        return InteractionResult(spec, depth, effect, flags, first, last, frames)
+        after = self.camera.render(model, data) if want_after else None
+        return InteractionResult(spec, depth, effect, flags, first, last, frames, after)
 
     def _follow(self, model, data, path, aperture, fingers, dt, obj, advance) -> bool:  # type: ignore[no-untyped-def]
         """Move along the path at constant speed; the open hand's reflex pauses it."""

@@ -6,8 +6,8 @@ table centre, its start and end are at the same height ``clearance + r``. The ha
 orientation follows the approach direction: its x axis is ``u``, its z axis up.
 
 >>> p = SemicirclePath(r=0.3, phi=0.0, clearance=0.05)
->>> np.round(p.point(0.5), 6).tolist()
-[0.0, 0.0, 0.05]
+>>> np.round(p.point(0.5), 6).tolist() == [0.0, 0.0, 0.05]
+True
 >>> np.round(p.point(0.0), 6).tolist()
 [-0.3, 0.0, 0.35]
 """

@@ -24,11 +24,13 @@ UR10_LINK_RADIUS = (0.075, 0.06, 0.05, 0.045, 0.045, 0.04)
 UR10_LINK_MASS = (7.1, 12.7, 4.3, 1.2, 1.2, 0.4)  # kg, close to the published link masses
 UR10_KP = (4000.0, 4000.0, 2500.0, 600.0, 600.0, 300.0)
 UR10_JOINTS = tuple(f"ur10_j{k + 1}" for k in range(6))
-# Base off the table's -x edge: every path (hand within ~0.45 m of the centre, up to
-# 0.4 m high, any approach direction) is inside the arm's 1.3 m reach.
-UR10_BASE = (-0.72, 0.0, 0.0)
-# hand frame in the flange frame: the approach axis (hand x) is the tool axis (flange z)
-_FLANGE_TO_HAND = np.array([[0.0, 0.0, -1.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0]])
+# Base off the table's -x edge. The hand hangs below the flange, so the wrist is above
+# the palm: every palm position lies within 0.41 m of the table centre, and 0.68 m keeps
+# all of them, for every approach direction, between ~0.25 m and ~1.1 m from the base.
+UR10_BASE = (-0.68, 0.0, 0.0)
+# hand frame in the flange frame: the tool axis (flange z) points down into the palm's
+# top, so the wrist stays above the hand and clear of the table at the path's bottom
+_FLANGE_TO_HAND = np.array([[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -1.0]])
 
 
 def _mat_quat(mat: np.ndarray) -> np.ndarray:
@@ -139,7 +141,7 @@ class UR10Carrier:
             parent = body
             parent = body.add_body(name=f"ur10_frame{k + 1}", pos=end, quat=child_quat)
         add_hand(
-            spec, parent, [0.0, 0.0, PALM_HALF[0]], _mat_quat(_FLANGE_TO_HAND).tolist(), free=False
+            spec, parent, [0.0, 0.0, PALM_HALF[2]], _mat_quat(_FLANGE_TO_HAND).tolist(), free=False
         )
         spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
 
@@ -191,35 +193,52 @@ class UR10Carrier:
                 return False
         return True
 
+    def _guesses(self, target: np.ndarray) -> list[np.ndarray]:
+        """Starting configurations: the base turned towards the target, elbow up or down,
+        the wrist pointing down or up, in the order that usually works."""
+        yaw = float(np.arctan2(target[1] - UR10_BASE[1], target[0] - UR10_BASE[0]))
+        arms = ((np.pi, -1.2, 1.6), (0.0, -2.0, -1.6), (np.pi, -0.6, 0.9), (0.0, -2.4, -1.2))
+        return [
+            np.array([yaw + base, shoulder, elbow, -1.6, wrist2, 0.0])
+            for base, shoulder, elbow in arms
+            for wrist2 in (-np.pi / 2, np.pi / 2)
+        ]
+
+    def _track(
+        self, model: mujoco.MjModel, data: mujoco.MjData, poses: np.ndarray, q_start: np.ndarray
+    ) -> list[np.ndarray] | None:
+        """Solve each pose warm-started from the previous solution."""
+        plan = [q_start]
+        for pose in poses:
+            q = self._solve(model, data, pose, plan[-1])
+            if q is None or not self._clear_of_table(model, data, q):
+                return None
+            plan.append(q)
+        return plan[1:]
+
     def plan(self, model: mujoco.MjModel, data: mujoco.MjData, hand_poses: np.ndarray) -> bool:
+        """Solve the lowest waypoint first (where the wrist is nearest the table), then
+        track outwards to both ends; try the next starting guess if any solve fails."""
         self._setup(model)
         assert self._qadr is not None
         ik_data = mujoco.MjData(model)
         ik_data.qpos[:] = data.qpos
-        start = hand_poses[0]
-        yaw_to_target = float(np.arctan2(start[1] - UR10_BASE[1], start[0] - UR10_BASE[0]))
-        guesses = [
-            np.array([yaw_to_target + off, -1.2, 1.6, -1.9, -np.pi / 2, w])
-            for off in (np.pi, 0.0)
-            for w in (0.0, np.pi)
-        ] + [np.array([yaw_to_target + np.pi, -0.6, 0.9, -1.8, -np.pi / 2, 0.0])]
-        for guess in guesses:
-            plan = []
-            q = self._solve(model, ik_data, start, guess)
-            if q is None or not self._clear_of_table(model, ik_data, q):
+        mid = len(hand_poses) // 2
+        for guess in self._guesses(hand_poses[mid]):
+            q_mid = self._solve(model, ik_data, hand_poses[mid], guess)
+            if q_mid is None or not self._clear_of_table(model, ik_data, q_mid):
                 continue
-            plan.append(q)
-            for pose in hand_poses[1:]:
-                q = self._solve(model, ik_data, pose, plan[-1])
-                if q is None or not self._clear_of_table(model, ik_data, q):
-                    break
-                plan.append(q)
-            if len(plan) == len(hand_poses):
-                self._q_plan = np.array(plan)
-                data.qpos[self._qadr] = self._q_plan[0]
-                data.ctrl[: len(UR10_JOINTS)] = self._q_plan[0]
-                mujoco.mj_forward(model, data)
-                return True
+            after = self._track(model, ik_data, hand_poses[mid + 1 :], q_mid)
+            if after is None:
+                continue
+            before = self._track(model, ik_data, hand_poses[:mid][::-1], q_mid)
+            if before is None:
+                continue
+            self._q_plan = np.array([*before[::-1], q_mid, *after])
+            data.qpos[self._qadr] = self._q_plan[0]
+            data.ctrl[: len(UR10_JOINTS)] = self._q_plan[0]
+            mujoco.mj_forward(model, data)
+            return True
         return False
 
     def command(
