@@ -201,7 +201,7 @@ def test_foreign_and_corrupted_stores_are_refused(tmp_path: Path, tiny_store: Pa
     plain = tmp_path / "plain"
     plain.mkdir()
     (plain / "notes.txt").write_text("hello")
-    with pytest.raises(DataError, match="not a Zarr store|not a latentim"):
+    with pytest.raises(DataError, match=r"not a Zarr store|not a latentim"):
         open_interactions(plain)
     foreign = tmp_path / "foreign.zarr"
     zarr.open_group(str(foreign), mode="w").attrs["schema"] = "someone.else/3"
