@@ -437,7 +437,7 @@ def _table8_1(rep: Report, exp: Experiment, wmse: pd.DataFrame, s: ReportSetting
             Claim(
                 f"Table 8.1, ε = {eps:g}",
                 "LatentIM < EffectIM < RandomIM, every Tukey pair p < 0.001",
-                f"F = {th[0]:.2f}" if th else "ε not in the thesis",
+                f"every pair ***; F(2, 87) = {th[0]:.2f}" if th else "ε not in the thesis",
                 f"{order}; F({row['df_between']}, {row['df_within']}) = {row['F']:.2f}; pairs "
                 + " ".join(
                     f"{k.replace('_', '-')} {row.get(f'stars_{k}', '')}"
@@ -822,11 +822,13 @@ def build_report(
     ``out_dir`` and moved in at the end, so a failure leaves an earlier report intact.
     """
     s = settings or ReportSettings()
+    out_dir = Path(out_dir)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise DataError(f"--out {str(out_dir)!r} is a file; give a folder for the report")
     exp = load_experiments([Path(p) for p in experiment_dirs])
     rep = compute_report(exp, s)
     png = {name: figure_png(fig, s.dpi) for name, fig in rep.figures.items()}
     html_text = render_html(rep, png, [str(p) for p in experiment_dirs])
-    out_dir = Path(out_dir)
     out_dir.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", dir=out_dir.parent))
     try:
