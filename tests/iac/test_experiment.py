@@ -64,11 +64,18 @@ def test_run_round_trip(tmp_path) -> None:
     assert back.regions == r.regions
 
 
-def test_other_config_is_recomputed_and_corrupt_run_is_reported(tmp_path, capsys) -> None:
+def test_other_config_is_refused_and_corrupt_run_is_reported(tmp_path, capsys) -> None:
     cfg = load_config_dict(TINY)
     experiment.run_methods(cfg, ["v"], 1, tmp_path, progress=False)
     path = tmp_path / "runs" / "v-seed0.json"
     assert load_run(path, "another-config") is None
+    before = path.read_bytes()
+    other = load_config_dict({"iac": {**TINY["iac"], "epsilon": 0.1}})
+    with pytest.raises(DataError, match="another config"):
+        experiment.run_methods(other, ["v"], 1, tmp_path, progress=False)
+    assert path.read_bytes() == before
+    with pytest.raises(DataError, match="not a folder"):
+        experiment.run_methods(cfg, ["v"], 1, path, progress=False)
     path.write_text('{"format": "latentim.iac.run/1", "run": ')
     with pytest.raises(DataError, match=r"v-seed0\.json"):
         load_run(path)

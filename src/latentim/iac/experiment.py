@@ -2,7 +2,8 @@
 
 Each finished run is written at once to ``out_dir/runs/<method>-seed<k>.json`` (atomic
 rename); a rerun with the same config loads it instead of recomputing, so an
-interrupted comparison resumes where it stopped.
+interrupted comparison resumes where it stopped. Runs of another config in the same
+folder are refused, never overwritten.
 """
 
 from __future__ import annotations
@@ -117,17 +118,25 @@ def run_methods(
 ) -> dict[str, list[RunResult]]:
     """Run every method for seeds 0..n_seeds-1 (stored runs of the same config are reused)."""
     out_dir = Path(out_dir)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise DataError(f"--out {out_dir}: exists and is not a folder")
     fp = config_fingerprint(config)
     results: dict[str, dict[int, RunResult]] = {m: {} for m in methods}
     todo = []
     for method in methods:
         for seed in range(n_seeds):
             path = _run_path(out_dir, method, seed)
-            stored = load_run(path, fp) if path.is_file() else None
-            if stored is None:
+            if not path.is_file():
                 todo.append((config, method, seed, str(out_dir)))
-            else:
-                results[method][seed] = stored
+                continue
+            stored = load_run(path, fp)
+            if stored is None:
+                # Never overwrite the results of another config.
+                raise DataError(
+                    f"{path}: holds a run of another config; use another --out folder "
+                    "or delete that folder's runs/ to recompute"
+                )
+            results[method][seed] = stored
     if todo:
         stream: Iterable[tuple[str, int, str]] = parallel_imap(
             _job, todo, n_jobs=n_jobs, ordered=False
