@@ -1,0 +1,114 @@
+"""Table-top world speed: ms per interaction (arm, floating), physics steps/s, ms per depth
+image, and a 2-worker collection of 1,000 interactions.
+
+    python -m benchmarks tabletop                       # everything
+    python -m benchmarks tabletop --n=45 --collect=0    # quick: no collection
+
+Options: ``--n=N`` interactions per carrier (default 90, all nine (object, aperture)
+combinations equally), ``--collect=N`` interactions of the collection (default 1000,
+0 skips it), ``--jobs=J`` its workers (default 2). Run it on an idle machine: other
+processes on the same cores make every figure pessimistic.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import tempfile
+import time
+from pathlib import Path
+
+import mujoco
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+TARGETS = {"arm": 60.0, "floating": 35.0}  # ms per interaction on one core
+FULL_N = 46656
+
+
+def _opt(argv: list[str], name: str, default: int) -> int:
+    for a in argv:
+        if a.startswith(f"--{name}="):
+            return int(a.split("=", 1)[1])
+    return default
+
+
+def per_interaction(carrier: str, n: int) -> tuple[float, float]:
+    """(mean ms per interaction, IK-failure share) over n interactions of the thesis world."""
+    from latentim.config.tabletop import TableTopConfig
+    from latentim.data.interactions import FLAG_IK_FAILED
+    from latentim.envs.tabletop import TableTopSimulator, sample_interaction
+
+    cfg = TableTopConfig(carrier=carrier)
+    sim = TableTopSimulator(cfg)
+    sim.run(sample_interaction(cfg, 0, 0))  # warm-up: imports, first compile
+    failed = 0
+    t0 = time.perf_counter()
+    for i in range(n):
+        failed += bool(sim.run(sample_interaction(cfg, 0, i)).flags & FLAG_IK_FAILED)
+    return (time.perf_counter() - t0) / n * 1000, failed / n
+
+
+def physics_and_depth(n_steps: int = 3000, n_images: int = 50) -> tuple[float, float]:
+    """(physics steps per second while the hand sweeps through a cylinder, ms per image)."""
+    from latentim.config.tabletop import TableTopConfig
+    from latentim.envs.tabletop import InteractionSpec, ObjectParams, TableTopSimulator
+
+    sim = TableTopSimulator(TableTopConfig(carrier="floating"))
+    spec = InteractionSpec(0, ObjectParams("cylinder", 0.035, 0.15, 0.0), "open", 0.28, 0.0)
+    model, data, _ = sim.build(spec)
+    t0 = time.perf_counter()
+    mujoco.mj_step(model, data, nstep=n_steps)
+    steps_per_s = n_steps / (time.perf_counter() - t0)
+    t0 = time.perf_counter()
+    for _ in range(n_images):
+        sim.camera.render(model, data)
+    return steps_per_s, (time.perf_counter() - t0) / n_images * 1000
+
+
+def collection(n: int, jobs: int) -> float:
+    """Seconds for `collect` of n interactions (chunks of 32) with ``jobs`` workers."""
+    from latentim.config import load_config_dict
+    from latentim.data.collect import collect
+
+    per = -(-n // 9)
+    cfg = load_config_dict(
+        {
+            "tabletop": {
+                "carrier": "floating",
+                "collection": {"n_per_combination": per, "chunk_size": 32},
+            }
+        }
+    )
+    tmp = Path(tempfile.mkdtemp(prefix="bench_tabletop_"))
+    try:
+        t0 = time.perf_counter()
+        collect(cfg, tmp / "bench.zarr", n_jobs=jobs, progress=False)
+        return time.perf_counter() - t0
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+def main(argv: list[str]) -> None:
+    n = _opt(argv, "n", 90)
+    n_collect = _opt(argv, "collect", 1000)
+    jobs = _opt(argv, "jobs", 2)
+    load = os.getloadavg()[0]
+    print(f"cores: {os.cpu_count()}, load average before: {load:.2f} (others' load slows all)")
+    print(f"{'measure':<44}{'value':>12}   target")
+    for carrier in ("floating", "arm"):
+        ms, failed = per_interaction(carrier, n)
+        extra = f", IK failed {failed:.1%}" if carrier == "arm" else ""
+        label = f"ms per interaction, {carrier} (n={n}{extra})"
+        print(f"{label:<44}{ms:>12.1f}   <= {TARGETS[carrier]:.0f}")
+    steps, depth_ms = physics_and_depth()
+    print(f"{'physics steps per second (2 ms step)':<44}{steps:>12.0f}   ~36000")
+    print(f"{'ms per 128x128 depth image (mj_multiRay)':<44}{depth_ms:>12.2f}   ~3")
+    if n_collect > 0:
+        n_real = -(-n_collect // 9) * 9
+        secs = collection(n_collect, jobs)
+        rate = n_real / secs
+        print(f"{f'collection of {n_real}, {jobs} workers [s]':<44}{secs:>12.1f}")
+        print(f"{'  -> interactions per second':<44}{rate:>12.1f}")
+        label = f"  -> full data set ({FULL_N}) extrapolated [min]"
+        print(f"{label:<44}{FULL_N / rate / 60:>12.1f}   < 45")
