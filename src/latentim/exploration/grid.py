@@ -195,12 +195,23 @@ def _copy_regions(inputs: Path, out_dir: Path, specs: Sequence[RunSpec]) -> None
     regions[keep].to_parquet(out_dir / "regions.parquet", index=False)
 
 
-def small_regions(config: LatentIMConfig, inputs: Path, specs: Sequence[RunSpec]) -> list[str]:
-    """Regions with fewer points than bootstrapping plus every step could ask for."""
+def check_labels(inputs: Path, specs: Sequence[RunSpec]) -> dict[str, list[Any]]:
+    """The region points of every label array the runs need; DataError naming the file."""
     data = load_inputs(inputs)
-    notes = []
+    out = {}
     for key, k in sorted({(s.labels_key, s.n_regions) for s in specs}):
-        for m, pts in enumerate(data.region_points(key, k)):
+        try:
+            out[key] = data.region_points(key, k)
+        except DataError as err:
+            raise DataError(f"{inputs}: {str(err).removeprefix('inputs: ')}") from None
+    return out
+
+
+def small_regions(config: LatentIMConfig, inputs: Path, specs: Sequence[RunSpec]) -> list[str]:
+    """Regions with fewer points than K: their FM takes every point, then starts a new pass."""
+    notes = []
+    for key, points in check_labels(inputs, specs).items():
+        for m, pts in enumerate(points):
             if len(pts) < config.exploration.K:
                 notes.append(f"{key} region {m}: {len(pts)} points < K = {config.exploration.K}")
     return notes
@@ -255,9 +266,7 @@ def run_grid(
     inputs = inputs_file(Path(inputs))
     out_dir = Path(out_dir)
     specs = grid.expand(config)
-    data = load_inputs(inputs)  # fail early, with one line, on unusable inputs
-    for key, k in sorted({(sp.labels_key, sp.n_regions) for sp in specs}):
-        data.region_points(key, k)
+    check_labels(inputs, specs)  # fail early, with one line, on unusable inputs
     _check_or_write_header(out_dir, _experiment_header(config, inputs, grid, len(specs)))
     shards = shards_of(specs, config.exploration.shard_runs)
     folders = [out_dir / "shards" / f"shard_{i:04d}" for i in range(len(shards))]

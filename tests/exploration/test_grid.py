@@ -1,0 +1,131 @@
+"""Grid expansion, the experiment folder of the shared contract, and resuming."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from latentim.config import LatentIMConfig, load_config_dict
+from latentim.errors import DataError
+from latentim.exploration.grid import Grid, run_grid
+from latentim.exploration.synthetic import write_synthetic_inputs
+
+
+def test_thesis_grids_have_the_thesis_sizes() -> None:
+    cfg = LatentIMConfig()
+    sizes = {name: len(Grid.named(cfg, name).expand(cfg)) for name in cfg.exploration.grids}
+    assert sizes == {"fig8_2": 200, "table8_1": 360, "table8_2": 540, "strategies": 90}
+    fig = Grid.named(cfg, "fig8_2").expand(cfg)
+    assert {s.epsilon for s in fig} == {0.3} and {s.n_regions for s in fig} == {5}
+    assert len({s.seed for s in fig}) == 200  # independent runs
+    table = Grid.named(cfg, "table8_2").expand(cfg)
+    assert sorted({s.n_regions for s in table}) == [2, 3, 4, 5, 6, 7]
+    sgs = [s for s in Grid.named(cfg, "strategies").expand(cfg) if s.strategy == "sgs"]
+    assert all(0 <= s.sgs_region < 5 for s in sgs) and len({s.sgs_region for s in sgs}) > 1
+
+
+def test_seeds_do_not_shift_when_runs_are_added() -> None:
+    cfg = LatentIMConfig()
+    few = Grid(methods=("latent",), runs=2).expand(cfg)
+    more = Grid(methods=("latent",), runs=5).expand(cfg)
+    assert [s.seed for s in few] == [s.seed for s in more[:2]]
+
+
+@pytest.fixture
+def models(tmp_path: Path) -> Path:
+    folder = tmp_path / "models"
+    write_synthetic_inputs(folder / "exploration_inputs.npz", n=600, region_counts=[2, 3])
+    regions = pd.DataFrame(
+        {
+            "method": ["latent"] * 3 + ["effect"] * 2,
+            "n_regions": [3, 3, 3, 2, 2],
+            "region": [0, 1, 2, 0, 1],
+            "n_points": [200, 200, 200, 300, 300],
+        }
+    )
+    regions.to_parquet(folder / "regions.parquet")
+    return folder
+
+
+def small(shard_runs: int = 2) -> LatentIMConfig:
+    return load_config_dict(
+        {
+            "exploration": {
+                "hidden_units": 16,
+                "K": 32,
+                "steps": 7,
+                "probe_every": 3,
+                "n_regions": 3,
+                "shard_runs": shard_runs,
+            }
+        }
+    )
+
+
+def test_experiment_folder_follows_the_contract(models: Path, tmp_path: Path) -> None:
+    grid = Grid(methods=("latent", "random"), strategies=("ime", "fc"), runs=2)
+    exp = run_grid(small(), models, tmp_path / "exp", grid, progress=False)
+    runs = pd.read_parquet(exp / "runs.parquet")
+    steps = pd.read_parquet(exp / "steps.parquet")
+    probes = pd.read_parquet(exp / "probes.parquet")
+    assert list(runs["run_id"]) == list(range(8))
+    for col in [
+        "run_id",
+        "grid",
+        "method",
+        "strategy",
+        "epsilon",
+        "n_regions",
+        "seed",
+        "sgs_region",
+        "theta",
+        "K",
+        "kappa",
+        "steps",
+    ]:
+        assert col in runs.columns
+    assert len(steps) == 8 * (2 + 7) * 3
+    assert sorted(steps["step"].unique()) == list(range(-2, 7))
+    assert set(steps.loc[steps["step"] < 0, "phase"]) == {"bootstrap"}
+    assert (
+        steps[steps["phase"] == "explore"].groupby(["run_id", "step"])["chosen"].sum() == 1
+    ).all()
+    assert sorted(probes["step"].unique()) == [0, 3, 6, 7]
+    for col in ["n_points", "mse", "mae_dx_cm", "mae_dy_cm", "mae_dz_cm", "mae_dphi_deg"]:
+        assert probes[col].notna().all()
+    regions = pd.read_parquet(exp / "regions.parquet")
+    assert set(regions["method"]) == {"latent"}  # only what was run
+    assert (exp / "experiment.yaml").is_file()
+
+
+def test_rerun_skips_finished_shards(models: Path, tmp_path: Path) -> None:
+    grid = Grid(methods=("latent",), runs=4)
+    out = tmp_path / "exp"
+    run_grid(small(), models, out, grid, progress=False)
+    shards = sorted((out / "shards").iterdir())
+    assert len(shards) == 2
+    first_mtime = (shards[0] / "steps.parquet").stat().st_mtime_ns
+    (shards[1] / "done").unlink()  # as if interrupted while writing shard 1
+    before = pd.read_parquet(out / "probes.parquet")
+    run_grid(small(), models, out, grid, progress=False)
+    assert (shards[0] / "steps.parquet").stat().st_mtime_ns == first_mtime
+    pd.testing.assert_frame_equal(before, pd.read_parquet(out / "probes.parquet"))
+
+
+def test_other_experiment_in_the_same_folder_is_refused(models: Path, tmp_path: Path) -> None:
+    out = tmp_path / "exp"
+    run_grid(small(), models, out, Grid(methods=("latent",), runs=1), progress=False)
+    with pytest.raises(DataError, match="already holds a different experiment"):
+        run_grid(small(), models, out, Grid(methods=("latent",), runs=2), progress=False)
+
+
+def test_two_processes_give_the_same_records(models: Path, tmp_path: Path) -> None:
+    grid = Grid(methods=("latent", "effect"), runs=2, region_counts=(2,))
+    one = run_grid(small(), models, tmp_path / "one", grid, n_jobs=1, progress=False)
+    two = run_grid(small(), models, tmp_path / "two", grid, n_jobs=2, progress=False)
+    for name in ("runs", "steps", "probes"):
+        pd.testing.assert_frame_equal(
+            pd.read_parquet(one / f"{name}.parquet"), pd.read_parquet(two / f"{name}.parquet")
+        )
