@@ -33,8 +33,11 @@ def _opt(argv: list[str], name: str, default: int) -> int:
     return default
 
 
-def per_interaction(carrier: str, n: int) -> tuple[float, float]:
-    """(mean ms per interaction, IK-failure share) over n interactions of the thesis world."""
+def per_interaction(carrier: str, n: int) -> tuple[float, float, float]:
+    """(wall ms, CPU ms per interaction, IK-failure share) over n thesis-world interactions.
+
+    The CPU time (this process's) is what one core costs; wall time adds other processes'
+    share of the cores."""
     from latentim.config.tabletop import TableTopConfig
     from latentim.data.interactions import FLAG_IK_FAILED
     from latentim.envs.tabletop import TableTopSimulator, sample_interaction
@@ -43,27 +46,28 @@ def per_interaction(carrier: str, n: int) -> tuple[float, float]:
     sim = TableTopSimulator(cfg)
     sim.run(sample_interaction(cfg, 0, 0))  # warm-up: imports, first compile
     failed = 0
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     for i in range(n):
         failed += bool(sim.run(sample_interaction(cfg, 0, i)).flags & FLAG_IK_FAILED)
-    return (time.perf_counter() - t0) / n * 1000, failed / n
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    return wall / n * 1000, cpu / n * 1000, failed / n
 
 
 def physics_and_depth(n_steps: int = 3000, n_images: int = 50) -> tuple[float, float]:
-    """(physics steps per second while the hand sweeps through a cylinder, ms per image)."""
+    """(physics steps per CPU second, the hand resting above a cylinder; CPU ms per image)."""
     from latentim.config.tabletop import TableTopConfig
     from latentim.envs.tabletop import InteractionSpec, ObjectParams, TableTopSimulator
 
     sim = TableTopSimulator(TableTopConfig(carrier="floating"))
     spec = InteractionSpec(0, ObjectParams("cylinder", 0.035, 0.15, 0.0), "open", 0.28, 0.0)
     model, data, _ = sim.build(spec)
-    t0 = time.perf_counter()
+    c0 = time.process_time()
     mujoco.mj_step(model, data, nstep=n_steps)
-    steps_per_s = n_steps / (time.perf_counter() - t0)
-    t0 = time.perf_counter()
+    steps_per_s = n_steps / (time.process_time() - c0)
+    c0 = time.process_time()
     for _ in range(n_images):
         sim.camera.render(model, data)
-    return steps_per_s, (time.perf_counter() - t0) / n_images * 1000
+    return steps_per_s, (time.process_time() - c0) / n_images * 1000
 
 
 def collection(n: int, jobs: int) -> float:
@@ -97,13 +101,14 @@ def main(argv: list[str]) -> None:
     print(f"cores: {os.cpu_count()}, load average before: {load:.2f} (others' load slows all)")
     print(f"{'measure':<44}{'value':>12}   target")
     for carrier in ("floating", "arm"):
-        ms, failed = per_interaction(carrier, n)
+        wall, cpu, failed = per_interaction(carrier, n)
         extra = f", IK failed {failed:.1%}" if carrier == "arm" else ""
-        label = f"ms per interaction, {carrier} (n={n}{extra})"
-        print(f"{label:<44}{ms:>12.1f}   <= {TARGETS[carrier]:.0f}")
+        label = f"ms per interaction, {carrier}, CPU (n={n}{extra})"
+        print(f"{label:<44}{cpu:>12.1f}   <= {TARGETS[carrier]:.0f}")
+        print(f"{f'ms per interaction, {carrier}, wall':<44}{wall:>12.1f}")
     steps, depth_ms = physics_and_depth()
-    print(f"{'physics steps per second (2 ms step)':<44}{steps:>12.0f}   ~36000")
-    print(f"{'ms per 128x128 depth image (mj_multiRay)':<44}{depth_ms:>12.2f}   ~3")
+    print(f"{'physics steps per CPU second (2 ms step)':<44}{steps:>12.0f}   ~36000")
+    print(f"{'CPU ms per 128x128 depth image (mj_multiRay)':<44}{depth_ms:>12.2f}   ~3")
     if n_collect > 0:
         n_real = -(-n_collect // 9) * 9
         secs = collection(n_collect, jobs)

@@ -30,6 +30,9 @@ UR10_JOINTS = tuple(f"ur10_j{k + 1}" for k in range(6))
 UR10_BASE = (-0.68, 0.0, 0.0)
 # hand frame in the flange frame: the tool axis (flange z) points down into the palm's
 # top, so the wrist stays above the hand and clear of the table at the path's bottom
+# the flange sits this far behind the palm's centre (a bracket), so the wrist does not
+# push the back of a large object (the cup) that is inside the hand
+WRIST_BEHIND_PALM = 0.05
 _FLANGE_TO_HAND = np.array([[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -1.0]])
 
 
@@ -141,7 +144,11 @@ class UR10Carrier:
             parent = body
             parent = body.add_body(name=f"ur10_frame{k + 1}", pos=end, quat=child_quat)
         add_hand(
-            spec, parent, [0.0, 0.0, PALM_HALF[2]], _mat_quat(_FLANGE_TO_HAND).tolist(), free=False
+            spec,
+            parent,
+            [WRIST_BEHIND_PALM, 0.0, PALM_HALF[2]],
+            _mat_quat(_FLANGE_TO_HAND).tolist(),
+            free=False,
         )
         spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
 
