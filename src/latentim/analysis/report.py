@@ -769,8 +769,9 @@ def _summary_html(rep: Report) -> str:
             f"<li><code>{esc(g)}</code>: {esc(GRID_CONTENT[g])}</li>" for g in rep.missing
         )
         missing = (
-            "<p><b>Not in these experiment folders</b> (run that grid with "
-            f"<code>latentim explore</code> and pass its folder to the report):</p><ul>{items}</ul>"
+            "<p><b>Not in these experiment folders</b> (run the grid with <code>latentim "
+            "explore --inputs MODELS --grid GRID --out EXP/GRID</code> and pass its folder "
+            f"to the report too):</p><ul>{items}</ul>"
         )
     overview = table_html(rep.overview, left=["grid", "content", "folders"])
     return (
