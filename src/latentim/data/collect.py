@@ -98,7 +98,7 @@ def open_or_create(config: LatentIMConfig, out: Path) -> InteractionStore:
 def pending_jobs(store: InteractionStore, config: LatentIMConfig) -> list[ChunkJob]:
     done = store.done()
     return [
-        ChunkJob(config.tabletop, config.seed, *store.chunk_bounds(c))
+        ChunkJob(config.tabletop, config.seed, *store.chunk_bounds(int(c)))
         for c in np.flatnonzero(~done)
     ]
 

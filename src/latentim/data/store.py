@@ -108,8 +108,10 @@ class DepthArray:
         if isinstance(key, tuple):
             key, rest = key[0], key[1:]
         scalar = isinstance(key, int | np.integer)
-        if isinstance(key, slice | int | np.integer) and self._rows is None:
+        if self._rows is None and isinstance(key, slice):
             raw = np.asarray(self._array[key])
+        elif self._rows is None and isinstance(key, int | np.integer):
+            raw = np.asarray(self._array[int(key)])
         else:
             rows = (
                 np.arange(len(self))[key]
@@ -220,7 +222,7 @@ class InteractionStore:
 
     def verify_layout(self) -> None:
         """Raise DataError naming the first thing that is not as this schema writes it."""
-        attrs = dict(self.group.attrs)
+        attrs: dict[str, Any] = dict(self.group.attrs)
         if attrs.get("schema") != SCHEMA:
             raise DataError(
                 f"{self.path}: not a latentim table-top data set (schema attribute is "
@@ -231,7 +233,13 @@ class InteractionStore:
                 raise DataError(
                     f"{self.path}: root attribute {key!r} is missing; the store is corrupted"
                 )
-        n, size, chunk = int(attrs["n"]), int(attrs["image_size"]), int(attrs["chunk_size"])
+        try:
+            n, size = int(attrs["n"]), int(attrs["image_size"])
+            chunk = int(attrs["chunk_size"])
+        except (TypeError, ValueError):
+            raise DataError(
+                f"{self.path}: root attributes n / image_size / chunk_size are not integers"
+            ) from None
         expected: dict[str, tuple[tuple[int, ...], str]] = {
             "depth": ((n, size, size), "uint16"),
             "done": ((-(-n // chunk),), "bool"),
@@ -241,7 +249,7 @@ class InteractionStore:
         for name, (shape, dtype) in expected.items():
             if name not in present:
                 raise DataError(f"{self.path}: array {name!r} is missing; the store is corrupted")
-            arr = self.group[name]
+            arr = self.array(name)
             if tuple(arr.shape) != shape or str(arr.dtype) != dtype:
                 raise DataError(
                     f"{self.path}: array {name!r} has shape {tuple(arr.shape)} dtype {arr.dtype}, "
@@ -249,21 +257,28 @@ class InteractionStore:
                 )
 
     # -- properties ---------------------------------------------------------------------------
+    def array(self, name: str) -> zarr.Array:
+        """One of the store's arrays (DataError if that name is a group or missing)."""
+        node = self.group.get(name)
+        if not isinstance(node, zarr.Array):
+            raise DataError(f"{self.path}: array {name!r} is missing; the store is corrupted")
+        return node
+
     @property
     def attrs(self) -> dict[str, Any]:
-        return dict(self.group.attrs)
+        return dict(self.group.attrs)  # JSON values; callers know each key's type
 
     @property
     def n(self) -> int:
-        return int(self.group.attrs["n"])
+        return int(self.attrs["n"])
 
     @property
     def chunk_size(self) -> int:
-        return int(self.group.attrs["chunk_size"])
+        return int(self.attrs["chunk_size"])
 
     @property
     def n_chunks(self) -> int:
-        return int(self.group["done"].shape[0])
+        return int(self.array("done").shape[0])
 
     def chunk_bounds(self, c: int) -> tuple[int, int]:
         start = c * self.chunk_size
@@ -271,7 +286,7 @@ class InteractionStore:
 
     def done(self) -> np.ndarray:
         """[n_chunks] bool: which chunks are completely written."""
-        return np.asarray(self.group["done"][:], dtype=bool)
+        return np.asarray(self.array("done")[:], dtype=bool)
 
     @property
     def complete(self) -> bool:
@@ -304,15 +319,15 @@ class InteractionStore:
         mm = np.clip(np.rint(chunk.depth * DEPTH_SCALE), 0, np.iinfo(np.uint16).max).astype(
             np.uint16
         )
-        g = self.group
-        g["depth"][start:stop] = mm
-        g["object_type"][start:stop] = chunk.object_type.astype(np.int8)
-        g["object_params"][start:stop] = chunk.object_params.astype(np.float32)
-        g["action"][start:stop] = chunk.action.astype(np.float32)
-        g["effect"][start:stop] = chunk.effect.astype(np.float32)
-        g["flags"][start:stop] = chunk.flags.astype(np.uint8)
-        g["index"][start:stop] = chunk.index.astype(np.int64)
-        g["done"][start // self.chunk_size] = True
+        a = self.array
+        a("depth")[start:stop] = mm
+        a("object_type")[start:stop] = chunk.object_type.astype(np.int8)
+        a("object_params")[start:stop] = chunk.object_params.astype(np.float32)
+        a("action")[start:stop] = chunk.action.astype(np.float32)
+        a("effect")[start:stop] = chunk.effect.astype(np.float32)
+        a("flags")[start:stop] = chunk.flags.astype(np.uint8)
+        a("index")[start:stop] = chunk.index.astype(np.int64)
+        a("done")[start // self.chunk_size] = True
 
     def set_attr(self, key: str, value: Any) -> None:
         self.group.attrs[key] = value
@@ -326,17 +341,16 @@ class InteractionStore:
                 f"{self.path}: collection incomplete ({int(done.sum())} of {len(done)} chunks); "
                 "rerun the same `latentim collect` command to resume it"
             )
-        g = self.group
         rows = np.concatenate(
-            [np.arange(*self.chunk_bounds(c)) for c in np.flatnonzero(done)]
+            [np.arange(*self.chunk_bounds(int(c))) for c in np.flatnonzero(done)]
             or [np.zeros(0, dtype=np.int64)]
         ).astype(np.int64)
-        columns = {name: np.asarray(g[name][:]) for name in FIELDS}
+        columns = {name: np.asarray(self.array(name)[:]) for name in FIELDS}
         keep = rows
         if only_valid:
             keep = rows[columns["flags"][rows] == 0]
         full = len(keep) == self.n
-        depth = DepthArray(g["depth"], None if full else keep)
+        depth = DepthArray(self.array("depth"), None if full else keep)
         return Interactions(
             depth=depth,
             object_type=columns["object_type"][keep],
@@ -352,7 +366,7 @@ class InteractionStore:
         h = hashlib.sha256()
         h.update(json.dumps({"schema": SCHEMA, "n": self.n}, sort_keys=True).encode())
         for name in (*FIELDS, "depth"):
-            arr = self.group[name]
+            arr = self.array(name)
             h.update(name.encode())
             for c in range(self.n_chunks):
                 lo, hi = self.chunk_bounds(c)

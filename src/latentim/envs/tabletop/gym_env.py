@@ -120,4 +120,4 @@ class TableTopEnv(gymnasium.Env[np.ndarray, np.ndarray]):
 def register_envs() -> None:
     """Register ``latentim/TableTop-v0`` with Gymnasium (idempotent)."""
     if ENV_ID not in gymnasium.registry:
-        gymnasium.register(id=ENV_ID, entry_point=TableTopEnv)
+        gymnasium.register(id=ENV_ID, entry_point="latentim.envs.tabletop.gym_env:TableTopEnv")
