@@ -99,3 +99,11 @@ def test_one_run_per_method_is_untestable_not_differs(make_experiment):
     rep = compute_report(exp)
     table = [c for c in rep.claims if c.where.startswith("Table 8.1")]
     assert len(table) == 4 and {c.verdict for c in table} == {"untestable"}
+
+
+def test_undefined_lp_makes_section_8_3_untestable(make_experiment):
+    exp = load_experiment(make_experiment("fig8_2", n_runs=3, steps=21))
+    exp.steps["lp"] = float("nan")
+    rep = compute_report(exp)
+    sec83 = [c for c in rep.claims if c.where == "Sec. 8.3"]
+    assert len(sec83) == 2 and {c.verdict for c in sec83} == {"untestable"}

@@ -284,13 +284,15 @@ def lp_kruskal(
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         per_run = np.nanmean(cube.lp[:, :, mask], axis=2)  # [run, region]
+        medians = np.nanmedian(per_run, axis=0) if per_run.size else np.nan
+        means = np.nanmean(per_run, axis=0) if per_run.size else np.nan
     res = kruskal_wallis([per_run[:, r] for r in range(per_run.shape[1])])
     summary = pd.DataFrame(
         {
             "region": np.arange(per_run.shape[1]),
             "label": [cube.labels.get(r, f"R{r + 1}") for r in range(per_run.shape[1])],
-            "median_lp": np.nanmedian(per_run, axis=0) if per_run.size else np.nan,
-            "mean_lp": np.nanmean(per_run, axis=0) if per_run.size else np.nan,
+            "median_lp": medians,
+            "mean_lp": means,
         }
     )
     return res.h, res.p, res.df, summary

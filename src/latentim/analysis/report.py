@@ -254,7 +254,8 @@ def _fig8_2(rep: Report, exp: Experiment, wmse: pd.DataFrame, s: ReportSettings)
             rep.tables["fig8_4_point_orderings"] = orderings
         dev = T.developmental_order(cube, s.smoothing_window, s.smoothing_mode)
         names = [_plain_label(cube.labels[r]) for r in dev.mean_order]
-        comparable = set(names) == set(TV.DEVELOPMENTAL_ORDER)
+        # without the thesis's labels (no regions.parquet) or any LP, nothing to compare
+        comparable = set(names) == set(TV.DEVELOPMENTAL_ORDER) and bool(np.isfinite(cube.lp).any())
         tau_text = ""
         if comparable:
             tau = kendalltau(range(len(names)), [names.index(x) for x in TV.DEVELOPMENTAL_ORDER])
@@ -270,7 +271,6 @@ def _fig8_2(rep: Report, exp: Experiment, wmse: pd.DataFrame, s: ReportSettings)
                 + f" (Kendall's W = {dev.kendall_w:.2f} over {len(cube.run_ids)} runs{tau_text})",
                 _verdict(
                     tuple(names) == TV.DEVELOPMENTAL_ORDER,
-                    # without the thesis's labels (no regions.parquet) the order cannot be compared
                     1.0 if comparable else float("nan"),
                 ),
             )
