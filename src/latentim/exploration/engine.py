@@ -252,8 +252,8 @@ class LockstepEngine:
         Models not trained since the last probe keep their cached metrics (same weights,
         same numbers), so an SGS run only pays for the one model it trains.
         """
-        e_min = torch.from_numpy(self.data.effect_min)
-        e_span = torch.from_numpy(self.data.effect_max - self.data.effect_min)
+        e_min = torch.from_numpy(self.data.effect_min).float()
+        e_span = torch.from_numpy(self.data.effect_max - self.data.effect_min).float()
         keys = np.array([s.labels_key for s in self.specs])
         h = self.hidden
         for key, points in self.points_by_key.items():
@@ -276,7 +276,7 @@ class LockstepEngine:
                     hidden = torch.addmm(b1_cat, self.x[idx], w1_cat).relu_()
                     hidden_g = hidden.view(len(idx), g, h).transpose(0, 1)
                     pred = torch.baddbmm(b2, hidden_g, w2)  # [g, n, 5]
-                    sums += probe_sums(pred.double(), self.y[idx].double(), e_min, e_span)
+                    sums += probe_sums(pred, self.y[idx], e_min, e_span).double()
                 self._probe_cache[model_ids] = sums_to_metrics(sums, len(pts)).numpy()
         self._dirty[:] = False
         out = np.full((len(self.specs), self.max_regions, len(PROBE_METRICS)), np.nan)

@@ -19,6 +19,7 @@ def probe_sums(
     |dy|, |dz| in cm, |dphi| in degrees. ``pred``: [..., n, 5]; ``y``: [n, 5] (scaled).
 
     Divide by the point count (and the squared error also by 5) to get the metrics.
+    Float32 sums are exact enough over one chunk of points; callers add chunks in float64.
     """
     sq = (pred - y).square().sum(dim=(-1, -2))
     phys_pred = effect_min + pred * effect_span

@@ -95,12 +95,12 @@ def run_reference(
             with torch.no_grad():
                 pred = models[m](torch.from_numpy(data.x[pts]))
             sums = probe_sums(
-                pred.double(),
-                torch.from_numpy(data.y[pts]).double(),
-                torch.from_numpy(data.effect_min),
-                torch.from_numpy(data.effect_max - data.effect_min),
+                pred,
+                torch.from_numpy(data.y[pts]),
+                torch.from_numpy(data.effect_min).float(),
+                torch.from_numpy(data.effect_max - data.effect_min).float(),
             )
-            probes[p, m] = sums_to_metrics(sums, len(pts)).numpy()
+            probes[p, m] = sums_to_metrics(sums.double(), len(pts)).numpy()
 
     # Bootstrapping (6.6): every FM takes K samples in K/kappa batches; each batch's
     # error is recorded before the FM trains on it.

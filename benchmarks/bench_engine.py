@@ -1,0 +1,197 @@
+"""Lockstep engine vs the plain reference loop, then Fig. 8.2's 200 runs and the whole grid.
+
+``python -m benchmarks engine [--ref-runs=2] [--steps=400] [--runs=40] [--n-jobs=2]
+[--threads=1] [--skip-ref] [--skip-fig]`` (options with `=`: the runner
+takes bare words for benchmark names)
+
+1. The reference loop (one ``nn.Module`` per region) on ``--ref-runs`` runs, and the engine
+   on the same runs, in this process: per-run times and their ratio.
+2. The engine on Fig. 8.2's grid (5 methods x ``--runs`` runs, synthetic inputs of 40,000
+   interactions), ``--n-jobs`` processes of ``--threads`` threads over shards of runs.
+3. The whole Chapter 8 grid (about 1,190 runs), extrapolated from step 2 by training
+   samples (SGS runs train on far more data) plus probes.
+
+Wall and CPU seconds are both printed: on a machine that others load, CPU time is the
+stabler measure of the engine's own cost. The FLOP floor is computed from the samples the
+runs actually passed through their models.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import resource
+import time
+from concurrent.futures import ProcessPoolExecutor
+from typing import Any
+
+import numpy as np
+
+FLOPS_PER_SAMPLE = 2 * (13 * 512 + 512 * 5) + 2 * (512 * 5 + 512 * 5 + 14 * 512)  # fwd+bwd
+PROBE_FLOPS_PER_POINT = 2 * (13 * 512 + 512 * 5)
+TARGET_RATIO, TARGET_FIG_S, TARGET_GRID_S = 10.0, 360.0, 45 * 60.0
+
+
+def _cpu_self() -> float:
+    return time.process_time()
+
+
+def _cpu_children() -> float:
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+
+def _training_samples(result: Any, epochs: int) -> int:
+    """Samples passed through the models: epochs x training set at every training step."""
+    n_boot = result.spec.n_boot
+    boot = int(result.n_train[:n_boot].sum())
+    rows = np.arange(n_boot, len(result.chosen))
+    explore = int(result.n_train[rows, result.chosen[n_boot:]].sum())
+    return epochs * (boot + explore)
+
+
+def _specs(runs_per_method: int, steps: int, config: Any) -> list[Any]:
+    from latentim.exploration.grid import Grid
+
+    grid = Grid(
+        name="fig8_2",
+        methods=("latent", "effect", "state", "action", "random"),
+        runs=runs_per_method,
+    )
+    cfg = config.model_copy(
+        update={"exploration": config.exploration.model_copy(update={"steps": steps})}
+    )
+    return grid.expand(cfg)
+
+
+def _shard_job(job: tuple[Any, Any, list[Any], int]) -> tuple[list[int], int, float]:
+    import torch
+
+    from latentim.exploration.engine import run_lockstep
+
+    data, ex_config, specs, threads = job
+    torch.set_num_threads(threads)
+    start = time.perf_counter()
+    results = run_lockstep(data, specs, ex_config)
+    return (
+        [_training_samples(r, ex_config.epochs) for r in results],
+        sum(int(r.probes.shape[0] * r.n_points.sum()) for r in results),
+        time.perf_counter() - start,
+    )
+
+
+def main(argv: list[str]) -> None:
+    parser = argparse.ArgumentParser(prog="python -m benchmarks engine")
+    parser.add_argument("--ref-runs", type=int, default=2)
+    parser.add_argument("--steps", type=int, default=400)
+    parser.add_argument("--runs", type=int, default=40, help="runs per method (Fig. 8.2: 40)")
+    parser.add_argument("--n-jobs", type=int, default=2)
+    parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument("--skip-ref", action="store_true")
+    parser.add_argument("--skip-fig", action="store_true")
+    args = parser.parse_args(argv)
+
+    import torch
+
+    from latentim.config import LatentIMConfig
+    from latentim.exploration.engine import run_lockstep
+    from latentim.exploration.reference import run_reference
+    from latentim.exploration.synthetic import synthetic_data
+
+    config = LatentIMConfig()
+    ex = config.exploration.model_copy(update={"steps": args.steps})
+    data = synthetic_data(n=40_000, n_regions=5, seed=0)
+    load = os.getloadavg()[0]
+    print(
+        f"machine: {os.cpu_count()} cores, load average {load:.1f} at start "
+        "(others' load makes wall times pessimistic)"
+    )
+    print(f"synthetic inputs: {len(data.x)} interactions, 5 regions; steps = {args.steps}")
+
+    if not args.skip_ref:
+        torch.set_num_threads(1)
+        specs = _specs(1, args.steps, config)[: args.ref_runs]
+        w0, c0 = time.perf_counter(), _cpu_self()
+        for spec in specs:
+            run_reference(data, spec, ex)
+        ref_wall, ref_cpu = time.perf_counter() - w0, _cpu_self() - c0
+        w0, c0 = time.perf_counter(), _cpu_self()
+        results = run_lockstep(data, specs, ex)
+        eng_wall, eng_cpu = time.perf_counter() - w0, _cpu_self() - c0
+        n = len(specs)
+        ref_per_run = ref_wall / n
+        print(f"\n[1] same {n} runs, 1 thread, this process")
+        print(f"  reference : {ref_wall / n:7.1f} s/run wall  {ref_cpu / n:7.1f} s/run CPU")
+        print(f"  engine    : {eng_wall / n:7.1f} s/run wall  {eng_cpu / n:7.1f} s/run CPU")
+        print(
+            f"  ratio     : {ref_wall / eng_wall:5.1f}x wall  {ref_cpu / eng_cpu:5.1f}x CPU "
+            f"(only {n} runs in the batch; see [2] for the per-run cost at scale)"
+        )
+        samples = np.mean([_training_samples(r, ex.epochs) for r in results])
+        print(f"  training samples per run: {samples:,.0f}")
+
+    if args.skip_fig:
+        return
+    specs = _specs(args.runs, args.steps, config)
+    n_shards = max(1, args.n_jobs)
+    order = np.argsort([s.run_id % n_shards for s in specs], kind="stable")
+    shards = [[specs[i] for i in order if specs[i].run_id % n_shards == k] for k in range(n_shards)]
+    w0, c_self0, c_child0 = time.perf_counter(), _cpu_self(), _cpu_children()
+    if args.n_jobs <= 1:
+        outs = [_shard_job((data, ex, shards[0], args.threads))]
+    else:
+        with ProcessPoolExecutor(max_workers=args.n_jobs) as pool:
+            outs = list(pool.map(_shard_job, [(data, ex, sh, args.threads) for sh in shards]))
+    wall = time.perf_counter() - w0
+    cpu = (_cpu_self() - c_self0) + (_cpu_children() - c_child0)
+    samples = np.array([s for o in outs for s in o[0]])
+    probe_points = sum(o[1] for o in outs)
+    flops = samples.sum() * FLOPS_PER_SAMPLE + probe_points * PROBE_FLOPS_PER_POINT
+    n_runs = len(specs)
+    print(
+        f"\n[2] Fig. 8.2 grid: {n_runs} runs x {args.steps} steps, {args.n_jobs} process(es) "
+        f"x {args.threads} thread(s)"
+    )
+    print(
+        f"  wall {wall:7.1f} s (target < {TARGET_FIG_S:.0f} s at 400 steps x 200 runs)   "
+        f"CPU {cpu:7.1f} s   per run {wall / n_runs:.2f} s wall, {cpu / n_runs:.2f} s CPU"
+    )
+    print(f"  shard wall times: {', '.join(f'{o[2]:.0f} s' for o in outs)}")
+    print(
+        f"  training samples per run: mean {samples.mean():,.0f} "
+        f"(min {samples.min():,.0f}, max {samples.max():,.0f})"
+    )
+    print(
+        f"  FLOPs {flops:.3g} ({flops / n_runs:.3g} per run): "
+        f"{flops / wall / 1e9:.1f} GFLOP/s wall, {flops / cpu / 1e9:.1f} GFLOP/s per CPU-second"
+    )
+    if not args.skip_ref:
+        print(
+            f"  engine at scale vs reference per run: {ref_per_run / (wall / n_runs):.1f}x wall "
+            f"(target >= {TARGET_RATIO:.0f}x)"
+        )
+
+    # [3] the whole grid: 200 (fig8_2) + 360 (table8_1) + 540 (table8_2) + 90 (strategies),
+    # of which 30 SGS runs train one model on 128 + 16 s points at every step s.
+    steps = args.steps
+    sgs_samples = ex.epochs * (
+        sum(16 * (b + 1) for b in range(8)) * 5 + sum(128 + 16 * (s + 1) for s in range(steps))
+    )
+    per_sample = cpu / flops  # CPU seconds per FLOP, probes included
+    probe_flops_run = probe_points / n_runs * PROBE_FLOPS_PER_POINT
+    ime_flops_run = samples.mean() * FLOPS_PER_SAMPLE + probe_flops_run
+    sgs_flops_run = sgs_samples * FLOPS_PER_SAMPLE + probe_flops_run / 5  # probes cached
+    grid_flops = (1190 - 30) * ime_flops_run + 30 * sgs_flops_run
+    grid_cpu = grid_flops * per_sample
+    parallel = max(1, args.n_jobs) * args.threads
+    print("\n[3] whole grid (1,190 runs, 30 of them SGS), extrapolated by FLOPs from [2]")
+    print(
+        f"  FLOPs {grid_flops:.3g}; CPU {grid_cpu / 60:.1f} min; wall at the same "
+        f"parallelism and efficiency {grid_cpu / 60 / (cpu / wall):.1f} min "
+        f"(target < {TARGET_GRID_S / 60:.0f} min)"
+    )
+    floor = {1: 165e9, 2: 327e9}.get(parallel, 165e9 * parallel)
+    print(
+        f"  floor at large-GEMM speed ({floor / 1e9:.0f} GFLOP/s on {parallel} core(s)): "
+        f"Fig. 8.2 {flops / floor:.0f} s, grid {grid_flops / floor / 60:.1f} min"
+    )
