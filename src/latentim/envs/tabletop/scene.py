@@ -73,7 +73,7 @@ def build_spec(
         pos=[0.5, -0.5, 2.0], dir=[-0.25, 0.25, -1], diffuse=[0.9, 0.9, 0.9], castshadow=False
     )
     world.add_camera(
-        name="overview", pos=[0.75, -0.75, 0.55], xyaxes=[0.707, 0.707, 0, -0.33, 0.33, 0.88]
+        name="overview", pos=[0.96, -0.96, 0.78], xyaxes=[0.707, 0.707, 0, -0.295, 0.295, 0.908]
     )
     world.add_camera(
         name="top",
