@@ -262,3 +262,19 @@ def test_cli_errors_are_one_line(tmp_path: Path) -> None:
         cwd=REPO,
     )
     assert r.returncode == 2 and "r_path = 0.5 m is outside [0.26, 0.31] m" in r.stderr
+
+
+def test_dask_backend_on_a_local_cluster(tmp_path: Path) -> None:
+    distributed = pytest.importorskip("dask.distributed")
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False) as cluster:
+        out = collect(
+            tiny_config(n_per=1, chunk=5),
+            tmp_path / "dask.zarr",
+            n_jobs=2,
+            backend="dask",
+            scheduler=cluster.scheduler_address,
+            progress=False,
+        )
+    data = open_interactions(out)
+    ref = run_chunk(ChunkJob(tiny_config(n_per=1, chunk=5).tabletop, 0, 0, 5))
+    np.testing.assert_array_equal(data.effect[:5], ref.effect)
