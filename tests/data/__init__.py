@@ -1,0 +1,1 @@
+"""Tests of the interaction data set (store, collection, check)."""

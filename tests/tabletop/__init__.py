@@ -1,0 +1,1 @@
+"""Tests of the table-top world (Chapter 7)."""
