@@ -257,3 +257,49 @@ def test_gymnasium_environment_runs_one_step_episodes() -> None:
     with pytest.raises(ValueError, match="unknown object 'mug'"):
         env.reset(options={"object": "mug"})
     env.close()
+
+
+# -- instability ------------------------------------------------------------------------------
+
+
+class _Exploding:
+    """A floating carrier that puts NaN into the velocities mid-path, on chosen attempts."""
+
+    name = "floating"
+
+    def __init__(self, explode_on: set[int]) -> None:
+        from latentim.envs.tabletop import FloatingCarrier
+
+        self.inner = FloatingCarrier()
+        self.explode_on = explode_on
+        self.attempt = -1
+        self.timesteps: list[float] = []
+
+    def build(self, spec, pos, quat):  # type: ignore[no-untyped-def]
+        self.attempt += 1
+        self.inner.build(spec, pos, quat)
+
+    def plan(self, model, data, hand_poses):  # type: ignore[no-untyped-def]
+        self.timesteps.append(model.opt.timestep)
+        return True
+
+    def command(self, model, data, s, path_pose):  # type: ignore[no-untyped-def]
+        self.inner.command(model, data, s, path_pose)
+        if self.attempt in self.explode_on and s > 0.5:
+            data.qvel[:] = np.nan
+
+
+def test_an_unstable_step_is_retried_with_a_smaller_timestep_then_flagged() -> None:
+    from latentim.data.interactions import FLAG_UNSTABLE
+
+    cfg = TableTopConfig(carrier="floating")
+    spec = InteractionSpec(0, CYLINDER, "closed", 0.28, 0.0)
+    once = _Exploding({0})
+    res = TableTopSimulator(cfg, carrier=once).run(spec)
+    assert once.timesteps == [0.002, 0.001]
+    assert res.flags == 0 and np.isfinite(res.effect).all()
+    always = _Exploding({0, 1})
+    res = TableTopSimulator(cfg, carrier=always).run(spec)
+    assert res.flags & FLAG_UNSTABLE
+    np.testing.assert_array_equal(res.effect, [0, 0, 0, 0, 1])
+    assert np.isfinite(res.depth).all() and np.isfinite(res.last_pose).all()

@@ -125,6 +125,19 @@ def check_store(
         carrier=str(cfg.get("carrier", "")),
     )
     aperture = data.aperture
+    objects = cfg.get("objects", list(OBJECT_NAMES))
+    apertures = cfg.get("apertures", list(APERTURE_NAMES))
+    per = cfg.get("collection", {}).get("n_per_combination")
+    if per is not None and n != per * len(objects) * len(apertures):
+        problems.append(
+            f"count: {n} interactions, config implies {per * len(objects) * len(apertures)}"
+        )
+    for oname in objects:
+        for aname in apertures:
+            o, a = OBJECT_NAMES.index(oname), APERTURE_NAMES.index(aname)
+            k = int(((data.object_type == o) & (aperture == a)).sum())
+            if per is not None and k != per:
+                problems.append(f"count: {k} interactions of ({oname}, {aname}), expected {per}")
     moved = np.linalg.norm(eff[:, :3], axis=1) > MOVED_THRESHOLD
     lifted = eff[:, 2] > lift_threshold
     for o, oname in enumerate(OBJECT_NAMES):

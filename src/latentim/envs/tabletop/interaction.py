@@ -143,12 +143,20 @@ def _object_pose(model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
     return np.concatenate([data.xpos[body], data.xquat[body]]).copy()
 
 
-_BADQACC = int(mujoco.mjtWarning.mjWARN_BADQACC)
+_BAD_STATE = tuple(
+    int(w)
+    for w in (
+        mujoco.mjtWarning.mjWARN_BADQPOS,
+        mujoco.mjtWarning.mjWARN_BADQVEL,
+        mujoco.mjtWarning.mjWARN_BADQACC,
+    )
+)
 
 
 def _unstable(data: mujoco.MjData) -> bool:
-    """MuJoCo resets the state and counts a warning when accelerations blow up."""
-    return bool(data.warning[_BADQACC].number > 0)
+    """MuJoCo resets the state (to the initial one) and counts a warning when positions,
+    velocities or accelerations blow up: after that the object's pose means nothing."""
+    return any(data.warning[w].number > 0 for w in _BAD_STATE)
 
 
 def _finite(data: mujoco.MjData) -> bool:
