@@ -102,8 +102,19 @@ def plot_latent_scatter(
     return path
 
 
-def plot_reconstructions(originals: np.ndarray, reconstructions: np.ndarray, path: Path) -> Path:
-    """Originals (top row) beside their autoencoder reconstructions (bottom row), depth in m."""
+def plot_reconstructions(
+    originals: np.ndarray, reconstructions: np.ndarray, path: Path, zoom: int = 64
+) -> Path:
+    """Originals (top row) above their autoencoder reconstructions (bottom row), depth in m.
+
+    The object sits at the table centre, so only the central ``zoom`` x ``zoom`` pixels
+    are drawn (0 = the whole image).
+    """
+    side = originals.shape[-1]
+    if zoom and zoom < side:
+        lo_px = (side - zoom) // 2
+        originals = originals[:, lo_px : lo_px + zoom, lo_px : lo_px + zoom]
+        reconstructions = reconstructions[:, lo_px : lo_px + zoom, lo_px : lo_px + zoom]
     n = len(originals)
     lo = float(min(originals.min(), reconstructions.min()))
     hi = float(max(originals.max(), reconstructions.max()))
@@ -116,6 +127,8 @@ def plot_reconstructions(originals: np.ndarray, reconstructions: np.ndarray, pat
             ax.set_yticks([])
     axes[0][0].set_ylabel("depth", fontsize=8)
     axes[1][0].set_ylabel("reconstruction", fontsize=8)
+    shown = f"centre {originals.shape[-1]}x{originals.shape[-1]} of {side}x{side} px"
+    fig.suptitle(f"depth autoencoder ({shown}; colour range {lo:.2f}-{hi:.2f} m)", fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=80)
     plt.close(fig)

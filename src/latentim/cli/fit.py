@@ -20,13 +20,40 @@ def register(app: typer.Typer) -> None:
         set_: list[str] = typer.Option(None, "--set", help="override KEY=VALUE (repeatable)"),
         progress: bool = typer.Option(True, "--progress/--no-progress"),
         figures: bool = typer.Option(True, "--figures/--no-figures"),
+        allow_partial: bool = typer.Option(
+            False, "--allow-partial", help="fit on the finished chunks of an unfinished collection"
+        ),
     ) -> None:
         """Fit the depth autoencoder, the VAE and every region former; write MODELS."""
         from latentim.representation.pipeline import fit_all, read_interactions
 
         cfg = resolve_config(config, set_)
-        interactions = read_interactions(data)
+        interactions = read_interactions(data, allow_partial=allow_partial)
         out_dir = fit_all(
             cfg, interactions, out, progress=progress, data_path=str(data), figures=figures
         )
+        _summary(out_dir, cfg.representation.regions.n_regions)
         typer.echo(f"models written to {out_dir}")
+
+
+def _summary(out_dir: Path, n_regions: int) -> None:
+    """A few lines for the user: reconstruction error, elbow, the latent regions."""
+    import json
+
+    import pandas as pd
+
+    from latentim.analysis.representation_figures import purity_table_markdown
+
+    manifest = json.loads((out_dir / "manifest.json").read_text())
+    ae = manifest["autoencoder"]
+    typer.echo(
+        f"autoencoder: reconstruction RMSE {100 * ae['recon_rmse_m_all']:.2f} cm"
+        f" over {manifest['n_valid']} valid images"
+    )
+    counts = manifest["elbow"]["counts"]
+    found = ", ".join(f"{m} {k}" for m, k in manifest["elbow"]["found"].items())
+    if counts and found:
+        typer.echo(f"elbow of the GMM log-likelihood, k = {counts[0]}..{counts[-1]}: {found}")
+    regions = pd.read_parquet(out_dir / "regions.parquet")
+    if "latent" in set(regions["method"]):
+        typer.echo(purity_table_markdown(regions, "latent", n_regions))

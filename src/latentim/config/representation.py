@@ -42,8 +42,14 @@ class AutoencoderConfig(StrictModel):
         description="stride of each conv layer (kernel = 2 x stride); product must divide 128",
     )
     epochs: int = Field(5, ge=1, description="passes over the training images")
+    batch_norm: bool = Field(
+        True, description="batch normalisation after every hidden conv layer (learns faster)"
+    )
     batch_size: int = Field(128, ge=1)
     learning_rate: float = Field(1e-3, gt=0)
+    loss: Literal["bce", "mse"] = Field(
+        "bce", description="training loss on the [0, 1]-scaled depth (sigmoid output)"
+    )
     max_train_images: int = Field(
         0, ge=0, description="train on at most this many images (random subset); 0 = all"
     )

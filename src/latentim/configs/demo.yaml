@@ -21,7 +21,7 @@ tabletop:
 representation:
   # 288 interactions: more passes over fewer images, half of them for the VAE
   autoencoder:
-    epochs: 15
+    epochs: 60
     batch_size: 32
   vae:
     train_fraction: 0.5

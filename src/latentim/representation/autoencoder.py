@@ -3,10 +3,10 @@
 The thesis gives only the sizes (128x128 -> 8D -> 128x128); its Keras layers are lost.
 Ours (docs/representation.md): every encoder layer is a convolution of stride s and
 kernel 2s with ReLU (the first, s = 4, cuts 128 -> 32; the others halve the side), then
-a linear map to the 8D code; the decoder mirrors
-it with transposed convolutions and ends in a sigmoid. Depths are scaled to [0, 1]
-with one (min, max) pair fitted on the training images, and the loss is the mean
-squared error of the scaled image.
+a linear map to the 8D code; the decoder mirrors it with transposed convolutions and
+ends in a sigmoid. Depths are scaled to [0, 1] with one (min, max) pair fitted on the
+training images; the loss is the binary cross-entropy of the scaled image (the
+reconstruction error is reported as MSE / RMSE).
 
 >>> import numpy as np, torch
 >>> imgs = np.random.default_rng(0).uniform(0.9, 1.0, (4, 32, 32)).astype(np.float32)
@@ -19,7 +19,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import Any, Literal, Protocol
 
 import numpy as np
 import torch
@@ -43,6 +43,7 @@ class ConvAutoencoderNet(nn.Module):
         latent_dim: int,
         channels: Sequence[int],
         strides: Sequence[int] | None = None,
+        batch_norm: bool = False,
     ) -> None:
         super().__init__()
         strides = list(strides) if strides is not None else [2] * len(channels)
@@ -61,6 +62,7 @@ class ConvAutoencoderNet(nn.Module):
         self.latent_dim = latent_dim
         self.channels = list(channels)
         self.strides = strides
+        self.batch_norm = batch_norm
         self.code_side = image_size // factor
         flat = self.channels[-1] * self.code_side**2
 
@@ -68,7 +70,8 @@ class ConvAutoencoderNet(nn.Module):
         c_in = 1
         # kernel 2s, padding s/2: stride s divides the side by exactly s (s=2: the usual 4x4).
         for c, st in zip(self.channels, strides, strict=True):
-            enc += [nn.Conv2d(c_in, c, kernel_size=2 * st, stride=st, padding=st // 2), nn.ReLU()]
+            enc.append(nn.Conv2d(c_in, c, kernel_size=2 * st, stride=st, padding=st // 2))
+            enc += [nn.BatchNorm2d(c), nn.ReLU()] if batch_norm else [nn.ReLU()]
             c_in = c
         self.encoder_conv = nn.Sequential(*enc)
         self.to_code = nn.Linear(flat, latent_dim)
@@ -84,7 +87,7 @@ class ConvAutoencoderNet(nn.Module):
                 )
             )
             if i < len(self.channels) - 1:
-                dec.append(nn.ReLU())
+                dec += [nn.BatchNorm2d(rev[i + 1]), nn.ReLU()] if batch_norm else [nn.ReLU()]
         self.decoder_conv = nn.Sequential(*dec)
 
     def encode(self, x: torch.Tensor) -> torch.Tensor:
@@ -117,9 +120,10 @@ class DepthAutoencoder:
         channels: Sequence[int],
         seed: int,
         strides: Sequence[int] | None = None,
+        batch_norm: bool = False,
     ) -> DepthAutoencoder:
         torch.manual_seed(seed)  # layer initialisation draws from the global generator
-        return cls(ConvAutoencoderNet(image_size, latent_dim, channels, strides))
+        return cls(ConvAutoencoderNet(image_size, latent_dim, channels, strides, batch_norm))
 
     def scale(self, images: Any) -> np.ndarray:
         """Depth in metres -> [0, 1] float32 with the fitted (min, max).
@@ -151,11 +155,16 @@ class DepthAutoencoder:
         batch_size: int,
         learning_rate: float,
         seed: int,
+        loss_name: Literal["bce", "mse"] = "bce",
         on_batch: Callable[[int, float], None] | None = None,
     ) -> list[float]:
-        """Train on depth images [N, H, W] in metres; returns the per-epoch MSE (scaled units).
+        """Train on depth images [N, H, W] in metres; returns the per-epoch mean loss.
 
-        Call :meth:`fit_depth_range` first (the pipeline fits it on the training images).
+        ``loss_name`` "bce" (default): binary cross-entropy of the sigmoid output against the
+        [0, 1]-scaled depth. With "mse" on a sigmoid output the nearly constant table
+        saturates the sigmoid and the decoder can stall at drawing the empty table
+        (measured on the demo set: see docs/representation.md); BCE's gradient does not
+        vanish there. Call :meth:`fit_depth_range` first.
 
         ``on_batch(n_images_done, loss)`` is called after every batch (progress at the edge).
         """
@@ -170,7 +179,11 @@ class DepthAutoencoder:
             for start in range(0, n, batch_size):
                 rows = np.sort(order[start : start + batch_size])
                 x = torch.from_numpy(self.scale(images[rows])).unsqueeze(1)
-                loss = nn.functional.mse_loss(self.net(x), x)
+                logits = self.net.decode_logits(self.net.encode(x))
+                if loss_name == "bce":
+                    loss = nn.functional.binary_cross_entropy_with_logits(logits, x)
+                else:
+                    loss = nn.functional.mse_loss(torch.sigmoid(logits), x)
                 opt.zero_grad()
                 loss.backward()
                 opt.step()
@@ -237,6 +250,7 @@ class DepthAutoencoder:
             "latent_dim": self.net.latent_dim,
             "channels": self.net.channels,
             "strides": self.net.strides,
+            "batch_norm": self.net.batch_norm,
             "depth_min": self.depth_min,
             "depth_max": self.depth_max,
             "losses": self.losses,
@@ -246,7 +260,11 @@ class DepthAutoencoder:
     @classmethod
     def from_state(cls, state: dict[str, Any]) -> DepthAutoencoder:
         net = ConvAutoencoderNet(
-            state["image_size"], state["latent_dim"], state["channels"], state["strides"]
+            state["image_size"],
+            state["latent_dim"],
+            state["channels"],
+            state["strides"],
+            state["batch_norm"],
         )
         net.load_state_dict(state["weights"])
         net.eval()

@@ -163,8 +163,11 @@ def validate_interactions(data: Any, image_size: int | None = None) -> None:
         raise DataError("data set: action[:, 2:5] must be a one-hot aperture in every valid row")
 
 
-def read_interactions(path: str | Path) -> Interactions:
-    """Open a data set: a Zarr store (via latentim.data.store) or an ``.npz`` of the fields."""
+def read_interactions(path: str | Path, allow_partial: bool = False) -> Interactions:
+    """Open a data set: a Zarr store (via latentim.data.store) or an ``.npz`` of the fields.
+
+    An unfinished Zarr collection is refused unless ``allow_partial``.
+    """
     p = Path(path)
     if not p.exists():
         raise DataError(f"data set {str(path)!r} does not exist")
@@ -184,7 +187,7 @@ def read_interactions(path: str | Path) -> Interactions:
             "reading a Zarr data set needs latentim.data.store, which is not installed yet;"
             " pass an .npz file of the Interactions fields instead"
         ) from None
-    return open_interactions(p, only_valid=False)
+    return open_interactions(p, only_valid=False, allow_partial=allow_partial)
 
 
 # ----------------------------------------------------------------------------- progress
@@ -453,6 +456,7 @@ def fit_all(
             acfg.channels,
             derive_seed(seed, "autoencoder.init"),
             acfg.strides,
+            acfg.batch_norm,
         )
         train_images = depth[ae_rows] if len(ae_rows) < n_valid else depth
         ae.fit_depth_range(train_images)
@@ -463,6 +467,7 @@ def fit_all(
             batch_size=acfg.batch_size,
             learning_rate=acfg.learning_rate,
             seed=derive_seed(seed, "autoencoder.train"),
+            loss_name=acfg.loss,
             on_batch=lambda n, _loss: bar.advance(task, n),
         )
         del train_images

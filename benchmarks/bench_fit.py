@@ -1,0 +1,52 @@
+"""Time ``fit_all`` (autoencoder, VAE, elbow, every region former) on a data set.
+
+``python -m benchmarks fit`` fits the full data set (data/tabletop.zarr) with the thesis
+config into a temporary folder and prints the time of every stage beside its target.
+Options: ``--data=PATH``, ``--config=NAME_OR_PATH``, ``--allow-partial``, ``--threads=N``.
+"""
+
+from __future__ import annotations
+
+import json
+import tempfile
+import time
+from pathlib import Path
+
+import torch
+
+TARGET_TOTAL_S = 20 * 60  # issue 4: keep the full fit under ~20 minutes on this machine
+
+
+def _option(argv: list[str], name: str, default: str) -> str:
+    for a in argv:
+        if a.startswith(f"--{name}="):
+            return a.split("=", 1)[1]
+    return default
+
+
+def main(argv: list[str]) -> None:
+    from latentim.cli.common import resolve_config
+    from latentim.representation.pipeline import fit_all, read_interactions
+
+    data_path = _option(argv, "data", "data/tabletop.zarr")
+    config = _option(argv, "config", "thesis")
+    threads = int(_option(argv, "threads", "1"))
+    torch.set_num_threads(threads)
+    cfg = resolve_config(config)
+    data = read_interactions(data_path, allow_partial="--allow-partial" in argv)
+    print(f"data {data_path}: {len(data)} interactions, config {config}, torch threads {threads}")
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        out = fit_all(cfg, data, Path(tmp) / "models", progress=False, data_path=data_path)
+        total = time.perf_counter() - t0
+        manifest = json.loads((out / "manifest.json").read_text())
+    print(f"{'stage':<22}{'seconds':>10}")
+    for stage, seconds in manifest["timings_s"].items():
+        print(f"{stage:<22}{seconds:>10.1f}")
+    print(f"{'total':<22}{total:>10.1f}   target < {TARGET_TOTAL_S} s (full data set)")
+    ae = manifest["autoencoder"]
+    print(
+        f"autoencoder: {ae['train_images']} images x {ae['epochs']} epochs,"
+        f" reconstruction RMSE {100 * ae['recon_rmse_m_all']:.2f} cm"
+    )
+    print(f"elbow found: {manifest['elbow']['found']}")
