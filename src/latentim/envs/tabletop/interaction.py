@@ -12,6 +12,7 @@ of a data set can be recomputed bit-identically without the others:
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import mujoco
@@ -235,7 +236,8 @@ class TableTopSimulator:
         hand_pose0 = waypoints[0]
         unstable = False
         for _ in range(round(cfg.path.settle_time / dt)):
-            self.carrier.command(model, data, 0.0, hand_pose0) if planned else None
+            if planned:
+                self.carrier.command(model, data, 0.0, hand_pose0)
             unstable |= advance()
         depth = self.camera.render(model, data)
         first = _object_pose(model, data)
@@ -267,8 +269,19 @@ class TableTopSimulator:
         after = self.camera.render(model, data) if want_after else None
         return InteractionResult(spec, depth, effect, flags, first, last, frames, after)
 
-    def _follow(self, model, data, path, aperture, fingers, dt, obj, advance) -> bool:  # type: ignore[no-untyped-def]
-        """Move along the path at constant speed; the open hand's reflex pauses it."""
+    def _follow(
+        self,
+        model: mujoco.MjModel,
+        data: mujoco.MjData,
+        path: SemicirclePath,
+        aperture: Aperture,
+        fingers: np.ndarray,
+        dt: float,
+        obj: ObjectParams,
+        advance: Callable[[], bool],
+    ) -> bool:
+        """Move along the path at constant speed; the grasp reflex pauses it. True if the
+        simulation became unstable."""
         cfg = self.cfg.path
         n_path = max(1, round(cfg.duration / dt))
         s_grid = np.arange(n_path + 1) / n_path
