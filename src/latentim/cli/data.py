@@ -144,7 +144,10 @@ def show_cmd(
     if data is not None:
         from latentim.data.store import InteractionStore
 
-        cfg = load_config_dict(InteractionStore.open(data).attrs["config"], source=str(data))
+        stored = InteractionStore.open(data).attrs["config"]
+        # only what made the data: later stages' sections may have changed since
+        world = {"seed": stored.get("seed", 0), "tabletop": stored.get("tabletop", {})}
+        cfg = load_config_dict(world, source=f"{data} (stored config)")
     else:
         cfg = resolve_config(config, set_)
     if index < 0:
