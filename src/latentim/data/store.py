@@ -223,6 +223,11 @@ class InteractionStore:
     def verify_layout(self) -> None:
         """Raise DataError naming the first thing that is not as this schema writes it."""
         attrs: dict[str, Any] = dict(self.group.attrs)
+        if "schema" not in attrs and {"depth", "done"} <= set(self.group.array_keys()):
+            raise DataError(
+                f"{self.path}: a latentim store whose creation was interrupted (no schema "
+                "attribute); nothing was collected into it: delete it and rerun"
+            )
         if attrs.get("schema") != SCHEMA:
             raise DataError(
                 f"{self.path}: not a latentim table-top data set (schema attribute is "
