@@ -90,7 +90,13 @@ def summarise(config: IACConfig, runs: dict[str, list[RunResult]]) -> dict[str, 
             "keep": float(np.mean(f_tail >= pg.keep_from)),
         }
         areas = np.concatenate([world.area_of(r.sm[:, 3], r.sm[:, 4]) for r in rs])
+        f_cuts = np.array(
+            [g["cut_value"] for r in rs for g in r.regions if g["cut_dim"] == 2], dtype=float
+        )
+        near = np.minimum(abs(f_cuts - pg.reverse_below), abs(f_cuts - pg.keep_from)) <= 0.05
         trees[m] = {
+            "f_cut_values": sorted(f_cuts.tolist()),
+            "share_of_f_cuts_near_a_threshold": float(near.mean()) if f_cuts.size else None,
             "exemplar_share_by_area": {f"A{a}": float(np.mean(areas == a)) for a in (1, 2, 3)},
             "f_band_share_last_fifth": bands,
             "share_of_trees_cutting_on_f": float(np.mean(["f" in r.cuts_on for r in rs])),
@@ -163,6 +169,11 @@ def render_markdown(
     trow(
         "splits per tree (mean ± sd)",
         lambda d: f"{d['splits_per_tree']['mean']:.1f} ± {d['splits_per_tree']['sd']:.1f}",
+    )
+    trow(
+        "f cuts within 0.05 of a frequency threshold "
+        f"({config.playground.reverse_below}, {config.playground.keep_from})",
+        lambda d: _fmt(d["share_of_f_cuts_near_a_threshold"], 2),
     )
     trow(
         "cuts per dimension (h, v, f, x, y)",
