@@ -2,7 +2,8 @@
 
 ``python -m benchmarks fit`` fits the full data set (data/tabletop.zarr) with the thesis
 config into a temporary folder and prints the time of every stage beside its target.
-Options: ``--data=PATH``, ``--config=NAME_OR_PATH``, ``--allow-partial``, ``--threads=N``.
+Options: ``--data=PATH``, ``--config=NAME_OR_PATH``, ``--allow-partial``, ``--threads=N``,
+``--out=MODELS`` (keep the fitted models there instead of a temporary folder).
 """
 
 from __future__ import annotations
@@ -35,9 +36,12 @@ def main(argv: list[str]) -> None:
     cfg = resolve_config(config)
     data = read_interactions(data_path, allow_partial="--allow-partial" in argv)
     print(f"data {data_path}: {len(data)} interactions, config {config}, torch threads {threads}")
+    print("(timings on a shared machine are pessimistic: other jobs compete for the cores)")
+    keep = _option(argv, "out", "")
     with tempfile.TemporaryDirectory() as tmp:
+        target = Path(keep) if keep else Path(tmp) / "models"
         t0 = time.perf_counter()
-        out = fit_all(cfg, data, Path(tmp) / "models", progress=False, data_path=data_path)
+        out = fit_all(cfg, data, target, progress=False, data_path=data_path)
         total = time.perf_counter() - t0
         manifest = json.loads((out / "manifest.json").read_text())
     print(f"{'stage':<22}{'seconds':>10}")
