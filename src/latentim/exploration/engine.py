@@ -7,8 +7,9 @@ or every model during bootstrapping) are gathered into contiguous work tensors, 
 how many minibatches they must do, and trained together: minibatch ``j`` of every model
 that still has one is a prefix of the sorted work tensors, so models that finish drop off
 the end and no Python loop runs over runs or models. Forward and backward are written out
-with ``baddbmm``/``bmm`` (no autograd, no input gradient); Adam is applied to the prefix of
-the flat rows in a handful of fused element-wise calls, with per-model bias corrections.
+with ``bmm``/``baddbmm`` into preallocated buffers (no autograd, no input gradient), in
+chunks of ``engine_chunk`` models so that the activations stay in L2; Adam is PyTorch's
+fused CPU kernel over the active rows, each model with its own step count.
 
 Random numbers come from the same keyed streams as the reference loop (reference.py), so
 a replayed selection sequence reproduces it within float tolerance.

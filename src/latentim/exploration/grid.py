@@ -12,7 +12,7 @@ from __future__ import annotations
 import shutil
 import time
 from collections.abc import Callable, Iterator, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -49,7 +49,6 @@ class Grid:
     epsilons: tuple[float, ...] | None = None
     region_counts: tuple[int, ...] | None = None
     runs: int = 30
-    extra: dict[str, Any] = field(default_factory=dict, compare=False)
 
     @classmethod
     def named(cls, config: LatentIMConfig, name: str, runs: int | None = None) -> Grid:
@@ -121,8 +120,13 @@ class Grid:
 
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
-        d.pop("extra")
         return {k: (list(v) if isinstance(v, tuple) else v) for k, v in d.items()}
+
+
+def named_grid(config: LatentIMConfig, name: str, runs: int | None = None) -> Grid:
+    """The grid ``name`` of ``config.exploration.grids`` (fig8_2, table8_1, table8_2,
+    strategies), optionally with another number of runs per cell."""
+    return Grid.named(config, name, runs)
 
 
 def shards_of(specs: Sequence[RunSpec], shard_runs: int) -> list[list[RunSpec]]:
