@@ -41,9 +41,10 @@ def test_thesis_config_on_the_demo_set_reloads_identically(tmp_path: Path) -> No
     reason="set LATENTIM_FULL_MODELS to a models folder fitted on data/tabletop.zarr",
 )
 def test_full_models_folder_reproduces_its_labels_from_the_raw_data() -> None:
+    from latentim.data.store import open_interactions
+
     models = load_fitted(os.environ["LATENTIM_FULL_MODELS"])
-    data = read_interactions(models.manifest["data_path"])
-    valid = data.subset(data.valid)
+    valid = open_interactions(models.manifest["data_path"], only_valid=True)  # depth stays lazy
     assert len(valid) == models.manifest["n_valid"]
     spaces = models.spaces(valid)
     np.testing.assert_array_equal(spaces.state, models.inputs["state"])

@@ -171,3 +171,30 @@ def purity_tables_markdown(
     return "\n\n".join(
         purity_table_markdown(regions, m, n_regions) for m in methods if m in present
     )
+
+
+def fit_summary_markdown(models_dir: Path, n_regions: int | None = None) -> str:
+    """A Markdown summary of a models folder: AE error, elbow, purity tables of every method."""
+    import json
+
+    models_dir = Path(models_dir)
+    manifest = json.loads((models_dir / "manifest.json").read_text())
+    regions = pd.read_parquet(models_dir / "regions.parquet")
+    k = n_regions or manifest["n_regions"]
+    ae = manifest["autoencoder"]
+    elbow = manifest["elbow"]
+    lines = [
+        f"- data: {manifest['n_valid']} valid of {manifest['n_interactions']} interactions,"
+        f" sha256 `{manifest['data_hash_sha256'][:16]}...`",
+        f"- autoencoder: {ae['train_images']} images x {ae['epochs']} epochs; reconstruction"
+        f" MSE {ae['recon_mse_scaled_all']:.5f} (depth scaled to [0, 1] over"
+        f" {ae['depth_min_m']:.3f}-{ae['depth_max_m']:.3f} m), RMSE"
+        f" {100 * ae['recon_rmse_m_all']:.2f} cm",
+        f"- elbow over k = {elbow['counts'][0]}..{elbow['counts'][-1]}: "
+        + ", ".join(f"{m} {v}" for m, v in elbow["found"].items()),
+        "",
+        purity_tables_markdown(
+            regions, k, methods=("latent", "effect", "state", "action", "random")
+        ),
+    ]
+    return "\n".join(lines)
