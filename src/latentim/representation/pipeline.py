@@ -432,7 +432,6 @@ def fit_all(
             f"data set has {n_valid} valid interactions (flags == 0), too few for"
             f" {max(counts)} regions (representation.regions.region_counts / n_regions)"
         )
-    torch.set_num_threads(max(1, torch.get_num_threads()))
     timings: dict[str, float] = {}
     seed = config.seed
     with _Progress(progress) as bar, _staging(out_dir) as stage:
