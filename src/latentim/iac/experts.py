@@ -118,7 +118,12 @@ def knn_online_errors(
     order = np.argsort(np.take_along_axis(d2, nbr, axis=1), axis=1, kind="stable")
     nbr = np.take_along_axis(nbr, order, axis=1)
     # valid[c, i, p]: the p-th nearest neighbour of i is in i's child and came before i.
-    valid = (ranks[:, nbr] < ranks[:, :, None]) & (sides[:, nbr] == sides[:, :, None])
+    rank_arr = np.asarray(rank)
+    if rank_arr.ndim == 1:  # one training order for all partitions: compare once
+        earlier = (rank_arr[nbr] < rank_arr[:, None])[None]
+    else:
+        earlier = ranks[:, nbr] < ranks[:, :, None]
+    valid = earlier & (sides[:, nbr] == sides[:, :, None])
     counts = np.cumsum(valid, axis=2, dtype=np.int32)
     ok = counts[:, :, -1] >= k
     take = (valid & (counts <= k)).astype(np.float64)
