@@ -93,3 +93,22 @@ def test_figures_are_written(tmp_path: Path) -> None:
     ]
     for p in paths:
         assert p.stat().st_size > 1000
+
+
+def test_state_decodability_sees_what_the_state_encodes() -> None:
+    from latentim.analysis.representation_figures import state_decodability
+
+    rng = np.random.default_rng(0)
+    n = 600
+    object_type = np.repeat([0, 1, 2], n // 3)
+    params = np.stack(
+        [rng.uniform(0.03, 0.05, n), np.full(n, 0.1), rng.uniform(-np.pi, np.pi, n)], axis=1
+    )
+    # the state holds the radius and the yaw, nothing about the height
+    state = np.stack([params[:, 0] * 100, np.sin(params[:, 2]), np.cos(params[:, 2])], axis=1)
+    df = state_decodability(state, object_type, params).set_index(["object", "target"])
+    assert df.loc[("cup", "radius"), "knn_r2"] > 0.9
+    assert df.loc[("cup", "sin yaw"), "knn_r2"] > 0.9
+    assert np.isnan(df.loc[("cup", "height"), "knn_r2"])  # constant: nothing to predict
+    noise = state_decodability(rng.normal(size=(n, 3)), object_type, params)
+    assert noise["knn_r2"].max() < 0.1
