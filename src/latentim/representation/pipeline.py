@@ -37,7 +37,7 @@ import yaml
 from sklearn.mixture import GaussianMixture
 
 from latentim.config import LatentIMConfig, load_config_dict
-from latentim.config.representation import RegionsConfig
+from latentim.config.representation import AutoencoderConfig, RegionsConfig
 from latentim.data.interactions import (
     ACTION_DIM,
     APERTURE_NAMES,
@@ -420,7 +420,6 @@ def fit_all(
     rcfg = rep.regions
     _check_out_dir(out_dir)
     validate_interactions(data, image_size=None)
-    image_size = int(data.depth.shape[1])
     if data.depth.shape[1] != data.depth.shape[2]:
         raise DataError(f"data set: depth images must be square, got {list(data.depth.shape[1:])}")
 
@@ -441,129 +440,27 @@ def fit_all(
         data_hash = hasher.hexdigest()
         timings["read_depth"] = time.perf_counter() - t0
 
-        # 1. depth autoencoder -> S
         t0 = time.perf_counter()
-        acfg = rep.autoencoder
-        rng = np.random.default_rng(derive_seed(seed, "autoencoder.subset"))
-        if acfg.max_train_images and acfg.max_train_images < n_valid:
-            ae_rows = np.sort(rng.choice(n_valid, acfg.max_train_images, replace=False))
-        else:
-            ae_rows = np.arange(n_valid)
-        ae = DepthAutoencoder.create(
-            image_size,
-            acfg.latent_dim,
-            acfg.channels,
-            derive_seed(seed, "autoencoder.init"),
-            acfg.strides,
-            acfg.batch_norm,
-        )
-        train_images = depth[ae_rows] if len(ae_rows) < n_valid else depth
-        ae.fit_depth_range(train_images)
-        task = bar.task("training autoencoder", acfg.epochs * len(ae_rows))
-        ae.fit(
-            train_images,
-            epochs=acfg.epochs,
-            batch_size=acfg.batch_size,
-            learning_rate=acfg.learning_rate,
-            seed=derive_seed(seed, "autoencoder.train"),
-            loss_name=acfg.loss,
-            on_batch=lambda n, _loss: bar.advance(task, n),
-        )
-        del train_images
-        timings["train_autoencoder"] = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        task = bar.task("encoding depth images", n_valid)
-        codes, per_image_mse = [], []
-        for start in range(0, n_valid, acfg.encode_batch_size):
-            c, e = ae.encode_with_error(
-                depth[start : start + acfg.encode_batch_size], acfg.encode_batch_size
-            )
-            codes.append(c)
-            per_image_mse.append(e)
-            bar.advance(task, len(c))
-        state = np.concatenate(codes)
-        image_mse = np.concatenate(per_image_mse)
-        timings["encode_depth"] = time.perf_counter() - t0
-        held_out = np.setdiff1d(np.arange(n_valid), ae_rows)
-        span = ae.depth_max - ae.depth_min
-        ae_summary = {
-            "train_images": len(ae_rows),
-            "epochs": acfg.epochs,
-            "loss_per_epoch": ae.losses,
-            "recon_mse_scaled_all": float(image_mse.mean()),
-            "recon_rmse_m_all": float(np.sqrt(image_mse.mean()) * span),
-            "recon_mse_scaled_held_out": float(image_mse[held_out].mean())
-            if len(held_out)
-            else None,
-            "depth_min_m": ae.depth_min,
-            "depth_max_m": ae.depth_max,
-        }
+        ae, state, ae_summary = _fit_state_encoder(rep.autoencoder, depth, seed, bar)
+        timings["autoencoder"] = time.perf_counter() - t0
 
-        # 2. scaling, 3. VAE
         t0 = time.perf_counter()
         action = np.asarray(data.action, dtype=np.float64)[valid_rows]
         effect = np.asarray(data.effect, dtype=np.float64)[valid_rows]
         object_type = np.asarray(data.object_type)[valid_rows].astype(np.int8)
         aperture = np.argmax(action[:, 2:5], axis=1)
-        vcfg = rep.vae
-        n_vae = max(1, round(vcfg.train_fraction * n_valid))
-        vae_rng = np.random.default_rng(derive_seed(seed, "vae.subset"))
-        vae_rows = np.sort(vae_rng.choice(n_valid, n_vae, replace=False))
-        fit_rows = vae_rows if rep.scaling.fit_on == "vae_train" else np.arange(n_valid)
-        scaling = SAEScaling.fit(
-            state[fit_rows], action[fit_rows], effect[fit_rows], clip=rep.scaling.clip
-        )
-        spaces = RegionSpaces(
-            state=scaling.state.transform(state),
-            action=scaling.action.transform(action),
-            effect=scaling.effect.transform(effect),
-        )
-        vae = LatentVAE.create(
-            spaces.concatenated().shape[1],
-            vcfg.hidden_dim,
-            vcfg.latent_dim,
-            derive_seed(seed, "vae.init"),
-        )
-        task = bar.task("training VAE", vcfg.epochs)
-        vae.fit(
-            spaces.concatenated()[vae_rows],
-            epochs=vcfg.epochs,
-            batch_size=vcfg.batch_size,
-            learning_rate=vcfg.learning_rate,
-            seed=derive_seed(seed, "vae.train"),
-            on_epoch=lambda _e, _l: bar.advance(task),
-        )
-        latent = vae.encode(spaces.concatenated())
-        timings["train_vae"] = time.perf_counter() - t0
+        scaling, spaces, vae, latent, vae_summary = _fit_latent(config, state, action, effect, bar)
+        timings["scaling_and_vae"] = time.perf_counter() - t0
 
-        # 4. regions: elbow scan, every former x region count, profiles
         t0 = time.perf_counter()
-        params = gmm_params(rcfg)
-        elbow_counts = [k for k in range(rcfg.elbow_min, rcfg.elbow_max + 1) if k <= n_valid]
-        elbow_rows: list[dict[str, Any]] = []
-        elbow_found: dict[str, int | None] = {}
-        task = bar.task("elbow scan (GMM fits)", len(rcfg.elbow_methods) * len(elbow_counts))
-        for method in rcfg.elbow_methods:
-            if method == "random":
-                continue
-            x = (
-                latent.astype(np.float64)
-                if method == "latent"
-                else spaces.space(cast(SpaceName, method))
-            )
-            scores = []
-            for k in elbow_counts:
-                gmm = fit_gmm(x, k, params, derive_seed(seed, f"elbow.{method}.k{k}"))
-                scores.append(float(gmm.score(x)))
-                elbow_rows.append({"method": method, "n_components": k, "score": scores[-1]})
-                bar.advance(task)
-            elbow_found[method] = find_elbow(elbow_counts, scores) if len(scores) >= 3 else None
+        elbow_df, elbow_counts, elbow_found = _elbow_scan(rcfg, spaces, latent, seed, bar)
         timings["elbow"] = time.perf_counter() - t0
 
         t0 = time.perf_counter()
         formers: dict[tuple[str, int], RegionFormer] = {}
         label_arrays: dict[str, np.ndarray] = {}
         region_rows: list[dict[str, Any]] = []
+        params = gmm_params(rcfg)
         task = bar.task("fitting region formers", len(rcfg.methods) * len(counts))
         for method in rcfg.methods:
             for k in counts:
@@ -583,7 +480,6 @@ def fit_all(
                 bar.advance(task)
         timings["region_formers"] = time.perf_counter() - t0
 
-        # write everything into the staging folder
         t0 = time.perf_counter()
         inputs: dict[str, Any] = {
             "state": spaces.state.astype(np.float32),
@@ -598,9 +494,9 @@ def fit_all(
             **label_arrays,
         }
         np.savez(stage / INPUTS_FILE, **inputs)
-        regions_df = pd.DataFrame(region_rows, columns=REGION_COLUMNS)
-        regions_df.to_parquet(stage / REGIONS_FILE, index=False)
-        elbow_df = pd.DataFrame(elbow_rows, columns=["method", "n_components", "score"])
+        pd.DataFrame(region_rows, columns=REGION_COLUMNS).to_parquet(
+            stage / REGIONS_FILE, index=False
+        )
         elbow_df.to_csv(stage / "elbow.csv", index=False)
         torch.save(ae.state(), stage / "autoencoder.pt")
         torch.save(vae.state(), stage / "vae.pt")
@@ -623,12 +519,134 @@ def fit_all(
             "n_regions": rcfg.n_regions,
             "elbow": {"counts": elbow_counts, "found": elbow_found},
             "autoencoder": ae_summary,
-            "vae": {"train_points": n_vae, "epochs": vcfg.epochs, "loss_per_epoch": vae.losses},
+            "vae": vae_summary,
             "timings_s": timings,
             "torch_version": torch.__version__,
         }
         (stage / MANIFEST).write_text(json.dumps(manifest, indent=1))
     return out_dir
+
+
+def _fit_state_encoder(
+    acfg: AutoencoderConfig, depth: np.ndarray, seed: int, bar: _Progress
+) -> tuple[DepthAutoencoder, np.ndarray, dict[str, Any]]:
+    """Section 6.1: train the depth autoencoder; the 8D state of every image; its error."""
+    n = len(depth)
+    rng = np.random.default_rng(derive_seed(seed, "autoencoder.subset"))
+    if acfg.max_train_images and acfg.max_train_images < n:
+        train_rows = np.sort(rng.choice(n, acfg.max_train_images, replace=False))
+    else:
+        train_rows = np.arange(n)
+    ae = DepthAutoencoder.create(
+        int(depth.shape[1]),
+        acfg.latent_dim,
+        acfg.channels,
+        derive_seed(seed, "autoencoder.init"),
+        acfg.strides,
+        acfg.batch_norm,
+    )
+    train_images = depth[train_rows] if len(train_rows) < n else depth
+    ae.fit_depth_range(train_images)
+    task = bar.task("training autoencoder", acfg.epochs * len(train_rows))
+    ae.fit(
+        train_images,
+        epochs=acfg.epochs,
+        batch_size=acfg.batch_size,
+        learning_rate=acfg.learning_rate,
+        seed=derive_seed(seed, "autoencoder.train"),
+        loss_name=acfg.loss,
+        on_batch=lambda k, _loss: bar.advance(task, k),
+    )
+    del train_images
+    task = bar.task("encoding depth images", n)
+    codes, per_image_mse = [], []
+    for start in range(0, n, acfg.encode_batch_size):
+        c, e = ae.encode_with_error(
+            depth[start : start + acfg.encode_batch_size], acfg.encode_batch_size
+        )
+        codes.append(c)
+        per_image_mse.append(e)
+        bar.advance(task, len(c))
+    image_mse = np.concatenate(per_image_mse)
+    held_out = np.setdiff1d(np.arange(n), train_rows)
+    span = ae.depth_max - ae.depth_min
+    summary = {
+        "train_images": len(train_rows),
+        "epochs": acfg.epochs,
+        "loss_per_epoch": ae.losses,
+        "recon_mse_scaled_all": float(image_mse.mean()),
+        "recon_rmse_m_all": float(np.sqrt(image_mse.mean()) * span),
+        "recon_mse_scaled_held_out": float(image_mse[held_out].mean()) if len(held_out) else None,
+        "depth_min_m": ae.depth_min,
+        "depth_max_m": ae.depth_max,
+    }
+    return ae, np.concatenate(codes), summary
+
+
+def _fit_latent(
+    config: LatentIMConfig,
+    state: np.ndarray,
+    action: np.ndarray,
+    effect: np.ndarray,
+    bar: _Progress,
+) -> tuple[SAEScaling, RegionSpaces, LatentVAE, np.ndarray, dict[str, Any]]:
+    """Scale S, A, E to [0, 1]; train the VAE on its subset (6.3); mu(z) of every point."""
+    rep = config.representation
+    vcfg = rep.vae
+    n = len(state)
+    n_vae = max(1, round(vcfg.train_fraction * n))
+    vae_rng = np.random.default_rng(derive_seed(config.seed, "vae.subset"))
+    vae_rows = np.sort(vae_rng.choice(n, n_vae, replace=False))
+    fit_rows = vae_rows if rep.scaling.fit_on == "vae_train" else np.arange(n)
+    scaling = SAEScaling.fit(
+        state[fit_rows], action[fit_rows], effect[fit_rows], clip=rep.scaling.clip
+    )
+    spaces = RegionSpaces(
+        state=scaling.state.transform(state),
+        action=scaling.action.transform(action),
+        effect=scaling.effect.transform(effect),
+    )
+    sae = spaces.concatenated()
+    vae = LatentVAE.create(
+        sae.shape[1], vcfg.hidden_dim, vcfg.latent_dim, derive_seed(config.seed, "vae.init")
+    )
+    task = bar.task("training VAE", vcfg.epochs)
+    vae.fit(
+        sae[vae_rows],
+        epochs=vcfg.epochs,
+        batch_size=vcfg.batch_size,
+        learning_rate=vcfg.learning_rate,
+        seed=derive_seed(config.seed, "vae.train"),
+        on_epoch=lambda _e, _l: bar.advance(task),
+    )
+    summary = {"train_points": n_vae, "epochs": vcfg.epochs, "loss_per_epoch": vae.losses}
+    return scaling, spaces, vae, vae.encode(sae), summary
+
+
+def _elbow_scan(
+    rcfg: RegionsConfig, spaces: RegionSpaces, latent: np.ndarray, seed: int, bar: _Progress
+) -> tuple[pd.DataFrame, list[int], dict[str, int | None]]:
+    """Section 6.4: per-sample average log-likelihood for elbow_min..elbow_max Gaussians."""
+    params = gmm_params(rcfg)
+    counts = [k for k in range(rcfg.elbow_min, rcfg.elbow_max + 1) if k <= len(latent)]
+    methods = [m for m in rcfg.elbow_methods if m != "random"]
+    rows: list[dict[str, Any]] = []
+    found: dict[str, int | None] = {}
+    task = bar.task("elbow scan (GMM fits)", len(methods) * len(counts))
+    for method in methods:
+        x = (
+            latent.astype(np.float64)
+            if method == "latent"
+            else spaces.space(cast(SpaceName, method))
+        )
+        scores = []
+        for k in counts:
+            gmm = fit_gmm(x, k, params, derive_seed(seed, f"elbow.{method}.k{k}"))
+            scores.append(float(gmm.score(x)))
+            rows.append({"method": method, "n_components": k, "score": scores[-1]})
+            bar.advance(task)
+        found[method] = find_elbow(counts, scores) if len(scores) >= 3 else None
+    return pd.DataFrame(rows, columns=["method", "n_components", "score"]), counts, found
 
 
 def _save_gmms(path: Path, formers: dict[tuple[str, int], RegionFormer]) -> None:
