@@ -30,6 +30,7 @@ def test_compare_writes_summary_figures_and_resumes(tmp_path, monkeypatch) -> No
     assert summary == tmp_path / "summary.md"
     text = summary.read_text()
     assert "Mann-Whitney" in text and "| 240 |" in text
+    _tables_are_well_formed(text)
     for name in (
         "fig5_3_frequency",
         "fig5_4_region_errors",
@@ -86,3 +87,21 @@ def test_other_config_is_refused_and_corrupt_run_is_reported(tmp_path, capsys) -
         main(argv)
     assert ex.value.code == 1
     assert "delete it to recompute" in capsys.readouterr().err
+
+
+def _tables_are_well_formed(text: str) -> None:
+    block: list[str] = []
+    for line in [*text.splitlines(), ""]:
+        if line.startswith("|"):
+            block.append(line)
+        elif block:
+            assert len({row.count("|") for row in block}) == 1, block
+            block = []
+
+
+def test_single_method_summary(tmp_path) -> None:
+    cfg = load_config_dict(TINY)
+    runs = experiment.run_methods(cfg, ["pe"], 1, tmp_path, progress=False)
+    text = experiment.write_outputs(cfg, runs, tmp_path).read_text()
+    assert "| training size | PE-IAC mean ± sd |" in text and "Mann-Whitney" not in text
+    _tables_are_well_formed(text)

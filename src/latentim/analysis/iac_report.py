@@ -122,25 +122,26 @@ def render_markdown(
 ) -> str:
     methods = list(summary["n_seeds"])
     seeds = ", ".join(f"{METHOD_LABEL[m]} {n}" for m, n in summary["n_seeds"].items())
+    has_mw = "pe" in methods and "v" in methods
+    title = " vs ".join(METHOD_LABEL[m] for m in methods)
     lines = [
-        "# Chapter 5: PE-IAC vs V-IAC",
+        f"# Chapter 5: {title}",
         "",
         f"Seeds per method: {seeds}; "
         f"{config.n_iterations} iterations, split at {config.split_threshold} exemplars, "
         f"epsilon = {config.epsilon}, theta = {config.theta}, tau = {config.tau}, "
         f"k = {config.knn_k}; test: {config.n_test_sets} sets x {config.test_set_size}.",
         "",
-        "## Test error (Fig. 5.5) and Mann-Whitney U per training size",
+        "## Test error (Fig. 5.5)" + (" and Mann-Whitney U per training size" if has_mw else ""),
         "",
-        "Unit: one seed (its MSE averaged over the test sets). p(two-sided) and "
-        "p(PE < V) are the two-sided and one-sided tests.",
+        "Unit: one seed (its MSE averaged over the test sets)."
+        + (" p(two-sided) and p(PE < V) are the two-sided and one-sided tests." if has_mw else ""),
         "",
     ]
-    head = "| training size | " + " | ".join(f"{METHOD_LABEL[m]} mean ± sd" for m in methods)
-    has_mw = "pe" in methods and "v" in methods
+    columns = ["training size"] + [f"{METHOD_LABEL[m]} mean ± sd" for m in methods]
     if has_mw:
-        head += " | U | p (two-sided) | p (PE < V) | |"
-    lines += [head, "|" + "---|" * (head.count("|") - 1)]
+        columns += ["U", "p (two-sided)", "p (PE < V)", ""]
+    lines += ["| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
     for row in summary["test_error"]:
         cells = [str(row["training_size"])]
         cells += [f"{_fmt(row[m]['mean'], 4)} ± {_fmt(row[m]['sd'], 2)}" for m in methods]
