@@ -3,7 +3,8 @@
 ``python -m benchmarks fit`` fits the full data set (data/tabletop.zarr) with the thesis
 config into a temporary folder and prints the time of every stage beside its target.
 Options: ``--data=PATH``, ``--config=NAME_OR_PATH``, ``--allow-partial``, ``--threads=N``,
-``--out=MODELS`` (keep the fitted models there instead of a temporary folder).
+``--out=MODELS`` (keep the fitted models there instead of a temporary folder);
+``--ae-speed`` only measures the autoencoder's training throughput for a few layer choices.
 """
 
 from __future__ import annotations
@@ -25,8 +26,42 @@ def _option(argv: list[str], name: str, default: str) -> str:
     return default
 
 
+def ae_speed(threads: int) -> None:
+    """Training images per second of the conv autoencoder, for a few layer choices."""
+    import numpy as np
+
+    from latentim.representation.autoencoder import DepthAutoencoder
+
+    torch.set_num_threads(threads)
+    images = np.random.default_rng(0).uniform(0.6, 0.85, (768, 128, 128)).astype(np.float16)
+    print(
+        f"{'channels':<18}{'strides':<14}{'batch norm':<12}{'train img/s':>12}{'encode img/s':>14}"
+    )
+    for channels, strides, bn in (
+        ([8, 16, 32, 32], [4, 2, 2, 2], True),
+        ([8, 16, 32, 32], [4, 2, 2, 2], False),
+        ([8, 16, 32, 32], [2, 2, 2, 2], False),
+        ([16, 32, 64, 64], [4, 2, 2, 2], False),
+    ):
+        ae = DepthAutoencoder.create(128, 8, channels, 0, strides, bn)
+        ae.fit_depth_range(images)
+        ae.fit(images[:128], epochs=1, batch_size=128, learning_rate=1e-3, seed=0)  # warm-up
+        t0 = time.perf_counter()
+        ae.fit(images, epochs=1, batch_size=128, learning_rate=1e-3, seed=0)
+        train = len(images) / (time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        ae.encode_with_error(images)
+        encode = len(images) / (time.perf_counter() - t0)
+        print(f"{channels!s:<18}{strides!s:<14}{bn!s:<12}{train:>12.0f}{encode:>14.0f}")
+    print("(a shared machine: other jobs compete for the cores)")
+
+
 def main(argv: list[str]) -> None:
     from latentim.cli.common import resolve_config
+
+    if "--ae-speed" in argv:
+        ae_speed(int(_option(argv, "threads", "1")))
+        return
     from latentim.representation.pipeline import fit_all, read_interactions
 
     data_path = _option(argv, "data", "data/tabletop.zarr")
