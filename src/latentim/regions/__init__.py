@@ -6,6 +6,7 @@ from latentim.regions.elbow import chord_distances, find_elbow
 from latentim.regions.formers import (
     REGION_FORMERS,
     FormerContext,
+    GMMFormer,
     LatentGMMFormer,
     RandomFormer,
     SpaceGMMFormer,
@@ -17,6 +18,7 @@ from latentim.regions.gmm import GMMParams, fit_gmm, log_likelihood_curve
 __all__ = [
     "REGION_FORMERS",
     "FormerContext",
+    "GMMFormer",
     "GMMParams",
     "LatentGMMFormer",
     "RandomFormer",

@@ -16,6 +16,7 @@ and ``action`` cluster that space alone with the same GMM and the same parameter
 
 from __future__ import annotations
 
+from abc import abstractmethod
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -28,38 +29,54 @@ from latentim.regions.gmm import GMMParams, fit_gmm
 from latentim.representation.vae import LatentVAE
 
 
-class SpaceGMMFormer(RegionFormer):
-    """GMM regions of one space alone (EffectIM, StateIM, ActionIM)."""
+class GMMFormer(RegionFormer):
+    """GMM regions (Section 6.4) of some feature space; subclasses say which features."""
 
-    def __init__(self, space: SpaceName, n_regions: int, params: GMMParams, seed: int) -> None:
+    name = "gmm"
+
+    def __init__(self, n_regions: int, params: GMMParams, seed: int) -> None:
         super().__init__(n_regions)
-        self.space, self.params, self.seed = space, params, seed
+        self.params, self.seed = params, seed
         self.gmm: GaussianMixture | None = None
 
+    @abstractmethod
     def features(self, spaces: RegionSpaces) -> np.ndarray:
-        return spaces.space(self.space)
+        """The points [N, D] that are clustered."""
 
-    def fit(self, spaces: RegionSpaces) -> SpaceGMMFormer:
+    def fit(self, spaces: RegionSpaces) -> GMMFormer:
         self.check_enough_points(len(spaces))
         self.gmm = fit_gmm(self.features(spaces), self.n_regions, self.params, self.seed)
         return self
 
     def predict(self, spaces: RegionSpaces) -> np.ndarray:
         if self.gmm is None:
-            raise DataError(f"{type(self).__name__} ({self.space}): predict called before fit")
+            raise DataError(f"{self.name} region former: predict called before fit")
         return self.gmm.predict(self.features(spaces)).astype(np.int64)
 
 
-class LatentGMMFormer(SpaceGMMFormer):
+class SpaceGMMFormer(GMMFormer):
+    """GMM regions of one space alone (EffectIM, StateIM, ActionIM)."""
+
+    def __init__(self, space: SpaceName, n_regions: int, params: GMMParams, seed: int) -> None:
+        super().__init__(n_regions, params, seed)
+        self.space = space
+        self.name = space
+
+    def features(self, spaces: RegionSpaces) -> np.ndarray:
+        return spaces.space(self.space)
+
+
+class LatentGMMFormer(GMMFormer):
     """LatentIM (Sections 6.3-6.4): GMM regions of the VAE latent points mu(z) of (S, A, E).
 
     The VAE is trained beforehand (it is shared by every region count); this former
     only encodes and clusters.
     """
 
+    name = "latent"
+
     def __init__(self, vae: LatentVAE, n_regions: int, params: GMMParams, seed: int) -> None:
-        super().__init__("state", n_regions, params, seed)
-        self.space_label = "latent"
+        super().__init__(n_regions, params, seed)
         self.vae = vae
 
     def features(self, spaces: RegionSpaces) -> np.ndarray:

@@ -51,6 +51,7 @@ from latentim.regions.characterise import characterise_regions
 from latentim.regions.elbow import find_elbow
 from latentim.regions.formers import (
     FormerContext,
+    GMMFormer,
     LatentGMMFormer,
     RandomFormer,
     SpaceGMMFormer,
@@ -652,7 +653,7 @@ def _elbow_scan(
 def _save_gmms(path: Path, formers: dict[tuple[str, int], RegionFormer]) -> None:
     arrays: dict[str, Any] = {}
     for (method, k), former in formers.items():
-        if isinstance(former, SpaceGMMFormer) and former.gmm is not None:
+        if isinstance(former, GMMFormer) and former.gmm is not None:
             g = former.gmm
             for attr in ("weights_", "means_", "covariances_", "precisions_cholesky_"):
                 arrays[f"{method}_k{k}_{attr.rstrip('_')}"] = np.asarray(getattr(g, attr))
@@ -768,17 +769,16 @@ def load_fitted(models_dir: str | Path) -> FittedModels:
     for method in manifest["methods"]:
         for k in manifest["region_counts"]:
             s = derive_seed(config.seed, f"regions.{method}.k{k}")
-            former: RegionFormer
             if method == "random":
-                former = RandomFormer(k, s, rcfg.random_balanced)
-            else:
-                former = (
-                    LatentGMMFormer(vae, k, params, s)
-                    if method == "latent"
-                    else SpaceGMMFormer(method, k, params, s)
-                )
-                former.gmm = _rebuild_gmm(gmms, f"{method}_k{k}", rcfg.covariance_type)
-            formers[(method, k)] = former
+                formers[(method, k)] = RandomFormer(k, s, rcfg.random_balanced)
+                continue
+            gmm_former: GMMFormer = (
+                LatentGMMFormer(vae, k, params, s)
+                if method == "latent"
+                else SpaceGMMFormer(method, k, params, s)
+            )
+            gmm_former.gmm = _rebuild_gmm(gmms, f"{method}_k{k}", rcfg.covariance_type)
+            formers[(method, k)] = gmm_former
     regions_path = d / REGIONS_FILE
     regions = pd.read_parquet(regions_path) if regions_path.is_file() else pd.DataFrame()
     return FittedModels(config, ae, scaling, vae, formers, inputs, manifest, regions)
