@@ -131,6 +131,10 @@ def render_markdown(
         f"{config.n_iterations} iterations, split at {config.split_threshold} exemplars, "
         f"epsilon = {config.epsilon}, theta = {config.theta}, tau = {config.tau}, "
         f"k = {config.knn_k}; test: {config.n_test_sets} sets x {config.test_set_size}.",
+        f"Open choices (docs/iac.md): pe_aggregate = {config.pe_aggregate}, "
+        f"pe_online_order = {config.pe_online_order}, pe_child_errors = {config.pe_child_errors}, "
+        f"candidate_position = {config.candidate_position}, {config.n_cut_values} cuts "
+        f"({config.cut_placement}), lp_divisor = {config.lp_divisor}.",
         "",
         "## Test error (Fig. 5.5)" + (" and Mann-Whitney U per training size" if has_mw else ""),
         "",
