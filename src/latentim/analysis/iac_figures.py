@@ -120,7 +120,7 @@ def plot_frequency_choice(results: list[RunResult], window: int, path: Path) -> 
 
 def plot_region_errors(results: list[RunResult], window: int, path: Path) -> Path:
     """Fig. 5.4: each region's live prediction errors, smoothed, against time."""
-    fig, axes = plt.subplots(len(results), 1, figsize=(7, 2.6 * len(results)), sharex=True)
+    fig, axes = plt.subplots(len(results), 1, figsize=(8, 2.8 * len(results)), sharex=True)
     axes = np.atleast_1d(axes)
     cmap = plt.get_cmap("tab20")
     for ax, r in zip(axes, results, strict=True):
@@ -143,7 +143,7 @@ def plot_region_errors(results: list[RunResult], window: int, path: Path) -> Pat
             f"while it was a leaf (trailing mean of {window})",
             fontsize=8,
         )
-        ax.legend(fontsize=5, ncol=8, loc="upper right")
+        ax.legend(fontsize=5, ncol=2, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
     axes[-1].set_xlabel("exemplars collected")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
