@@ -4,7 +4,10 @@
 config into a temporary folder and prints the time of every stage beside its target.
 Options: ``--data=PATH``, ``--config=NAME_OR_PATH``, ``--allow-partial``, ``--threads=N``,
 ``--out=MODELS`` (keep the fitted models there instead of a temporary folder);
-``--ae-speed`` only measures the autoencoder's training throughput for a few layer choices.
+``--ae-speed`` only measures the autoencoder's training throughput for a few layer choices;
+``--ae-compare`` trains the autoencoder variants (MSE / BCE loss, batch norm) on the first
+``--images=N`` (default 8192) images of ``--data`` for ``--epochs=E`` (default 4) epochs and
+prints the held-out reconstruction error on the object (pixels above the table).
 """
 
 from __future__ import annotations
@@ -56,9 +59,49 @@ def ae_speed(threads: int) -> None:
     print("(a shared machine: other jobs compete for the cores)")
 
 
+def ae_compare(data_path: str, n_images: int, epochs: int, allow_partial: bool) -> None:
+    """Held-out foreground RMSE of the autoencoder variants after each epoch."""
+    import numpy as np
+
+    from latentim.representation.autoencoder import DepthAutoencoder
+    from latentim.representation.pipeline import read_interactions
+
+    data = read_interactions(data_path, allow_partial=allow_partial)
+    n = min(n_images, len(data))
+    images = np.asarray(data.depth[:n]).astype(np.float16)
+    n_test = max(1, n // 16)
+    train, test = images[:-n_test], images[-n_test:].astype(np.float32)
+    table = float(np.median(test[:, 0, 0]))
+    foreground = test < table - 0.005
+    print(
+        f"{len(train)} training / {n_test} held-out images of {data_path}, table at {table:.3f} m"
+    )
+    print(
+        f"{'loss':<6}{'batch norm':<12}" + "".join(f"{f'epoch {e + 1}':>10}" for e in range(epochs))
+    )
+    for loss, bn in (("mse", False), ("bce", False), ("bce", True)):
+        ae = DepthAutoencoder.create(128, 8, [8, 16, 32, 32], 0, [4, 2, 2, 2], bn)
+        ae.fit_depth_range(train)
+        cells = []
+        for e in range(epochs):
+            ae.fit(train, epochs=1, batch_size=128, learning_rate=1e-3, seed=e, loss_name=loss)
+            err = ae.reconstruct(test) - test
+            cells.append(f"{100 * np.sqrt(np.mean(err[foreground] ** 2)):>8.2f}cm")
+        print(f"{loss:<6}{bn!s:<12}" + "".join(cells), flush=True)
+    print("held-out RMSE over the object's pixels (depth above the table), in cm")
+
+
 def main(argv: list[str]) -> None:
     from latentim.cli.common import resolve_config
 
+    if "--ae-compare" in argv:
+        ae_compare(
+            _option(argv, "data", "data/tabletop.zarr"),
+            int(_option(argv, "images", "8192")),
+            int(_option(argv, "epochs", "4")),
+            "--allow-partial" in argv,
+        )
+        return
     if "--ae-speed" in argv:
         ae_speed(int(_option(argv, "threads", "1")))
         return
