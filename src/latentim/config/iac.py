@@ -148,7 +148,6 @@ class IACConfig(StrictModel):
     n_test_sets: int = Field(10, ge=1, le=1000)
     test_set_size: int = Field(2000, ge=1, le=1_000_000)
     n_seeds: int = Field(20, ge=1, le=10_000, description="runs per method in a comparison")
-    methods: list[Literal["pe", "v"]] = Field(default_factory=lambda: ["pe", "v"])  # type: ignore[arg-type]
 
     # --- figures (5.4.1, 5.4.2)
     frequency_smoothing_window: int = Field(
@@ -173,11 +172,4 @@ class IACConfig(StrictModel):
         n = info.data.get("n_iterations")
         if n is not None and v[-1] > n:
             raise ValueError(f"sizes must be <= n_iterations = {n}")
-        return v
-
-    @field_validator("methods")
-    @classmethod
-    def _methods(cls, v: list[str]) -> list[str]:
-        if not v or len(set(v)) != len(v):
-            raise ValueError("must name 'pe' and/or 'v' once each")
         return v
