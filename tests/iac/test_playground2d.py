@@ -111,3 +111,10 @@ def test_layout_is_configurable() -> None:
 def test_bad_shape_is_refused() -> None:
     with pytest.raises(ValueError, match=r"shape \[n, 5\]"):
         WORLD.step(np.zeros((3, 4)), np.random.default_rng(0))
+
+
+def test_nan_input_is_refused() -> None:
+    sm = np.zeros((3, 5))
+    sm[1, 2] = np.nan
+    with pytest.raises(ValueError, match=r"NaN/inf in rows \[1\]"):
+        WORLD.step(sm, np.random.default_rng(0))

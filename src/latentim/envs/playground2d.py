@@ -103,6 +103,9 @@ class Playground2D:
         sm = np.asarray(sm, dtype=np.float64)
         if sm.ndim != 2 or sm.shape[1] != 5:
             raise ValueError(f"sm must have shape [n, 5] (h, v, f, x, y), got {sm.shape}")
+        if not np.isfinite(sm).all():
+            bad = np.flatnonzero(~np.isfinite(sm).all(axis=1))
+            raise ValueError(f"sm has NaN/inf in rows {bad[:5].tolist()}: {sm[bad[0]].tolist()}")
         c = self.config
         command = sm[:, :2].copy()
         f, x, y = sm[:, 2], sm[:, 3], sm[:, 4]
