@@ -141,7 +141,10 @@ class IACAgent:
         region.exemplars.append(t)
         self.position = outcome
         self.t += 1
-        self._fit_expert(region)
+        if expert is not None and hasattr(expert, "partial_fit"):
+            expert.partial_fit(sm[None, :], outcome[None, :])  # same as refitting, cheaper
+        else:
+            self._fit_expert(region)
 
     def run(self, n_steps: int) -> None:
         for _ in range(n_steps):

@@ -48,18 +48,45 @@ class KNNExpert:
 
     k: int = 5
     scale: FloatArray | None = None
-    _x: FloatArray = field(default_factory=lambda: np.empty((0, 0)), repr=False)
-    _y: FloatArray = field(default_factory=lambda: np.empty((0, 0)), repr=False)
+    # Growable buffers; the first ``_n`` rows are the stored exemplars (scaled inputs).
+    _xbuf: FloatArray = field(default_factory=lambda: np.empty((0, 0)), repr=False)
+    _ybuf: FloatArray = field(default_factory=lambda: np.empty((0, 0)), repr=False)
+    _n: int = field(default=0, repr=False)
 
     def fit(self, x: FloatArray, y: FloatArray) -> KNNExpert:
         x = np.asarray(x, dtype=np.float64)
-        self._x = x * self.scale if self.scale is not None else x
-        self._y = np.asarray(y, dtype=np.float64)
+        self._xbuf = x * self.scale if self.scale is not None else x.copy()
+        self._ybuf = np.array(y, dtype=np.float64)
+        self._n = x.shape[0]
+        return self
+
+    def partial_fit(self, x: FloatArray, y: FloatArray) -> KNNExpert:
+        """Add exemplars to the stored ones (what ``fit`` on all of them would give)."""
+        x = np.atleast_2d(np.asarray(x, dtype=np.float64))
+        y = np.atleast_2d(np.asarray(y, dtype=np.float64))
+        if self._n == 0:
+            return self.fit(x, y)
+        m = x.shape[0]
+        if self._n + m > self._xbuf.shape[0]:
+            cap = max(2 * self._xbuf.shape[0], self._n + m)
+            self._xbuf = np.resize(self._xbuf, (cap, self._xbuf.shape[1]))
+            self._ybuf = np.resize(self._ybuf, (cap, self._ybuf.shape[1]))
+        self._xbuf[self._n : self._n + m] = x * self.scale if self.scale is not None else x
+        self._ybuf[self._n : self._n + m] = y
+        self._n += m
         return self
 
     @property
+    def _x(self) -> FloatArray:
+        return self._xbuf[: self._n]
+
+    @property
+    def _y(self) -> FloatArray:
+        return self._ybuf[: self._n]
+
+    @property
     def n_samples(self) -> int:
-        return int(self._x.shape[0])
+        return self._n
 
     def predict(self, x: FloatArray) -> FloatArray:
         """Mean outcome of the k nearest stored exemplars (all of them if fewer)."""
