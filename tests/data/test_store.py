@@ -172,7 +172,8 @@ def test_resume_after_kill_does_not_redo_finished_chunks(tmp_path: Path) -> None
         c: np.asarray(store.group["effect"][c * 4 : c * 4 + 4])
         for c in np.flatnonzero(store.done())
     }
-    cfg = load_config_dict(store.attrs["config"])
+    stored = store.attrs["config"]
+    cfg = load_config_dict({"seed": stored["seed"], "tabletop": stored["tabletop"]})
     steps = list(collect_iter(cfg, out, n_jobs=1))
     assert steps[0][0] == 4 * done_before  # resumed from what was on disk
     assert sum(s[2] for s in steps) == 72 - 4 * done_before  # only the rest was simulated
