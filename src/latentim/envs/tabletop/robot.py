@@ -141,7 +141,7 @@ class UR10Carrier:
             )
             act.set_to_position(kp=UR10_KP[k], kv=UR10_KP[k] / 20)
             child_quat = [np.cos(UR10_ALPHA[k] / 2), np.sin(UR10_ALPHA[k] / 2), 0.0, 0.0]
-            parent = body
+            # the next link's frame: Tz(d) Tx(a) Rx(alpha) in this link's (rotating) frame
             parent = body.add_body(name=f"ur10_frame{k + 1}", pos=end, quat=child_quat)
         add_hand(
             spec,
