@@ -1,0 +1,1 @@
+"""Interaction data: the in-memory schema, the Zarr store, validation and collection."""

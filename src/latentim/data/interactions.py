@@ -1,0 +1,77 @@
+"""The in-memory schema shared by every stage: one row per robot interaction (Section 7.2).
+
+The table-top collector produces it, the representation stage turns ``depth`` into the
+8D state, the exploration stage reads ``action`` and ``effect``. Arrays only, no files.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+OBJECT_NAMES: tuple[str, ...] = ("cup", "cylinder", "sphere")
+APERTURE_NAMES: tuple[str, ...] = ("closed", "half_open", "open")
+
+# Bit flags of ``Interactions.flags``; 0 means a clean interaction.
+FLAG_IK_FAILED = 1
+FLAG_LEFT_TABLE = 2
+FLAG_UNSTABLE = 4
+
+ACTION_DIM = 5  # (r_path, phi_path, one-hot closed / half-open / open), Section 7.1.2
+EFFECT_DIM = 5  # (dx, dy, dz, sin dphi_z, cos dphi_z), Section 7.1.3
+EFFECT_NAMES: tuple[str, ...] = ("dx", "dy", "dz", "sin_dphi_z", "cos_dphi_z")
+
+
+@dataclass(frozen=True)
+class Interactions:
+    """N interactions, column-wise.
+
+    depth:        [N, H, W] float32 depth image in metres before the action (or any
+                  array-like that slices like one, e.g. a Zarr array, to stay lazy)
+    object_type:  [N] int8 index into OBJECT_NAMES
+    object_params:[N, P] float32 object parameters (sizes, yaw), see the collector
+    action:       [N, 5] float32 (r_path [m], phi_path [rad], one-hot aperture)
+    effect:       [N, 5] float32 (dx, dy, dz [m], sin dphi_z, cos dphi_z)
+    flags:        [N] uint8 bit mask of FLAG_*
+    index:        [N] int64 interaction index within the data set (seed, index -> parameters)
+    """
+
+    depth: Any
+    object_type: np.ndarray
+    object_params: np.ndarray
+    action: np.ndarray
+    effect: np.ndarray
+    flags: np.ndarray
+    index: np.ndarray
+
+    def __len__(self) -> int:
+        return int(self.action.shape[0])
+
+    @property
+    def aperture(self) -> np.ndarray:
+        """[N] int index into APERTURE_NAMES, decoded from the action's one-hot part."""
+        return np.argmax(self.action[:, 2:5], axis=1)
+
+    @property
+    def valid(self) -> np.ndarray:
+        """[N] bool: interactions with no flag set (the ones the learner uses)."""
+        return self.flags == 0
+
+    def subset(self, rows: np.ndarray) -> Interactions:
+        """The interactions at ``rows`` (bool mask or integer indices), depth sliced lazily."""
+        rows = np.asarray(rows)
+        if rows.dtype == bool:
+            rows = np.flatnonzero(rows)
+        depth = self.depth[np.sort(rows)] if len(rows) else self.depth[:0]
+        order = np.argsort(np.argsort(rows)) if len(rows) else rows
+        return Interactions(
+            depth=np.asarray(depth)[order],
+            object_type=self.object_type[rows],
+            object_params=self.object_params[rows],
+            action=self.action[rows],
+            effect=self.effect[rows],
+            flags=self.flags[rows],
+            index=self.index[rows],
+        )
