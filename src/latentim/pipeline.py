@@ -1,0 +1,102 @@
+"""The whole system, stage after stage: the edge that `latentim demo` and `reproduce` call.
+
+    iac  -> OUT/iac/            Chapter 5: V-IAC vs PE-IAC, figures and summary
+    collect -> OUT/data.zarr    Chapter 7: the table-top interaction data set
+    fit  -> OUT/models/         Chapter 6: depth encoder, VAE, GMM regions and baselines
+    explore -> OUT/experiments/<grid>/   Chapter 6.6/8: lockstep exploration runs
+    report -> OUT/report/       Chapter 8: every figure, table and test, as HTML
+
+Each stage is resumable: it skips work whose output is complete, so rerunning the same
+command after an interruption continues where it stopped.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from latentim.config import LatentIMConfig
+from latentim.errors import LatentIMError
+
+STAGES: tuple[str, ...] = ("iac", "collect", "fit", "explore", "report")
+THESIS_GRIDS: tuple[str, ...] = ("fig8_2", "table8_1", "table8_2", "strategies")
+
+
+@dataclass
+class PipelinePlan:
+    """What to run and where: stages in order, the grids to explore, an existing data set."""
+
+    out: Path
+    stages: Sequence[str] = STAGES
+    grids: Sequence[str] = THESIS_GRIDS
+    data: Path | None = None
+    n_jobs: int = 1
+    iac_seeds: int | None = None
+    progress: bool = True
+    log: Callable[[str], None] = field(default=print)
+
+    def __post_init__(self) -> None:
+        unknown = [s for s in self.stages if s not in STAGES]
+        if unknown:
+            raise LatentIMError(
+                f"--stages: unknown stage {', '.join(unknown)}; choose from {', '.join(STAGES)}"
+            )
+
+
+def run_pipeline(config: LatentIMConfig, plan: PipelinePlan) -> dict[str, Path]:
+    """Run the planned stages in order; return the main output of each stage."""
+    out = plan.out
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "config.yaml").write_text(_dump(config))
+    products: dict[str, Path] = {}
+    data_path = plan.data or out / "data.zarr"
+    models = out / "models"
+    experiments = [out / "experiments" / g for g in plan.grids]
+
+    if "iac" in plan.stages:
+        from latentim.iac.experiment import compare_methods
+
+        plan.log("[1/5] Chapter 5: V-IAC vs PE-IAC in the 2D playground")
+        seeds = plan.iac_seeds if plan.iac_seeds is not None else config.iac.n_seeds
+        products["iac"] = compare_methods(
+            config, seeds, out / "iac", n_jobs=plan.n_jobs, progress=plan.progress
+        )
+    if "collect" in plan.stages and plan.data is None:
+        from latentim.data.collect import collect
+
+        plan.log("[2/5] Chapter 7: collecting table-top interactions")
+        products["collect"] = collect(config, data_path, n_jobs=plan.n_jobs, progress=plan.progress)
+    if "fit" in plan.stages:
+        from latentim.data.store import open_interactions
+        from latentim.representation.pipeline import fit_all
+
+        plan.log("[3/5] Chapter 6: depth encoder, VAE latent space, GMM regions")
+        data = open_interactions(data_path, only_valid=True)
+        products["fit"] = fit_all(config, data, models, progress=plan.progress)
+    if "explore" in plan.stages:
+        from latentim.exploration.grid import named_grid, run_grid
+
+        for grid_name, exp_dir in zip(plan.grids, experiments, strict=True):
+            plan.log(f"[4/5] Chapter 8: exploration grid {grid_name}")
+            products[f"explore:{grid_name}"] = run_grid(
+                config,
+                models,
+                exp_dir,
+                named_grid(config, grid_name),
+                n_jobs=plan.n_jobs,
+                progress=plan.progress,
+            )
+    if "report" in plan.stages:
+        from latentim.analysis.report import build_report
+
+        plan.log("[5/5] Chapter 8: figures, tables, statistics -> HTML report")
+        present = [d for d in experiments if d.exists()]
+        products["report"] = build_report(present, out / "report")
+    return products
+
+
+def _dump(config: LatentIMConfig) -> str:
+    import yaml
+
+    return yaml.safe_dump(config.model_dump(mode="json"), sort_keys=False)
