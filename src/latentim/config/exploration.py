@@ -93,6 +93,11 @@ class ExplorationConfig(StrictModel):
     engine_chunk: int = Field(
         64, ge=0, description="models per batched matmul (fits L2; 0: all active at once)"
     )
+    flush_denormals: bool = Field(
+        True,
+        description="flush float denormals to zero while training (Adam moments of dead ReLU "
+        "units decay into denormals, which cost ~100x per operation on x86)",
+    )
     torch_threads: int = Field(1, ge=1, description="torch threads per process")
 
     grids: dict[str, GridSpec] = Field(default_factory=_thesis_grids)

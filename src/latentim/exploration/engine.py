@@ -23,7 +23,7 @@ import numpy as np
 import torch
 
 from latentim.config.exploration import ExplorationConfig
-from latentim.exploration.forward_model import init_weights
+from latentim.exploration.forward_model import denormals_flushed, init_weights
 from latentim.exploration.learning_progress import learning_progress
 from latentim.exploration.probes import probe_sums, sums_to_metrics
 from latentim.exploration.sampling import RegionSampler, epoch_orders
@@ -306,6 +306,14 @@ class LockstepEngine:
         ``replay`` maps run ids to selection sequences to follow instead of the strategy;
         ``on_step(global_step)`` is called after each bootstrap round and step (progress).
         """
+        with denormals_flushed(self.cfg.flush_denormals):
+            return self._run(replay, on_step)
+
+    def _run(
+        self,
+        replay: dict[int, Sequence[int]] | None,
+        on_step: Callable[[int], None] | None,
+    ) -> list[RunResult]:
         n_runs, n_global, kmax = len(self.specs), self.n_boot + self.steps, self.max_regions
         run_of_model = np.repeat(np.arange(n_runs), self.n_regions)
         chosen = np.full((n_runs, n_global), -1, dtype=np.int64)

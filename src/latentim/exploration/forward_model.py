@@ -8,6 +8,8 @@ Keras): Glorot-uniform kernels, zero biases, drawn from the stream (run seed, re
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -16,6 +18,21 @@ import torch
 from torch import nn
 
 from latentim.exploration.streams import stream
+
+
+@contextmanager
+def denormals_flushed(enabled: bool = True) -> Iterator[None]:
+    """Flush float denormals to zero inside the block (torch's default, off, after it).
+
+    Adam's moments of parameters whose gradient is zero (dead ReLU units) shrink by
+    beta1/beta2 every step into the denormal range, where x86 arithmetic is ~100x slower;
+    flushing them changes nothing measurable in the results.
+    """
+    torch.set_flush_denormal(enabled)
+    try:
+        yield
+    finally:
+        torch.set_flush_denormal(False)
 
 
 class ForwardModel(Protocol):

@@ -13,7 +13,11 @@ import numpy as np
 import torch
 
 from latentim.config.exploration import ExplorationConfig
-from latentim.exploration.forward_model import TorchForwardModel, init_weights
+from latentim.exploration.forward_model import (
+    TorchForwardModel,
+    denormals_flushed,
+    init_weights,
+)
 from latentim.exploration.learning_progress import learning_progress
 from latentim.exploration.probes import probe_sums, sums_to_metrics
 from latentim.exploration.sampling import RegionSampler, epoch_orders
@@ -47,6 +51,16 @@ def run_reference(
     >>> run_reference(data, spec, cfg).probes.shape
     (2, 2, 5)
     """
+    with denormals_flushed(config.flush_denormals):
+        return _run_reference(data, spec, config, replay)
+
+
+def _run_reference(
+    data: ExplorationData,
+    spec: RunSpec,
+    config: ExplorationConfig,
+    replay: Sequence[int] | None,
+) -> RunResult:
     n_regions, n_boot = spec.n_regions, spec.n_boot
     n_global = n_boot + spec.steps
     region_points = data.region_points(spec.labels_key, n_regions)
