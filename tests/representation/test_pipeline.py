@@ -240,3 +240,13 @@ def test_cli_fit_writes_models_and_reports_bad_data_in_one_line(data, tmp_path, 
             ]
         )
     assert bad_cfg.value.code == 2
+
+
+def test_vae_latent_usage_reports_every_dimension(fitted: Path) -> None:
+    from latentim.analysis.representation_figures import vae_latent_usage
+
+    usage = vae_latent_usage(fitted)
+    assert list(usage["dim"]) == [1, 2, 3]
+    assert (usage["mean_sigma"] > 0).all() and (usage["mean_kl_nats"] >= -1e-6).all()
+    latent = np.load(fitted / INPUTS_FILE)["latent"]
+    np.testing.assert_allclose(usage["std_mu"], latent.std(axis=0, ddof=1), rtol=1e-3)

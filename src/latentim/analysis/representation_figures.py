@@ -238,3 +238,28 @@ def state_decodability(
                 ).mean()
                 rows.append({"object": name, "target": tname, "knn_r2": float(r2)})
     return pd.DataFrame(rows)
+
+
+def vae_latent_usage(models_dir: Path) -> pd.DataFrame:
+    """Per latent dimension of a fitted VAE, over all interactions: how much it is used.
+
+    Columns: mean posterior sigma, mean KL to N(0, 1) in nats, standard deviation of mu(z).
+    A dimension with sigma ~ 1 and KL ~ 0 is inactive (posterior collapse).
+    """
+    import torch
+
+    from latentim.representation.pipeline import load_fitted
+
+    models = load_fitted(models_dir)
+    x = np.concatenate([models.inputs[k] for k in ("state", "action", "effect")], axis=1)
+    with torch.no_grad():
+        mu, log_sigma = models.vae.net.encode(torch.from_numpy(x.astype(np.float32)))
+    kl = -0.5 * (1 + 2 * log_sigma - mu.pow(2) - torch.exp(2 * log_sigma))
+    return pd.DataFrame(
+        {
+            "dim": np.arange(mu.shape[1]) + 1,
+            "mean_sigma": torch.exp(log_sigma).mean(0).numpy(),
+            "mean_kl_nats": kl.mean(0).numpy(),
+            "std_mu": mu.std(0).numpy(),
+        }
+    )
