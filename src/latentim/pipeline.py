@@ -73,7 +73,9 @@ def run_pipeline(config: LatentIMConfig, plan: PipelinePlan) -> dict[str, Path]:
 
         plan.log("[3/5] Chapter 6: depth encoder, VAE latent space, GMM regions")
         data = open_interactions(data_path, only_valid=True)
-        products["fit"] = fit_all(config, data, models, progress=plan.progress)
+        products["fit"] = fit_all(
+            config, data, models, progress=plan.progress, data_path=str(data_path)
+        )
     if "explore" in plan.stages:
         from latentim.exploration.grid import named_grid, run_grid
 

@@ -35,5 +35,6 @@ exploration:
   grids:
     fig8_2: {methods: [latent, effect, state, action, random], runs: 3}
     table8_1: {methods: [latent, effect, random], epsilons: [0.0, 0.5, 0.7, 1.0], runs: 2}
-    table8_2: {methods: [latent, effect, random], region_counts: [2, 3, 4, 5, 6, 7], runs: 2}
+    # 288 interactions are too few for 6-7 effect regions (the GMM leaves some empty)
+    table8_2: {methods: [latent, effect, random], region_counts: [2, 3, 4, 5], runs: 2}
     strategies: {methods: [latent], strategies: [ime, fc, sgs], runs: 2}
