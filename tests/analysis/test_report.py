@@ -61,6 +61,8 @@ def test_verdict_flips_when_latent_is_not_best(make_experiment):
     assert best.verdict == "differs"
     sig = next(c for c in rep.claims if c.where == "Fig. 8.2(b)")
     assert sig.verdict == "differs"
+    assert sig.ours.startswith("no: EffectIM is the lower one")
+    assert "&lt;" not in sig.ours  # claims are plain text; the HTML writer escapes
 
 
 def test_failed_report_keeps_the_previous_one(make_experiment, tmp_path):

@@ -107,7 +107,7 @@ def fmt_p(p: object) -> str:
     if not isinstance(p, float | int) or math.isnan(float(p)):
         return "—"
     if p < 1e-16:
-        return "&lt;1e-16"
+        return "<1e-16"  # plain text: every HTML writer escapes cells itself
     return f"{p:.2g}"
 
 

@@ -195,11 +195,13 @@ def _fig8_2(rep: Report, exp: Experiment, wmse: pd.DataFrame, s: ReportSettings)
         first = T.first_step_staying_significant(sig, ("latent", "effect"), s.fig8_2b_alpha)
         if "p_L_E" in sig:
             last_p = float(sig["p_L_E"].iloc[-1])
-            ours = (
-                f"from t = {first} on (last step p = {fmt_p(last_p)})"
-                if first is not None
-                else f"never stays significant (last step p = {fmt_p(last_p)})"
-            )
+            latent_lower = "diff_L_E" not in sig or float(sig["diff_L_E"].iloc[-1]) < 0
+            if first is not None:
+                ours = f"from t = {first} on (last step p = {fmt_p(last_p)})"
+            elif latent_lower:
+                ours = f"never stays significant (last step p = {fmt_p(last_p)})"
+            else:
+                ours = f"no: EffectIM is the lower one at the last step (p = {fmt_p(last_p)})"
             rep.claims.append(
                 Claim(
                     "Fig. 8.2(b)",
