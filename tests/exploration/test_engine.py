@@ -7,9 +7,23 @@ import pytest
 
 from latentim.config.exploration import ExplorationConfig
 from latentim.exploration.engine import LockstepEngine, run_lockstep
+from latentim.exploration.native import NativeKernelUnavailable, load_kernel
 from latentim.exploration.reference import run_reference
 from latentim.exploration.spec import ExplorationData, RunSpec
 from latentim.exploration.streams import stream
+
+
+@pytest.fixture(params=["native", "torch"])
+def kernel_config(
+    request: pytest.FixtureRequest, small_config: ExplorationConfig
+) -> ExplorationConfig:
+    """small_config with each training kernel: both are held to the reference."""
+    if request.param == "native":
+        try:
+            load_kernel()
+        except NativeKernelUnavailable as exc:
+            pytest.skip(f"the native kernel cannot be built here: {exc}")
+    return small_config.model_copy(update={"engine_kernel": request.param})
 
 
 def mixed_specs(steps: int = 12, K: int = 32) -> list[RunSpec]:
@@ -23,15 +37,15 @@ def mixed_specs(steps: int = 12, K: int = 32) -> list[RunSpec]:
 
 
 def test_engine_equals_reference_on_replayed_selection(
-    small_data: ExplorationData, small_config: ExplorationConfig
+    small_data: ExplorationData, kernel_config: ExplorationConfig
 ) -> None:
     specs = mixed_specs()
     rng = np.random.default_rng(5)
     replay = {s.run_id: rng.integers(s.n_regions, size=s.steps).tolist() for s in specs}
-    engine = LockstepEngine(small_data, specs, small_config)
+    engine = LockstepEngine(small_data, specs, kernel_config)
     fast = engine.run(replay=replay)
     for i, spec in enumerate(specs):
-        ref = run_reference(small_data, spec, small_config, replay=replay[spec.run_id])
+        ref = run_reference(small_data, spec, kernel_config, replay=replay[spec.run_id])
         np.testing.assert_array_equal(fast[i].chosen, ref.chosen)
         np.testing.assert_array_equal(fast[i].n_train, ref.n_train)
         np.testing.assert_allclose(fast[i].errors, ref.errors, rtol=1e-4, atol=1e-6)
@@ -40,13 +54,13 @@ def test_engine_equals_reference_on_replayed_selection(
 
 
 def test_engine_weights_equal_reference_weights(
-    small_data: ExplorationData, small_config: ExplorationConfig
+    small_data: ExplorationData, kernel_config: ExplorationConfig
 ) -> None:
     from latentim.exploration.forward_model import TorchForwardModel, init_weights
     from latentim.exploration.sampling import RegionSampler, epoch_orders
 
     spec = RunSpec(0, "latent", "fc", 0.3, 2, seed=3, steps=4, K=32)
-    engine = LockstepEngine(small_data, [spec], small_config)
+    engine = LockstepEngine(small_data, [spec], kernel_config)
     engine.run()
     # Rebuild region 0's model by hand: 2 bootstrap batches + FC visits at steps 0 and 2.
     pts = small_data.region_points(spec.labels_key, 2)[0]
@@ -62,10 +76,10 @@ def test_engine_weights_equal_reference_weights(
 
 
 def test_seeded_run_is_identical_twice(
-    small_data: ExplorationData, small_config: ExplorationConfig
+    small_data: ExplorationData, kernel_config: ExplorationConfig
 ) -> None:
-    a = run_lockstep(small_data, mixed_specs(), small_config)
-    b = run_lockstep(small_data, mixed_specs(), small_config)
+    a = run_lockstep(small_data, mixed_specs(), kernel_config)
+    b = run_lockstep(small_data, mixed_specs(), kernel_config)
     for x, y in zip(a, b, strict=True):
         np.testing.assert_array_equal(x.chosen, y.chosen)
         np.testing.assert_array_equal(x.errors, y.errors)
@@ -73,10 +87,10 @@ def test_seeded_run_is_identical_twice(
 
 
 def test_a_run_does_not_depend_on_its_batch(
-    small_data: ExplorationData, small_config: ExplorationConfig
+    small_data: ExplorationData, kernel_config: ExplorationConfig
 ) -> None:
-    alone = run_lockstep(small_data, mixed_specs()[:1], small_config)[0]
-    together = run_lockstep(small_data, mixed_specs(), small_config)[0]
+    alone = run_lockstep(small_data, mixed_specs()[:1], kernel_config)[0]
+    together = run_lockstep(small_data, mixed_specs(), kernel_config)[0]
     np.testing.assert_array_equal(alone.chosen, together.chosen)
     np.testing.assert_allclose(alone.errors, together.errors, rtol=1e-5, atol=1e-7)
 

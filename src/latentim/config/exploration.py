@@ -14,6 +14,7 @@ from pydantic import Field, model_validator
 from latentim.config.base import StrictModel
 
 Method = Literal["latent", "effect", "state", "action", "random"]
+KernelChoice = Literal["auto", "native", "torch"]
 
 
 class GridSpec(StrictModel):
@@ -89,9 +90,16 @@ class ExplorationConfig(StrictModel):
     )
 
     # Engine.
+    engine_kernel: KernelChoice = Field(
+        "auto",
+        description="how the engine trains: native (the fused C kernel, compiled on first use), "
+        "torch (batched matmuls), auto (native when a C compiler is at hand, else torch)",
+    )
     shard_runs: int = Field(50, ge=1, description="runs per lockstep shard (the unit of resume)")
     engine_chunk: int = Field(
-        64, ge=0, description="models per batched matmul (fits L2; 0: all active at once)"
+        64,
+        ge=0,
+        description="torch kernel: models per batched matmul (fits L2; 0: all active at once)",
     )
     flush_denormals: bool = Field(
         True,

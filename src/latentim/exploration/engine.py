@@ -1,30 +1,37 @@
 """The lockstep engine: many exploration runs advanced together, one step at a time.
 
-Every forward model of every run lives in one row of a flat parameter tensor
-``[models, P]`` (P = 13*h + h + h*5 + 5), with Adam's moments beside it. At each step
-every run picks a region (its strategy, its own stream); the picked models (one per run,
-or every model during bootstrapping) are gathered into contiguous work tensors, sorted by
-how many minibatches they must do, and trained together: minibatch ``j`` of every model
-that still has one is a prefix of the sorted work tensors, so models that finish drop off
-the end and no Python loop runs over runs or models. Forward and backward are written out
-with ``bmm``/``baddbmm`` into preallocated buffers (no autograd, no input gradient), in
-chunks of ``engine_chunk`` models so that the activations stay in L2; Adam is PyTorch's
-fused CPU kernel over the active rows, each model with its own step count.
+Every forward model of every run lives in one row of a flat parameter array
+``[models, P]`` laid out as ``W1b [14, h]`` (w1's 13 rows, then b1), ``W2T [5, h]`` (w2
+transposed) and ``b2 [5]``, with Adam's moments beside it. At each step every run picks a
+region (its strategy, its own stream); the picked models (one per run, or every model
+during bootstrapping) take their samples, their errors come from one batched forward, and
+they train their 5 epochs:
 
-Random numbers come from the same keyed streams as the reference loop (reference.py), so
-a replayed selection sequence reproduces it within float tolerance.
+* ``engine_kernel = native`` (``auto`` when a C compiler is at hand): the fused C kernel
+  of ``fused_mlp.c`` trains one model at a time, forward, backward and Adam in one pass
+  per minibatch, its weights and moments held in cache;
+* ``engine_kernel = torch``: the models are gathered into work tensors sorted by how many
+  minibatches they must do, so that minibatch ``j`` of every model that still has one is
+  a prefix, and trained together with ``bmm``/``baddbmm`` written out by hand and
+  PyTorch's fused Adam.
+
+Either way no Python loop runs over minibatches of single models. Random numbers come
+from the same keyed streams as the reference loop (reference.py), so a replayed selection
+sequence reproduces it within float tolerance.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+import warnings
+from collections.abc import Callable, Iterator, Sequence
 
 import numpy as np
 import torch
 
-from latentim.config.exploration import ExplorationConfig
-from latentim.exploration.forward_model import denormals_flushed, init_weights
+from latentim.config.exploration import ExplorationConfig, KernelChoice
+from latentim.exploration.forward_model import MLPWeights, denormals_flushed, init_weights
 from latentim.exploration.learning_progress import learning_progress
+from latentim.exploration.native import FusedKernel, NativeKernelUnavailable, load_kernel
 from latentim.exploration.probes import probe_sums, sums_to_metrics
 from latentim.exploration.sampling import RegionSampler, epoch_orders
 from latentim.exploration.spec import (
@@ -38,7 +45,51 @@ from latentim.exploration.spec import (
 from latentim.exploration.strategies import SelectionStrategy, make_strategy
 from latentim.exploration.streams import stream
 
-PROBE_CACHE_FLOATS = 1 << 20  # hidden activations per probe chunk (4 MB)
+PROBE_CACHE_FLOATS = 1 << 20  # torch: hidden activations per probe chunk (4 MB)
+PROBE_NATIVE_POINTS = 8192  # native: points per predict call
+
+
+def select_kernel(choice: KernelChoice, hidden_units: int) -> FusedKernel | None:
+    """The fused C kernel, or None for the torch path (``auto`` falls back with a warning)."""
+    if choice == "torch":
+        return None
+    try:
+        kernel = load_kernel()
+        if not kernel.supports(hidden_units):
+            raise NativeKernelUnavailable(
+                f"hidden_units = {hidden_units} is not a multiple of {kernel.lanes} "
+                "(the kernel's vector width)"
+            )
+        return kernel
+    except NativeKernelUnavailable as exc:
+        if choice == "native":
+            raise NativeKernelUnavailable(
+                f"exploration.engine_kernel = native: {exc}; "
+                "install a C compiler or set exploration.engine_kernel=torch"
+            ) from exc
+        warnings.warn(
+            f"the fused C training kernel is unavailable ({exc}); training with torch, "
+            "which is several times slower",
+            RuntimeWarning,
+            stacklevel=3,
+        )
+        return None
+
+
+def to_engine_layout(w: MLPWeights) -> np.ndarray:
+    """One model's flat engine row: W1b (w1 then b1), W2T, b2."""
+    return np.concatenate([w.w1.ravel(), w.b1, w.w2.T.ravel(), w.b2])
+
+
+def from_engine_layout(row: np.ndarray, n_in: int, hidden: int) -> MLPWeights:
+    o_b1, o_w2 = n_in * hidden, (n_in + 1) * hidden
+    o_b2 = o_w2 + N_EFFECT * hidden
+    return MLPWeights(
+        row[:o_b1].reshape(n_in, hidden).copy(),
+        row[o_b1:o_w2].copy(),
+        row[o_w2:o_b2].reshape(N_EFFECT, hidden).T.copy(),
+        row[o_b2:].copy(),
+    )
 
 
 class LockstepEngine:
@@ -74,6 +125,7 @@ class LockstepEngine:
             first.n_boot,
         )
         self.n_in, self.hidden = data.x.shape[1], config.hidden_units
+        self.kernel = select_kernel(config.engine_kernel, config.hidden_units)
         h, n_in = self.hidden, self.n_in
         # Offsets of w1, b1, w2, b2 inside a model's flat row.
         self.o_b1 = n_in * h
@@ -93,7 +145,7 @@ class LockstepEngine:
 
         flat = np.stack(
             [
-                init_weights(s.seed, m, n_in, h, N_EFFECT).flat()
+                to_engine_layout(init_weights(s.seed, m, n_in, h, N_EFFECT))
                 for s in self.specs
                 for m in range(s.n_regions)
             ]
@@ -120,13 +172,18 @@ class LockstepEngine:
         self.history: list[list[float]] = [[] for _ in range(self.n_models)]
 
     # ---------------------------------------------------------------- model maths
+    @property
+    def kernel_name(self) -> str:
+        """Which training path runs: ``native (16 lanes)`` or ``torch``."""
+        return "torch" if self.kernel is None else f"native ({self.kernel.lanes} lanes)"
+
     def _views(self, flat: torch.Tensor) -> tuple[torch.Tensor, ...]:
-        """(w1 [n,13,h], b1 [n,1,h], w2 [n,h,5], b2 [n,1,5]) views of flat rows [n, P]."""
+        """(w1 [n,13,h], b1 [n,1,h], w2t [n,5,h], b2 [n,1,5]) views of flat rows [n, P]."""
         n, h = flat.shape[0], self.hidden
         return (
             flat[:, : self.o_b1].view(n, self.n_in, h),
             flat[:, self.o_b1 : self.o_w2].view(n, 1, h),
-            flat[:, self.o_w2 : self.o_b2].view(n, h, N_EFFECT),
+            flat[:, self.o_w2 : self.o_b2].view(n, N_EFFECT, h),
             flat[:, self.o_b2 :].view(n, 1, N_EFFECT),
         )
 
@@ -136,18 +193,62 @@ class LockstepEngine:
 
     def _errors(self, models: np.ndarray, samples: np.ndarray) -> np.ndarray:
         """MSE of each model on its new samples [n_models, kappa] (before it trains)."""
-        w1, b1, w2, b2 = self._views(self.params[torch.from_numpy(models)])
+        w1, b1, w2t, b2 = self._views(self.params[torch.from_numpy(models)])
         idx = torch.from_numpy(samples)
         x, y = self.x[idx], self.y[idx]
         with torch.no_grad():
-            pred = torch.baddbmm(b2, torch.baddbmm(b1, x, w1).relu_(), w2)
+            pred = torch.baddbmm(b2, torch.baddbmm(b1, x, w1).relu_(), w2t.transpose(1, 2))
         return (pred - y).square().mean(dim=(1, 2)).double().numpy()
 
     def _train(self, models: np.ndarray, global_step: int) -> None:
-        """Train each model ``epochs`` epochs on its whole training set, all at once."""
+        """Train each model ``epochs`` epochs on its whole training set."""
+        cfg = self.cfg
+        orders = []  # [epochs, n]: global point indices of each epoch, per model
+        for m in models:
+            train_set = self.samplers[m].training_set()
+            perm = epoch_orders(
+                int(self.model_seed[m]),
+                global_step,
+                int(self.model_region[m]),
+                len(train_set),
+                cfg.epochs,
+            )
+            orders.append(train_set[perm])
+        if self.kernel is not None:
+            self._train_native(models, orders)
+        else:
+            self._train_torch(models, orders)
+        self._dirty[models] = True
+
+    def _train_native(self, models: np.ndarray, orders: list[np.ndarray]) -> None:
+        assert self.kernel is not None
+        cfg = self.cfg
+        sizes = np.array([o.shape[1] for o in orders], dtype=np.int64)
+        offsets = np.r_[0, np.cumsum(sizes * cfg.epochs)[:-1]].astype(np.int64)
+        self.kernel.train(
+            self.params.numpy(),
+            self.exp_avg.numpy(),
+            self.exp_avg_sq.numpy(),
+            self.adam_steps,
+            models,
+            self.x1.numpy(),
+            self.y.numpy(),
+            np.concatenate([o.ravel() for o in orders]),
+            offsets,
+            sizes,
+            epochs=cfg.epochs,
+            batch_size=cfg.batch_size,
+            hidden_units=self.hidden,
+            lr=cfg.learning_rate,
+            beta1=cfg.adam_beta1,
+            beta2=cfg.adam_beta2,
+            eps=cfg.adam_eps,
+        )
+
+    def _train_torch(self, models: np.ndarray, orders: list[np.ndarray]) -> None:
+        """All models at once: minibatch j of every model that still has one is a prefix."""
         cfg, bsz = self.cfg, self.cfg.batch_size
-        sets = [self.samplers[m].training_set() for m in models]
-        sizes = np.array([len(s) for s in sets])
+        sizes = np.array([o.shape[1] for o in orders])
         per_epoch = -(-sizes // bsz)
         n_batches = cfg.epochs * per_epoch
         order = np.argsort(-n_batches, kind="stable")
@@ -157,7 +258,7 @@ class LockstepEngine:
             per_epoch[order],
             n_batches[order],
         )
-        sets = [sets[i] for i in order]
+        orders = [orders[i] for i in order]
         n_units, longest = len(models), int(n_batches[0])
 
         # [batch j, unit, slot]: global point index and loss weight (2 / (5 * batch count),
@@ -166,15 +267,8 @@ class LockstepEngine:
         weight = np.zeros((n_units, longest * bsz), dtype=np.float32)
         for u in range(n_units):
             n, nb = int(sizes[u]), int(per_epoch[u])
-            orders = epoch_orders(
-                int(self.model_seed[models[u]]),
-                global_step,
-                int(self.model_region[models[u]]),
-                n,
-                cfg.epochs,
-            )
             padded = np.zeros((cfg.epochs, nb * bsz), dtype=np.int64)
-            padded[:, :n] = sets[u][orders]
+            padded[:, :n] = orders[u]
             index[u, : nb * bsz * cfg.epochs] = padded.ravel()
             w = np.zeros(nb * bsz, dtype=np.float32)
             w[:n] = 2.0 / (N_EFFECT * bsz)
@@ -195,10 +289,10 @@ class LockstepEngine:
         steps = torch.from_numpy(self.adam_steps[models].astype(np.float32))
         # Row views for the fused Adam kernel: each model keeps its own step count.
         rows = [list(t.unbind(0)) for t in (params, grads, exp_avg, exp_avg_sq, steps)]
-        _, _, w2, b2 = self._views(params)
+        _, _, w2t, b2 = self._views(params)
         w1b = self._w1_with_bias(params)
         g_w1b = self._w1_with_bias(grads)
-        _, _, g_w2, g_b2 = self._views(grads)
+        _, _, g_w2t, g_b2 = self._views(grads)
         chunk = self.cfg.engine_chunk or n_units
         hidden_buf = torch.empty(min(chunk, n_units), bsz, self.hidden)
         d_hidden_buf = torch.empty_like(hidden_buf)
@@ -217,12 +311,14 @@ class LockstepEngine:
                 y = torch.index_select(y_all, 0, idx, out=y_buf[: a * bsz]).view(a, bsz, -1)
                 # Forward: bias of layer 1 folded in by the column of ones of x.
                 hidden = torch.bmm(x, w1b[c0:c1], out=hidden_buf[:a]).relu_()
-                d_out = torch.baddbmm(b2[c0:c1], hidden, w2[c0:c1], out=out_buf[:a])
+                d_out = torch.baddbmm(
+                    b2[c0:c1], hidden, w2t[c0:c1].transpose(1, 2), out=out_buf[:a]
+                )
                 d_out.sub_(y).mul_(weight_t[j, c0:c1])  # d(batch MSE)/d(output)
                 # Backward, no input gradient.
-                torch.bmm(hidden.transpose(1, 2), d_out, out=g_w2[c0:c1])
+                torch.bmm(d_out.transpose(1, 2), hidden, out=g_w2t[c0:c1])
                 torch.sum(d_out, dim=1, keepdim=True, out=g_b2[c0:c1])
-                d_hidden = torch.bmm(d_out, w2[c0:c1].transpose(1, 2), out=d_hidden_buf[:a])
+                d_hidden = torch.bmm(d_out, w2t[c0:c1], out=d_hidden_buf[:a])
                 threshold_backward(d_hidden, hidden, 0.0, grad_input=d_hidden)
                 torch.bmm(x.transpose(1, 2), d_hidden, out=g_w1b[c0:c1])
             steps[:active_j].add_(1.0)
@@ -245,7 +341,6 @@ class LockstepEngine:
         self.exp_avg[sel] = exp_avg
         self.exp_avg_sq[sel] = exp_avg_sq
         self.adam_steps[models] += n_batches
-        self._dirty[models] = True
 
     def _probe(self) -> np.ndarray:
         """[runs, max_regions, 5] metrics of every model on every point of its region.
@@ -256,7 +351,6 @@ class LockstepEngine:
         e_min = torch.from_numpy(self.data.effect_min).float()
         e_span = torch.from_numpy(self.data.effect_max - self.data.effect_min).float()
         keys = np.array([s.labels_key for s in self.specs])
-        h = self.hidden
         for key, points in self.points_by_key.items():
             runs_with_key = np.flatnonzero(keys == key)
             for m, pts in enumerate(points):
@@ -264,26 +358,41 @@ class LockstepEngine:
                 model_ids = model_ids[self._dirty[model_ids]]
                 if len(model_ids) == 0:
                     continue
-                g = len(model_ids)
-                w1, b1, w2, b2 = self._views(self.params[torch.from_numpy(model_ids)])
-                # One wide matmul for the hidden layer of all g models: [n, 13] @ [13, g*h],
-                # in chunks of points small enough for the hidden activations to stay in cache.
-                w1_cat = w1.permute(1, 0, 2).reshape(self.n_in, g * h)
-                b1_cat = b1.reshape(1, g * h)
-                chunk = max(32, PROBE_CACHE_FLOATS // (g * h))
-                sums = torch.zeros(g, len(PROBE_METRICS), dtype=torch.float64)
-                for start in range(0, len(pts), chunk):
-                    idx = torch.from_numpy(pts[start : start + chunk])
-                    hidden = torch.addmm(b1_cat, self.x[idx], w1_cat).relu_()
-                    hidden_g = hidden.view(len(idx), g, h).transpose(0, 1)
-                    pred = torch.baddbmm(b2, hidden_g, w2)  # [g, n, 5]
-                    sums += probe_sums(pred, self.y[idx], e_min, e_span).double()
+                sums = torch.zeros(len(model_ids), len(PROBE_METRICS), dtype=torch.float64)
+                for start, pred in self._predictions(model_ids, pts):
+                    y = self.y[torch.from_numpy(pts[start : start + pred.shape[1]])]
+                    sums += probe_sums(pred, y, e_min, e_span).double()
                 self._probe_cache[model_ids] = sums_to_metrics(sums, len(pts)).numpy()
         self._dirty[:] = False
         out = np.full((len(self.specs), self.max_regions, len(PROBE_METRICS)), np.nan)
         run_of_model = np.repeat(np.arange(len(self.specs)), self.n_regions)
         out[run_of_model, self.model_region] = self._probe_cache
         return out
+
+    def _predictions(
+        self, model_ids: np.ndarray, pts: np.ndarray
+    ) -> Iterator[tuple[int, torch.Tensor]]:
+        """(start, [g, chunk, 5] predictions of models ``model_ids`` for pts[start:...])."""
+        g, h = len(model_ids), self.hidden
+        if self.kernel is not None:
+            # Model by model inside the kernel, each over many points: its weights stay in
+            # cache; the chunk only bounds the [g, chunk, 5] output.
+            params, x1 = self.params.numpy(), self.x1.numpy()
+            for start in range(0, len(pts), PROBE_NATIVE_POINTS):
+                rows = pts[start : start + PROBE_NATIVE_POINTS]
+                yield start, torch.from_numpy(self.kernel.predict(params, model_ids, x1, rows, h))
+            return
+        chunk = max(32, PROBE_CACHE_FLOATS // (g * h))
+        w1, b1, w2t, b2 = self._views(self.params[torch.from_numpy(model_ids)])
+        # One wide matmul for the hidden layer of all g models: [n, 13] @ [13, g*h], in
+        # chunks of points small enough for the hidden activations to stay in cache.
+        w1_cat = w1.permute(1, 0, 2).reshape(self.n_in, g * h)
+        b1_cat = b1.reshape(1, g * h)
+        for start in range(0, len(pts), chunk):
+            idx = torch.from_numpy(pts[start : start + chunk])
+            hidden = torch.addmm(b1_cat, self.x[idx], w1_cat).relu_()
+            hidden_g = hidden.view(len(idx), g, h).transpose(0, 1)
+            yield start, torch.baddbmm(b2, hidden_g, w2t.transpose(1, 2))
 
     # ---------------------------------------------------------------- the loop
     def _record_errors(self, models: np.ndarray, global_step: int) -> np.ndarray:
@@ -387,7 +496,8 @@ class LockstepEngine:
 
     def weights(self, run_index: int, region: int) -> np.ndarray:
         """Flat weights (w1, b1, w2, b2 in Keras layout) of one model, for comparisons."""
-        return self.params[self.offsets[run_index] + region].numpy().copy()
+        row = self.params[self.offsets[run_index] + region].numpy()
+        return from_engine_layout(row, self.n_in, self.hidden).flat()
 
 
 def run_lockstep(
