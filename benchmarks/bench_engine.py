@@ -1,8 +1,8 @@
 """Lockstep engine vs the plain reference loop, then Fig. 8.2's 200 runs and the whole grid.
 
 ``python -m benchmarks engine [--ref-runs=2] [--steps=400] [--runs=40] [--n-jobs=2]
-[--threads=1] [--skip-ref] [--skip-fig]`` (options with `=`: the runner
-takes bare words for benchmark names)
+[--threads=1] [--kernel=auto|native|torch] [--skip-ref] [--skip-fig]`` (options with `=`:
+the runner takes bare words for benchmark names)
 
 1. The reference loop (one ``nn.Module`` per region) on ``--ref-runs`` runs, and the engine
    on the same runs, in this process: per-run times and their ratio.
@@ -87,6 +87,7 @@ def main(argv: list[str]) -> None:
     parser.add_argument("--runs", type=int, default=40, help="runs per method (Fig. 8.2: 40)")
     parser.add_argument("--n-jobs", type=int, default=2)
     parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument("--kernel", choices=["auto", "native", "torch"], default="auto")
     parser.add_argument("--skip-ref", action="store_true")
     parser.add_argument("--skip-fig", action="store_true")
     args = parser.parse_args(argv)
@@ -94,12 +95,13 @@ def main(argv: list[str]) -> None:
     import torch
 
     from latentim.config import LatentIMConfig
-    from latentim.exploration.engine import run_lockstep
+    from latentim.exploration.engine import run_lockstep, select_kernel
     from latentim.exploration.reference import run_reference
     from latentim.exploration.synthetic import synthetic_data
 
     config = LatentIMConfig()
-    ex = config.exploration.model_copy(update={"steps": args.steps})
+    ex = config.exploration.model_copy(update={"steps": args.steps, "engine_kernel": args.kernel})
+    kernel = select_kernel(ex.engine_kernel, ex.hidden_units)
     data = synthetic_data(n=40_000, n_regions=5, seed=0)
     load = os.getloadavg()[0]
     print(
@@ -107,6 +109,10 @@ def main(argv: list[str]) -> None:
         "(others' load makes wall times pessimistic)"
     )
     print(f"synthetic inputs: {len(data.x)} interactions, 5 regions; steps = {args.steps}")
+    print(
+        "engine training kernel: "
+        + ("torch (batched bmm)" if kernel is None else f"native C, {kernel.lanes} float lanes")
+    )
 
     if not args.skip_ref:
         torch.set_num_threads(1)
