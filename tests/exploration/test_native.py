@@ -12,7 +12,12 @@ from latentim.config.exploration import ExplorationConfig
 from latentim.exploration import native
 from latentim.exploration.engine import LockstepEngine, select_kernel, to_engine_layout
 from latentim.exploration.forward_model import TorchForwardModel, init_weights
-from latentim.exploration.native import FusedKernel, NativeKernelUnavailable, load_kernel
+from latentim.exploration.native import (
+    FusedKernel,
+    NativeKernelUnavailable,
+    forget_kernel,
+    load_kernel,
+)
 from latentim.exploration.spec import ExplorationData, RunSpec
 
 
@@ -26,11 +31,11 @@ def kernel() -> FusedKernel:
 
 @pytest.fixture
 def fresh_kernel_cache(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Iterator[Path]:
-    """An empty kernel cache, and load_kernel's memo cleared before and after."""
+    """An empty kernel cache, and load_kernel's memo forgotten before and after."""
     monkeypatch.setenv("LATENTIM_CACHE_DIR", str(tmp_path))
-    load_kernel.cache_clear()
+    forget_kernel()
     yield tmp_path
-    load_kernel.cache_clear()
+    forget_kernel()
 
 
 def _inputs(n: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
@@ -150,9 +155,21 @@ def test_a_failing_compiler_names_its_error(
     fake.write_text("#!/bin/sh\necho 'fakecc: error: unsupported target' >&2\nexit 1\n")
     fake.chmod(0o755)
     monkeypatch.setenv("CC", str(fake))
+    calls = []
+    real_compile = native._compile
+
+    def counted_compile(*args: object) -> str | None:
+        calls.append(args)
+        return real_compile(*args)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(native, "_compile", counted_compile)
     with pytest.raises(NativeKernelUnavailable, match="unsupported target"):
         load_kernel()
+    assert len(calls) == len(native.FLAG_SETS)  # every flag set tried, each once
     assert not list((fresh_kernel_cache / "kernels").glob("*.so"))  # nothing half-written
+    with pytest.raises(NativeKernelUnavailable, match="unsupported target"):
+        load_kernel()  # the failure is remembered: not compiled again
+    assert len(calls) == len(native.FLAG_SETS)
 
 
 def test_the_build_is_cached_per_source_and_machine(
@@ -161,6 +178,6 @@ def test_the_build_is_cached_per_source_and_machine(
     first = load_kernel()
     assert first.path.parent == fresh_kernel_cache / "kernels"
     built = first.path.stat().st_mtime_ns
-    load_kernel.cache_clear()
+    forget_kernel()
     again = load_kernel()
     assert again.path == first.path and again.path.stat().st_mtime_ns == built

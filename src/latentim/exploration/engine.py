@@ -69,7 +69,7 @@ def select_kernel(choice: KernelChoice, hidden_units: int) -> FusedKernel | None
             ) from exc
         warnings.warn(
             f"the fused C training kernel is unavailable ({exc}); training with torch, "
-            "which is several times slower",
+            "about 2.5x slower (docs/exploration.md, Speed)",
             RuntimeWarning,
             stacklevel=3,
         )

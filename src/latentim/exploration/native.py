@@ -254,12 +254,33 @@ def _bind(path: Path) -> FusedKernel:
     return FusedKernel(lib, path, int(lib.latentim_vector_lanes()))
 
 
-@cache
 def load_kernel() -> FusedKernel:
     """Compile (once per machine and source version) and load the kernel.
 
-    Raises NativeKernelUnavailable with the reason when no compiler can build it.
+    Raises NativeKernelUnavailable with the reason when no compiler can build it. Success
+    and failure are both remembered for the life of the process (``forget_kernel`` clears
+    that), so that a grid of many shards tries a missing or broken compiler once.
     """
+    result = _kernel_or_reason()
+    if isinstance(result, NativeKernelUnavailable):
+        raise NativeKernelUnavailable(str(result))
+    return result
+
+
+def forget_kernel() -> None:
+    """Forget the loaded kernel or the failure to build it (after installing a compiler)."""
+    _kernel_or_reason.cache_clear()
+
+
+@cache
+def _kernel_or_reason() -> FusedKernel | NativeKernelUnavailable:
+    try:
+        return _build_and_load()
+    except NativeKernelUnavailable as exc:
+        return exc
+
+
+def _build_and_load() -> FusedKernel:
     source_ref = resources.files("latentim.exploration") / SOURCE
     with resources.as_file(source_ref) as source:
         text = source.read_bytes()
