@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -10,6 +11,7 @@ import pytest
 from latentim.cli import main
 from latentim.config import ConfigError, load_config_dict
 from latentim.errors import DataError
+from latentim.exploration import native
 from latentim.exploration.inputs import load_inputs
 from latentim.exploration.spec import ExplorationData, RunSpec
 from latentim.exploration.synthetic import write_synthetic_inputs
@@ -105,3 +107,33 @@ def test_cli_reports_one_line_and_exit_codes(tmp_path: Path, capsys: pytest.Capt
         err = capsys.readouterr().err.strip()
         assert len(err.splitlines()) == 1 and needle in err, err
     assert not (out / "runs.parquet").exists()
+
+
+@pytest.fixture
+def no_compiler(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Iterator[None]:
+    monkeypatch.setenv("LATENTIM_CACHE_DIR", str(tmp_path / "cache"))
+    monkeypatch.setattr(native, "_compiler", lambda: None)
+    native.forget_kernel()
+    yield
+    native.forget_kernel()  # later tests build the real kernel again
+
+
+def test_cli_without_a_compiler_native_fails_and_auto_says_torch(
+    tmp_path: Path, capsys: pytest.CaptureFixture, no_compiler: None
+) -> None:
+    models = tmp_path / "models"
+    write_synthetic_inputs(models / "exploration_inputs.npz", n=300, region_counts=[5])
+    args = ["explore", "--inputs", str(models), "-q", "--runs", "1", "--methods", "random"]
+    args += ["--set", "exploration.steps=2", "--set", "exploration.probe_every=1"]
+    native_only = ["--set", "exploration.engine_kernel=native"]
+    with pytest.raises(SystemExit) as exit_info:
+        main([*args, "--out", str(tmp_path / "a"), *native_only])
+    assert exit_info.value.code == 1
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and "no C compiler found" in err and "engine_kernel=torch" in err
+    assert not (tmp_path / "a" / "runs.parquet").exists()
+    with pytest.warns(RuntimeWarning, match="training with torch"), pytest.raises(SystemExit) as ok:
+        main([*args, "--out", str(tmp_path / "b")])
+    assert ok.value.code in (0, None)
+    assert "training kernel: torch" in capsys.readouterr().err
+    assert (tmp_path / "b" / "runs.parquet").exists()
