@@ -4,12 +4,14 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 
 from latentim.config import LatentIMConfig, load_config_dict
 from latentim.errors import DataError
 from latentim.exploration.grid import Grid, run_grid
+from latentim.exploration.strategies import STRATEGIES
 from latentim.exploration.synthetic import write_synthetic_inputs
 
 
@@ -129,3 +131,18 @@ def test_two_processes_give_the_same_records(models: Path, tmp_path: Path) -> No
         pd.testing.assert_frame_equal(
             pd.read_parquet(one / f"{name}.parquet"), pd.read_parquet(two / f"{name}.parquet")
         )
+
+
+def test_a_strategy_registered_in_the_parent_runs_in_worker_processes(
+    models: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    class LastRegion:  # defined here, as in a user's script: not importable by a worker
+        def select(self, step: int, lp: np.ndarray, rng: np.random.Generator) -> int:
+            return len(lp) - 1
+
+    monkeypatch.setitem(STRATEGIES, "last", lambda spec: LastRegion())
+    grid = Grid(methods=("latent",), strategies=("last",), runs=4, region_counts=(2,))
+    out = run_grid(small(shard_runs=2), models, tmp_path / "exp", grid, n_jobs=2, progress=False)
+    steps = pd.read_parquet(out / "steps.parquet")
+    chosen = steps[(steps["phase"] == "explore") & steps["chosen"]]
+    assert len(chosen) == 4 * small().exploration.steps and (chosen["region"] == 1).all()

@@ -25,7 +25,12 @@ from latentim.errors import DataError
 from latentim.exploration.inputs import file_sha256, inputs_file, load_inputs
 from latentim.exploration.records import merge_shards, shard_done, write_shard
 from latentim.exploration.spec import RunSpec
-from latentim.exploration.strategies import STRATEGIES
+from latentim.exploration.strategies import (
+    BUILTIN_STRATEGIES,
+    STRATEGIES,
+    StrategyFactory,
+    register_strategy,
+)
 from latentim.exploration.streams import run_seed, stream
 from latentim.parallel import parallel_imap
 
@@ -134,7 +139,7 @@ def shards_of(specs: Sequence[RunSpec], shard_runs: int) -> list[list[RunSpec]]:
 
 
 def _run_shard(
-    job: tuple[dict[str, Any], str, list[RunSpec], str],
+    job: tuple[dict[str, Any], str, list[RunSpec], str, dict[str, StrategyFactory]],
     on_step: Callable[[int], None] | None = None,
 ) -> str:
     """Run one shard in this process and write it (top level so that loky can pickle it)."""
@@ -143,7 +148,11 @@ def _run_shard(
     from latentim.config import load_config_dict
     from latentim.exploration.engine import LockstepEngine
 
-    config_dict, inputs_path, specs, folder = job
+    config_dict, inputs_path, specs, folder, user_strategies = job
+    # A worker process starts with the built-in strategies only: the user's, registered
+    # in the parent (even in a script's __main__), travel with the job (cloudpickle).
+    for name, factory in user_strategies.items():
+        register_strategy(name, factory)
     config = load_config_dict(config_dict)
     threads = torch.get_num_threads()
     torch.set_num_threads(config.exploration.torch_threads)
@@ -279,7 +288,12 @@ def run_grid(
         if folders[i].exists():
             shutil.rmtree(folders[i])
     config_dict = config.model_dump(mode="json")
-    jobs = [(config_dict, str(inputs), shards[i], str(folders[i])) for i in todo]
+    user_strategies = {
+        name: STRATEGIES[name]
+        for name in sorted({s.strategy for s in specs})
+        if name not in BUILTIN_STRATEGIES
+    }
+    jobs = [(config_dict, str(inputs), shards[i], str(folders[i]), user_strategies) for i in todo]
     start = time.perf_counter()
     done = len(shards) - len(todo)
     steps_per_shard = config.exploration.K // config.exploration.kappa + config.exploration.steps

@@ -108,6 +108,9 @@ STRATEGIES: dict[str, StrategyFactory] = {
 }
 
 
+BUILTIN_STRATEGIES = frozenset(STRATEGIES)
+
+
 def register_strategy(name: str, factory: StrategyFactory) -> None:
     """Make ``name`` usable as a run's strategy; ``factory(run_spec)`` builds it."""
     STRATEGIES[name] = factory
