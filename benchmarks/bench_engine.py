@@ -95,7 +95,7 @@ def main(argv: list[str]) -> None:
     import torch
 
     from latentim.config import LatentIMConfig
-    from latentim.exploration.engine import run_lockstep, select_kernel
+    from latentim.exploration.engine import kernel_label, run_lockstep, select_kernel
     from latentim.exploration.reference import run_reference
     from latentim.exploration.synthetic import synthetic_data
 
@@ -109,10 +109,7 @@ def main(argv: list[str]) -> None:
         "(others' load makes wall times pessimistic)"
     )
     print(f"synthetic inputs: {len(data.x)} interactions, 5 regions; steps = {args.steps}")
-    print(
-        "engine training kernel: "
-        + ("torch (batched bmm)" if kernel is None else f"native C, {kernel.lanes} float lanes")
-    )
+    print(f"engine training kernel: {kernel_label(kernel)}")
 
     if not args.skip_ref:
         torch.set_num_threads(1)

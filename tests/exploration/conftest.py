@@ -6,6 +6,7 @@ import pytest
 import torch
 
 from latentim.config.exploration import ExplorationConfig
+from latentim.exploration.native import FusedKernel, NativeKernelUnavailable, load_kernel
 from latentim.exploration.spec import ExplorationData
 from latentim.exploration.synthetic import synthetic_data
 
@@ -23,3 +24,12 @@ def small_data() -> ExplorationData:
 @pytest.fixture
 def small_config() -> ExplorationConfig:
     return ExplorationConfig(hidden_units=64, K=32, steps=12, probe_every=5)
+
+
+@pytest.fixture
+def kernel() -> FusedKernel:
+    """The fused C kernel; the test is skipped where no compiler can build it."""
+    try:
+        return load_kernel()
+    except NativeKernelUnavailable as exc:
+        pytest.skip(f"the native kernel cannot be built here: {exc}")

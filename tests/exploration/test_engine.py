@@ -7,7 +7,6 @@ import pytest
 
 from latentim.config.exploration import ExplorationConfig
 from latentim.exploration.engine import LockstepEngine, run_lockstep
-from latentim.exploration.native import NativeKernelUnavailable, load_kernel
 from latentim.exploration.reference import run_reference
 from latentim.exploration.spec import ExplorationData, RunSpec
 from latentim.exploration.streams import stream
@@ -19,10 +18,7 @@ def kernel_config(
 ) -> ExplorationConfig:
     """small_config with each training kernel: both are held to the reference."""
     if request.param == "native":
-        try:
-            load_kernel()
-        except NativeKernelUnavailable as exc:
-            pytest.skip(f"the native kernel cannot be built here: {exc}")
+        request.getfixturevalue("kernel")  # skips where it cannot be built
     return small_config.model_copy(update={"engine_kernel": request.param})
 
 

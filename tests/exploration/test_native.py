@@ -22,14 +22,6 @@ from latentim.exploration.spec import ExplorationData, RunSpec
 
 
 @pytest.fixture
-def kernel() -> FusedKernel:
-    try:
-        return load_kernel()
-    except NativeKernelUnavailable as exc:
-        pytest.skip(f"the native kernel cannot be built here: {exc}")
-
-
-@pytest.fixture
 def fresh_kernel_cache(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Iterator[Path]:
     """An empty kernel cache, and load_kernel's memo forgotten before and after."""
     monkeypatch.setenv("LATENTIM_CACHE_DIR", str(tmp_path))

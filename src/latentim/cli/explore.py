@@ -70,15 +70,14 @@ def explore(
     specs = grid.expand(cfg)
     # Built here, once, before the workers start: they find it in the cache, and
     # engine_kernel=native fails before any run does.
-    from latentim.exploration.engine import select_kernel
+    from latentim.exploration.engine import kernel_label, select_kernel
 
     kernel = select_kernel(cfg.exploration.engine_kernel, cfg.exploration.hidden_units)
-    kernel_name = "torch" if kernel is None else f"native C ({kernel.lanes} float lanes)"
     from latentim.exploration.inputs import inputs_file
 
     for note in small_regions(cfg, inputs_file(inputs), specs):
         typer.echo(f"note: {note}; its FM takes every point, then starts a new pass", err=True)
-    typer.echo(f"training kernel: {kernel_name}", err=True)
+    typer.echo(f"training kernel: {kernel_label(kernel)}", err=True)
     start = time.perf_counter()
     exp = run_grid(cfg, inputs, out, grid, n_jobs=n_jobs, progress=not quiet)
     seconds = time.perf_counter() - start

@@ -55,11 +55,7 @@ def select_kernel(choice: KernelChoice, hidden_units: int) -> FusedKernel | None
         return None
     try:
         kernel = load_kernel()
-        if not kernel.supports(hidden_units):
-            raise NativeKernelUnavailable(
-                f"hidden_units = {hidden_units} is not a multiple of {kernel.lanes} "
-                "(the kernel's vector width)"
-            )
+        kernel.require(hidden_units)
         return kernel
     except NativeKernelUnavailable as exc:
         if choice == "native":
@@ -76,14 +72,26 @@ def select_kernel(choice: KernelChoice, hidden_units: int) -> FusedKernel | None
         return None
 
 
+def kernel_label(kernel: FusedKernel | None) -> str:
+    """How logs name a training path: ``torch`` or ``native C (16 float lanes)``."""
+    return "torch" if kernel is None else f"native C ({kernel.lanes} float lanes)"
+
+
+def layout_offsets(n_in: int, hidden: int) -> tuple[int, int, int, int]:
+    """Where b1, w2t and b2 start in a model's flat engine row, and the row's length."""
+    o_b1 = n_in * hidden
+    o_w2 = o_b1 + hidden
+    o_b2 = o_w2 + N_EFFECT * hidden
+    return o_b1, o_w2, o_b2, o_b2 + N_EFFECT
+
+
 def to_engine_layout(w: MLPWeights) -> np.ndarray:
     """One model's flat engine row: W1b (w1 then b1), W2T, b2."""
     return np.concatenate([w.w1.ravel(), w.b1, w.w2.T.ravel(), w.b2])
 
 
 def from_engine_layout(row: np.ndarray, n_in: int, hidden: int) -> MLPWeights:
-    o_b1, o_w2 = n_in * hidden, (n_in + 1) * hidden
-    o_b2 = o_w2 + N_EFFECT * hidden
+    o_b1, o_w2, o_b2, _ = layout_offsets(n_in, hidden)
     return MLPWeights(
         row[:o_b1].reshape(n_in, hidden).copy(),
         row[o_b1:o_w2].copy(),
@@ -127,11 +135,7 @@ class LockstepEngine:
         self.n_in, self.hidden = data.x.shape[1], config.hidden_units
         self.kernel = select_kernel(config.engine_kernel, config.hidden_units)
         h, n_in = self.hidden, self.n_in
-        # Offsets of w1, b1, w2, b2 inside a model's flat row.
-        self.o_b1 = n_in * h
-        self.o_w2 = self.o_b1 + h
-        self.o_b2 = self.o_w2 + h * N_EFFECT
-        self.n_params = self.o_b2 + N_EFFECT
+        self.o_b1, self.o_w2, self.o_b2, self.n_params = layout_offsets(n_in, h)
 
         points_by_key: dict[str, list[np.ndarray]] = {}
         for s in self.specs:
@@ -174,8 +178,8 @@ class LockstepEngine:
     # ---------------------------------------------------------------- model maths
     @property
     def kernel_name(self) -> str:
-        """Which training path runs: ``native (16 lanes)`` or ``torch``."""
-        return "torch" if self.kernel is None else f"native ({self.kernel.lanes} lanes)"
+        """Which training path runs: ``native C (16 float lanes)`` or ``torch``."""
+        return kernel_label(self.kernel)
 
     def _views(self, flat: torch.Tensor) -> tuple[torch.Tensor, ...]:
         """(w1 [n,13,h], b1 [n,1,h], w2t [n,5,h], b2 [n,1,5]) views of flat rows [n, P]."""

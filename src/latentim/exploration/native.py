@@ -97,8 +97,13 @@ class FusedKernel:
     path: Path
     lanes: int
 
-    def supports(self, hidden_units: int) -> bool:
-        return hidden_units % self.lanes == 0
+    def require(self, hidden_units: int) -> None:
+        """Raise NativeKernelUnavailable unless the kernel can train this hidden width."""
+        if hidden_units % self.lanes != 0:
+            raise NativeKernelUnavailable(
+                f"hidden_units = {hidden_units} is not a multiple of {self.lanes} "
+                "(the kernel's vector width)"
+            )
 
     def train(
         self,
@@ -221,11 +226,8 @@ class FusedKernel:
         return out
 
     def _check(self, rc: int, hidden_units: int) -> None:
-        if rc == -1:
-            raise NativeKernelUnavailable(
-                f"hidden_units = {hidden_units} is not a multiple of {self.lanes} "
-                "(the kernel's vector width)"
-            )
+        if rc == -1:  # the C side's own shape check: only the vector width can fail here
+            self.require(hidden_units)
         if rc != 0:
             raise MemoryError("the fused kernel could not allocate its scratch memory")
 
