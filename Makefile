@@ -7,16 +7,26 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 OUT    ?= runs/demo
 
-.PHONY: demo test test-slow lint typecheck bench venv clean
+.PHONY: demo test test-slow lint typecheck bench venv clean lock
 
 venv: $(STAMP)
 
-$(STAMP): pyproject.toml
+# Every dependency comes from the lock, pinned with hashes: MuJoCo's version changes the
+# data set, so every documented number is from exactly this install.
+$(STAMP): pyproject.toml requirements.lock
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet torch==2.13.0
-	$(BIN)/python -m pip install --quiet -e '.[dev]'
+	$(BIN)/python -m pip install --quiet --require-hashes -r requirements.lock
+	$(BIN)/python -m pip install --quiet --no-deps --no-build-isolation -e .
 	touch $(STAMP)
+
+# Regenerate the lock from pyproject.toml's ranges and lock-constraints.txt. A deliberate
+# step: rerun the documented measurements afterwards, or say which numbers changed.
+# The CPU torch wheel is looked up in TORCH_WHEELS (a folder or an index URL).
+TORCH_WHEELS ?= /opt/wheels
+lock: $(STAMP)
+	$(BIN)/pip-compile --quiet --generate-hashes --allow-unsafe --extra dev --strip-extras \
+		-c lock-constraints.txt --find-links $(TORCH_WHEELS) --no-emit-find-links --no-emit-index-url \
+		-o requirements.lock pyproject.toml
 
 demo: $(STAMP)
 	$(BIN)/latentim demo --out $(OUT)

@@ -47,6 +47,13 @@ def collect_cmd(
         str | None, typer.Option("--scheduler", help="Dask scheduler address, e.g. tcp://host:8786")
     ] = None,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="no progress bar")] = False,
+    allow_version_mismatch: Annotated[
+        bool,
+        typer.Option(
+            "--allow-version-mismatch",
+            help="resume a store begun under another MuJoCo version (its chunks will differ)",
+        ),
+    ] = False,
 ) -> None:
     """Collect the interaction data set (Section 7.2); rerun the same command to resume."""
     if backend not in ("loky", "dask", "sequential"):
@@ -57,7 +64,15 @@ def collect_cmd(
     from latentim.data.collect import collect
 
     jobs = cfg.tabletop.collection.n_jobs if n_jobs is None else n_jobs
-    path = collect(cfg, out, n_jobs=jobs, backend=backend, scheduler=scheduler, progress=not quiet)
+    path = collect(
+        cfg,
+        out,
+        n_jobs=jobs,
+        backend=backend,
+        scheduler=scheduler,
+        progress=not quiet,
+        allow_version_mismatch=allow_version_mismatch,
+    )
     typer.echo(str(path))
 
 

@@ -23,6 +23,7 @@ from latentim.config.tabletop import TableTopConfig
 from latentim.data.store import Chunk, InteractionStore
 from latentim.errors import DataError
 from latentim.parallel import Backend, parallel_imap
+from latentim.provenance import PROVENANCE_KEY, check_same_mujoco
 
 
 @dataclass(frozen=True)
@@ -60,8 +61,14 @@ def _stored_world(config: LatentIMConfig) -> dict[str, Any]:
     return {"seed": config.seed, "tabletop": config.tabletop.model_dump(mode="json")}
 
 
-def open_or_create(config: LatentIMConfig, out: Path) -> InteractionStore:
-    """The store at ``out``: new, or an earlier run of the same config to resume."""
+def open_or_create(
+    config: LatentIMConfig, out: Path, *, allow_version_mismatch: bool = False
+) -> InteractionStore:
+    """The store at ``out``: new, or an earlier run of the same config to resume.
+
+    A store begun under another MuJoCo version is refused unless ``allow_version_mismatch``:
+    its finished chunks would not match the ones this install writes.
+    """
     tt = config.tabletop
     if out.exists():
         store = InteractionStore.open(out, mode="r+")
@@ -83,6 +90,9 @@ def open_or_create(config: LatentIMConfig, out: Path) -> InteractionStore:
                 f"{out} was collected with a different config ({what} differ); "
                 "resume it with the same config, or choose another --out"
             )
+        check_same_mujoco(
+            store.attrs.get(PROVENANCE_KEY), f"store {out}", allow=allow_version_mismatch
+        )
         return store
     out.parent.mkdir(parents=True, exist_ok=True)
     return InteractionStore.create(
@@ -109,9 +119,10 @@ def collect_iter(
     n_jobs: int,
     backend: Backend = "loky",
     scheduler: str | None = None,
+    allow_version_mismatch: bool = False,
 ) -> Iterator[tuple[int, int, int]]:
     """Collect, yielding (interactions done, total, interactions just written) per chunk."""
-    store = open_or_create(config, Path(out))
+    store = open_or_create(config, Path(out), allow_version_mismatch=allow_version_mismatch)
     jobs = pending_jobs(store, config)
     finished = store.n - sum(j.stop - j.start for j in jobs)
     yield finished, store.n, 0
@@ -132,6 +143,7 @@ def collect(
     backend: str = "loky",
     scheduler: str | None = None,
     progress: bool = True,
+    allow_version_mismatch: bool = False,
 ) -> Path:
     """Collect (or resume) the data set of ``config`` into the Zarr store ``out``.
 
@@ -141,7 +153,14 @@ def collect(
     if backend not in ("loky", "dask", "sequential"):
         raise DataError(f"backend = {backend!r}: choose loky, dask or sequential")
     out = Path(out)
-    steps = collect_iter(config, out, n_jobs, backend, scheduler)  # type: ignore[arg-type]
+    steps = collect_iter(
+        config,
+        out,
+        n_jobs,
+        backend,  # type: ignore[arg-type]
+        scheduler,
+        allow_version_mismatch=allow_version_mismatch,
+    )
     if not progress:
         for _ in steps:
             pass

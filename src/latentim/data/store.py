@@ -12,7 +12,8 @@ Layout (one array per field, chunked along N by ``chunk_size`` interactions)::
     done           [n_chunks] bool   set after a chunk's data: resume skips these
 
 Root attributes: ``schema`` (SCHEMA), ``config`` (the full config that made it),
-``code_version``, ``seed``, ``n``, ``chunk_size``, ``image_size``.
+``code_version``, ``libraries`` (the versions that decide the numbers, see
+``latentim.provenance``), ``seed``, ``n``, ``chunk_size``, ``image_size``.
 
 A ``kill -9`` loses at most the chunks in flight: every chunk is its own file, and a
 chunk counts only once its ``done`` flag, written after its data, is on disk.
@@ -34,6 +35,7 @@ from zarr.codecs import BloscCodec
 from latentim import __version__
 from latentim.data.interactions import Interactions
 from latentim.errors import DataError
+from latentim.provenance import PROVENANCE_KEY, library_versions
 
 SCHEMA = "latentim.tabletop.v1"
 DEPTH_SCALE = 1000.0  # stored uint16 millimetres per metre
@@ -197,6 +199,7 @@ class InteractionStore:
                 "seed": seed,
                 "config": config,
                 "code_version": code_version(),
+                PROVENANCE_KEY: library_versions(),
                 "depth_scale": DEPTH_SCALE,
             }
         )
