@@ -9,12 +9,12 @@ import mujoco
 import numpy as np
 import pytest
 import zarr
+from tests.data.test_store import tiny_config
 
 from latentim.data.collect import collect
 from latentim.data.store import InteractionStore, open_interactions
 from latentim.errors import DataError
 from latentim.provenance import DECIDING_LIBRARIES, PROVENANCE_KEY, library_versions
-from tests.data.test_store import tiny_config
 
 
 def test_versions_are_those_installed() -> None:
