@@ -180,6 +180,26 @@ def test_parameters_depend_on_seed_and_index_only() -> None:
     assert (spec.object.name, spec.aperture) == (s1.object.name, s1.aperture)
 
 
+def test_object_sets_name_the_sizes_and_an_unknown_set_is_refused() -> None:
+    small = load_config_dict({"tabletop": {"object_set": "small"}}).tabletop.object_model
+    cup_sized = load_config_dict({}).tabletop.object_model  # the thesis config's set
+    assert (small.cylinder_radius.low, small.cylinder_radius.high) == (0.025, 0.05)
+    assert (cup_sized.sphere_radius.low, cup_sized.sphere_radius.high) == (0.03, 0.075)
+    assert cup_sized.sphere_radius.high == cup_sized.cup_radius  # as wide as the cup
+    # a size given explicitly overrides the set's
+    own = load_config_dict(
+        {
+            "tabletop": {
+                "object_set": "small",
+                "object_model": {"sphere_radius": {"low": 0.04, "high": 0.05}},
+            }
+        }
+    ).tabletop.object_model
+    assert (own.sphere_radius.low, own.cylinder_radius.high) == (0.04, 0.05)
+    with pytest.raises(ConfigError, match=r"tabletop\.object_set = 'box'.*cup_sized"):
+        load_config_dict({"tabletop": {"object_set": "box"}})
+
+
 def test_sampled_parameters_are_uniform_in_their_ranges() -> None:
     cfg = TableTopConfig()
     specs = [sample_interaction(cfg, 3, i) for i in range(3, 3600, 9)]  # index 3 mod 9
@@ -189,11 +209,12 @@ def test_sampled_parameters_are_uniform_in_their_ranges() -> None:
     radius = np.array([s.object.radius for s in specs])
     assert r.min() >= 0.26 and r.max() <= 0.31
     assert phi.min() >= 0 and phi.max() < 2 * np.pi
-    assert radius.min() >= 0.025 and radius.max() <= 0.05
+    lo, hi = cfg.object_model.cylinder_radius.low, cfg.object_model.cylinder_radius.high
+    assert radius.min() >= lo and radius.max() <= hi
     # uniform: each mean within ~4 standard errors of its range's middle (400 draws)
     assert abs(r.mean() - 0.285) < 0.003
     assert abs(phi.mean() - np.pi) < 0.37
-    assert abs(radius.mean() - 0.0375) < 0.0015
+    assert abs(radius.mean() - (lo + hi) / 2) < 0.06 * (hi - lo)
     # and not one value repeated: a histogram of 5 bins is roughly flat
     counts, _ = np.histogram(phi, bins=5, range=(0, 2 * np.pi))
     assert counts.min() > 50

@@ -7,7 +7,7 @@ choice and its reason are in docs/tabletop.md.
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Any, Literal
 
 from pydantic import Field, field_validator, model_validator
 
@@ -15,6 +15,25 @@ from latentim.config.base import StrictModel
 
 OBJECTS = ("cup", "cylinder", "sphere")
 APERTURES = ("closed", "half_open", "open")
+
+# Named sizes of the cylinder and the sphere (the thesis gives only the cup's, 7.1.1):
+# (low, high) in metres. Why each was chosen, before any result of it: docs/tabletop.md.
+OBJECT_SETS: dict[str, dict[str, tuple[float, float]]] = {
+    # the first guess: smaller than the cup, so that the cup stands out from the top
+    "small": {
+        "cylinder_radius": (0.025, 0.05),
+        "cylinder_height": (0.08, 0.24),
+        "sphere_radius": (0.03, 0.06),
+    },
+    # Section 9.4's "three types of objects look similar" from the top camera: footprint and
+    # top up to the cup's (r 7.5 cm, h 15 cm), down to what the half-open hand can pinch
+    "cup_sized": {
+        "cylinder_radius": (0.03, 0.075),
+        "cylinder_height": (0.12, 0.18),
+        "sphere_radius": (0.03, 0.075),
+    },
+}
+THESIS_OBJECT_SET = "cup_sized"
 
 
 class Range(StrictModel):
@@ -30,6 +49,11 @@ class Range(StrictModel):
         return self
 
 
+def _set_range(name: str, field: str) -> Range:
+    low, high = OBJECT_SETS[name][field]
+    return Range(low=low, high=high)
+
+
 class ObjectsConfig(StrictModel):
     """Section 7.1.1: the cup is the thesis's; cylinder and sphere sizes are our choice."""
 
@@ -42,9 +66,18 @@ class ObjectsConfig(StrictModel):
         0.10, gt=0, description="vertical length of the handle [m] (thesis: 10 cm)"
     )
     cup_mass: float = Field(0.30, gt=0, description="cup mass [kg] (a ceramic mug)")
-    cylinder_radius: Range = Field(default_factory=lambda: Range(low=0.025, high=0.05))
-    cylinder_height: Range = Field(default_factory=lambda: Range(low=0.08, high=0.24))
-    sphere_radius: Range = Field(default_factory=lambda: Range(low=0.03, high=0.06))
+    cylinder_radius: Range = Field(
+        default_factory=lambda: _set_range(THESIS_OBJECT_SET, "cylinder_radius"),
+        description="cylinder radius [m]; default from tabletop.object_set",
+    )
+    cylinder_height: Range = Field(
+        default_factory=lambda: _set_range(THESIS_OBJECT_SET, "cylinder_height"),
+        description="cylinder height [m]; default from tabletop.object_set",
+    )
+    sphere_radius: Range = Field(
+        default_factory=lambda: _set_range(THESIS_OBJECT_SET, "sphere_radius"),
+        description="sphere radius [m]; default from tabletop.object_set",
+    )
     density: float = Field(
         500.0, gt=0, description="cylinder and sphere density [kg/m^3] (hard wood / plastic)"
     )
@@ -103,8 +136,14 @@ class TableTopConfig(StrictModel):
     """Chapter 7: the MuJoCo table-top scene and the data-set collection (7.1, 7.2)."""
 
     carrier: Literal["arm", "floating"] = Field(
-        "floating",
-        description="what moves the hand: the UR10 arm with IK, or the same hand on a mocap weld",
+        "arm",
+        description="what moves the hand: the UR10 arm with IK (thesis), or the same hand on a "
+        "mocap weld (faster; the demo's)",
+    )
+    object_set: str = Field(
+        THESIS_OBJECT_SET,
+        description="named cylinder and sphere sizes (OBJECT_SETS); a size given in "
+        "object_model overrides the set's",
     )
     objects: list[str] = Field(default_factory=lambda: list(OBJECTS))
     apertures: list[str] = Field(default_factory=lambda: list(APERTURES))
@@ -117,6 +156,26 @@ class TableTopConfig(StrictModel):
     camera: CameraConfig = Field(default_factory=CameraConfig)
     path: PathConfig = Field(default_factory=PathConfig)
     collection: CollectionConfig = Field(default_factory=CollectionConfig)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _sizes_from_object_set(cls, data: Any) -> Any:
+        if not isinstance(data, dict):
+            return data
+        name = data.get("object_set", THESIS_OBJECT_SET)
+        model = data.get("object_model", {})
+        # an unknown name is left to _known_object_set, which names the field
+        if isinstance(model, dict) and isinstance(name, str) and name in OBJECT_SETS:
+            sizes = {k: {"low": lo, "high": hi} for k, (lo, hi) in OBJECT_SETS[name].items()}
+            data = {**data, "object_model": {**sizes, **model}}
+        return data
+
+    @field_validator("object_set")
+    @classmethod
+    def _known_object_set(cls, v: str) -> str:
+        if v not in OBJECT_SETS:
+            raise ValueError(f"unknown object set; choose from {sorted(OBJECT_SETS)}")
+        return v
 
     @field_validator("objects")
     @classmethod

@@ -12,7 +12,9 @@ iac:
   test_set_size: 1000
 
 tabletop:
-  # the same world as the thesis; 3 objects x 3 apertures x 32 = 288 interactions
+  # the thesis's world moved by the floating hand (faster than the UR10 arm);
+  # 3 objects x 3 apertures x 32 = 288 interactions
+  carrier: floating
   collection:
     n_per_combination: 32
     chunk_size: 32
