@@ -1,11 +1,21 @@
-"""The ``latentim`` command line: one Typer app; each stage registers its commands."""
+"""The ``latentim`` command line: one Typer app; each stage registers its commands.
+
+Streams: results and paths go to stdout; progress bars and log lines to stderr
+(docs/cli.md). Every failure a user can fix is one line on stderr and exit code 2
+(a bad value) or 1 (bad data), never a traceback.
+"""
 
 from __future__ import annotations
 
 import sys
+import time
+from collections.abc import Sequence
+from typing import Annotated
 
 import typer
 
+from latentim import __version__
+from latentim.cli import common
 from latentim.config import ConfigError
 from latentim.errors import LatentIMError
 
@@ -14,8 +24,34 @@ app = typer.Typer(
     help="Intrinsically motivated exploration: IAC (Chapter 5) and LatentIM (Chapters 6-8).",
     no_args_is_help=True,
     pretty_exceptions_enable=False,
-    add_completion=False,
+    rich_markup_mode=None,  # help texts are literal: "[m]" and "[default: x]" stay visible
+    context_settings={"help_option_names": ["-h", "--help"]},
 )
+
+
+def _print_version(value: bool) -> None:
+    if value:
+        typer.echo(f"latentim {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _root(
+    version: Annotated[
+        bool,
+        typer.Option(
+            "--version",
+            "-V",
+            callback=_print_version,
+            is_eager=True,
+            help="print the version and exit",
+        ),
+    ] = False,
+) -> None:
+    import rich
+
+    # Progress bars draw on rich's global console: stderr, so stdout holds only results.
+    rich.reconfigure(stderr=True)
 
 
 def _register_commands() -> None:
@@ -38,18 +74,45 @@ def _register_commands() -> None:
 _register_commands()
 
 
-def main(argv: list[str] | None = None) -> None:
+def _fail(message: str, code: int) -> None:
+    if message:  # empty: the group was called without a command and printed its help
+        typer.echo(f"error: {message}", err=True)
+        common.LOG.error(message, extra={"file_only": True})
+    sys.exit(code)
+
+
+def _usage_hint(err: typer.TyperException) -> str:
+    if not err.format_message().strip():
+        return ""
+    ctx = getattr(err, "ctx", None)
+    path = ctx.command_path if ctx is not None else "latentim"
+    return f"{err.format_message()} (`{path} -h` lists the options)"
+
+
+def main(argv: Sequence[str] | None = None) -> None:
     """Entry point: user errors become one line on stderr and a non-zero exit."""
+    args = sys.argv[1:] if argv is None else list(argv)
+    common.COMMAND_LINE[:] = args
+    start = time.perf_counter()
+    code: int | None = 1
     try:
-        app(args=argv, prog_name="latentim")
-    except ConfigError as err:
-        typer.echo(f"error: {err}", err=True)
-        sys.exit(2)
+        code = app(args=args, prog_name="latentim", standalone_mode=False)
+        if code == 130:
+            _fail(
+                "interrupted: everything written so far is kept; rerun the command to resume", 130
+            )
+    except (ConfigError, common.FlagError) as err:
+        _fail(str(err), 2)
     except LatentIMError as err:
-        typer.echo(f"error: {err}", err=True)
-        sys.exit(1)
-    except KeyboardInterrupt:
-        typer.echo(
-            "interrupted: everything written so far is kept; rerun the command to resume", err=True
-        )
-        sys.exit(130)
+        _fail(str(err), 1)
+    except typer.TyperException as err:  # a usage error: unknown option, missing value
+        _fail(_usage_hint(err), getattr(err, "exit_code", 2))
+    except typer.Abort:
+        _fail("aborted", 1)
+    finally:
+        seconds = time.perf_counter() - start
+        exc = sys.exc_info()[1]
+        status = exc.code if isinstance(exc, SystemExit) else ("crashed" if exc else code or 0)
+        common.LOG.info(f"finished in {seconds:.1f} s, exit {status}", extra={"file_only": True})
+        common.stop_logging()
+    sys.exit(code or 0)

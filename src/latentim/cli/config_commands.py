@@ -7,7 +7,17 @@ from typing import Annotated
 import typer
 import yaml
 
-from latentim.cli.common import resolve_config
+from latentim.cli.common import (
+    CONFIG_HELP,
+    LogFileOpt,
+    QuietOpt,
+    SeedOpt,
+    SetOpt,
+    VerboseOpt,
+    resolve_config,
+    start_logging,
+)
+from latentim.config import ConfigError
 
 config_app = typer.Typer(help="Inspect configs.", no_args_is_help=True)
 
@@ -15,12 +25,22 @@ config_app = typer.Typer(help="Inspect configs.", no_args_is_help=True)
 @config_app.command("show")
 def show(
     config: Annotated[
-        str, typer.Argument(help="YAML file or bundled name (demo, thesis)")
-    ] = "thesis",
-    set_: Annotated[list[str] | None, typer.Option("--set", help="override KEY=VALUE")] = None,
+        str | None, typer.Argument(help="YAML file or bundled name (demo, thesis)")
+    ] = None,
+    config_opt: Annotated[
+        str | None, typer.Option("--config", "-c", help=CONFIG_HELP, show_default="thesis")
+    ] = None,
+    set_: SetOpt = None,
+    seed: SeedOpt = None,
+    quiet: QuietOpt = False,
+    verbose: VerboseOpt = 0,
+    log_file: LogFileOpt = None,
 ) -> None:
     """Print every value of CONFIG after defaults and overrides are applied."""
-    cfg = resolve_config(config, set_)
+    start_logging(verbose, quiet, log_file)
+    if config is not None and config_opt is not None and config != config_opt:
+        raise ConfigError(f"config {config!r} and --config {config_opt!r}: give one of them")
+    cfg = resolve_config(config or config_opt or "thesis", set_, seed)
     typer.echo(yaml.safe_dump(cfg.model_dump(mode="json"), sort_keys=False))
 
 

@@ -9,44 +9,53 @@ from typing import Annotated
 
 import typer
 
-from latentim.cli.common import resolve_config
+from latentim.cli.common import (
+    DEFAULT_JOBS,
+    Choice,
+    ConfigOpt,
+    JobsOpt,
+    LogFileOpt,
+    QuietOpt,
+    SeedOpt,
+    SetOpt,
+    VerboseOpt,
+    out_option,
+    resolve_config,
+    result,
+    start_logging,
+)
 from latentim.config import ConfigError, load_config_dict
 
 # MuJoCo picks its GL backend at import; EGL renders headless (falls back to depth if absent)
 if platform.system() == "Linux":
     os.environ.setdefault("MUJOCO_GL", "egl")
 
-ConfigOpt = Annotated[
-    str, typer.Option("--config", "-c", help="YAML file or bundled name (demo, thesis)")
-]
-SetOpt = Annotated[
-    list[str] | None, typer.Option("--set", help="override KEY=VALUE, e.g. tabletop.carrier=arm")
-]
+BACKEND = Choice("--backend", ("loky", "dask", "sequential"))
+
+
+def _store_log(store: Path) -> Path:
+    # Beside the store, not in it: Zarr warns about every foreign file inside a store.
+    return store.with_name(store.stem + ".log")
+
 
 data_app = typer.Typer(help="Inspect interaction data sets.", no_args_is_help=True)
 
 
 def collect_cmd(
     out: Annotated[
-        Path, typer.Option("--out", "-o", help="Zarr store to write (resumed if it exists)")
+        Path, out_option("Zarr store, e.g. data/tabletop.zarr (resumed; log: data/tabletop.log)")
     ],
     config: ConfigOpt = "thesis",
     set_: SetOpt = None,
-    n_jobs: Annotated[
-        int | None,
-        typer.Option(
-            "--n-jobs",
-            "-j",
-            help="worker processes (<= 0: all cores; default tabletop.collection.n_jobs)",
-        ),
-    ] = None,
+    seed: SeedOpt = None,
+    n_jobs: JobsOpt = DEFAULT_JOBS,
     backend: Annotated[
-        str, typer.Option("--backend", help="loky (local cores), dask (a cluster) or sequential")
+        str,
+        BACKEND.option("--backend", help="loky (local cores), dask (a cluster) or sequential"),
     ] = "loky",
     scheduler: Annotated[
         str | None, typer.Option("--scheduler", help="Dask scheduler address, e.g. tcp://host:8786")
     ] = None,
-    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="no progress bar")] = False,
     allow_version_mismatch: Annotated[
         bool,
         typer.Option(
@@ -54,26 +63,27 @@ def collect_cmd(
             help="resume a store begun under another MuJoCo version (its chunks will differ)",
         ),
     ] = False,
+    quiet: QuietOpt = False,
+    verbose: VerboseOpt = 0,
+    log_file: LogFileOpt = None,
 ) -> None:
     """Collect the interaction data set (Section 7.2); rerun the same command to resume."""
-    if backend not in ("loky", "dask", "sequential"):
-        raise ConfigError(f"--backend = {backend!r}: choose loky, dask or sequential")
+    start_logging(verbose, quiet, log_file, _store_log(out), ready=lambda _: out.is_dir())
     if backend == "dask" and not scheduler:
         raise ConfigError("--backend dask needs --scheduler ADDRESS (e.g. tcp://host:8786)")
-    cfg = resolve_config(config, set_)
+    cfg = resolve_config(config, set_, seed)
     from latentim.data.collect import collect
 
-    jobs = cfg.tabletop.collection.n_jobs if n_jobs is None else n_jobs
     path = collect(
         cfg,
         out,
-        n_jobs=jobs,
+        n_jobs=n_jobs,
         backend=backend,
         scheduler=scheduler,
         progress=not quiet,
         allow_version_mismatch=allow_version_mismatch,
     )
-    typer.echo(str(path))
+    result(str(path))
 
 
 def check_cmd(
@@ -84,11 +94,15 @@ def check_cmd(
             "--lift-threshold", help="dz counted as a lift [m] (default: the store's config)"
         ),
     ] = None,
+    quiet: QuietOpt = False,
+    verbose: VerboseOpt = 0,
+    log_file: LogFileOpt = None,
 ) -> None:
     """Verify schema, counts, value ranges, no NaN; print lifted / moved / flagged shares."""
     from rich.console import Console
     from rich.table import Table
 
+    start_logging(verbose, quiet, log_file)
     from latentim.data.check import check_store
 
     report = check_store(data, lift_threshold=lift_threshold)
@@ -118,7 +132,7 @@ def check_cmd(
 
 
 def show_cmd(
-    out: Annotated[Path, typer.Option("--out", "-o", help="PNG to write (before | after)")],
+    out: Annotated[Path, out_option("PNG file (before | after)")],
     index: Annotated[
         int,
         typer.Option(
@@ -130,6 +144,7 @@ def show_cmd(
     ] = None,
     config: ConfigOpt = "thesis",
     set_: SetOpt = None,
+    seed: SeedOpt = None,
     gif: Annotated[
         Path | None, typer.Option("--gif", help="also write the whole motion as an animated GIF")
     ] = None,
@@ -148,8 +163,12 @@ def show_cmd(
     yaw: Annotated[
         float | None, typer.Option("--yaw", help="override the object's z-orientation [rad]")
     ] = None,
+    quiet: QuietOpt = False,
+    verbose: VerboseOpt = 0,
+    log_file: LogFileOpt = None,
 ) -> None:
     """Render one interaction to PNG (RGB if GL works, depth otherwise), optionally a GIF."""
+    start_logging(verbose, quiet, log_file)
     import dataclasses
 
     from latentim.data.render import render_interaction
@@ -164,7 +183,7 @@ def show_cmd(
         world = {"seed": stored.get("seed", 0), "tabletop": stored.get("tabletop", {})}
         cfg = load_config_dict(world, source=f"{data} (stored config)")
     else:
-        cfg = resolve_config(config, set_)
+        cfg = resolve_config(config, set_, seed)
     if index < 0:
         raise ConfigError(f"--index = {index}: must be >= 0")
     tt = cfg.tabletop
@@ -196,12 +215,12 @@ def show_cmd(
         )
     except ValueError as err:
         raise ConfigError(str(err)) from None
-    result, mode = render_interaction(tt, spec, out, gif)
-    e = result.effect
-    typer.echo(
+    outcome, mode = render_interaction(tt, spec, out, gif)
+    e = outcome.effect
+    result(
         f"{out} ({mode}): {spec.object.name} {spec.aperture} "
         f"r_path={spec.r_path:.3f} phi={spec.phi_path:.2f} "
-        f"effect dx={e[0]:+.3f} dy={e[1]:+.3f} dz={e[2]:+.3f} flags={result.flags}"
+        f"effect dx={e[0]:+.3f} dy={e[1]:+.3f} dz={e[2]:+.3f} flags={outcome.flags}"
     )
 
 

@@ -3,35 +3,56 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 
-from latentim.cli.common import resolve_config
+from latentim.cli.common import (
+    DEFAULT_JOBS,
+    LOG,
+    LOG_NAME,
+    Choice,
+    ConfigOpt,
+    JobsOpt,
+    LogFileOpt,
+    QuietOpt,
+    SeedOpt,
+    SetOpt,
+    VerboseOpt,
+    out_option,
+    resolve_config,
+    result,
+    start_logging,
+)
 from latentim.pipeline import STAGES, PipelinePlan, run_pipeline
+
+STAGE_CHOICE = Choice("--stages", STAGES, many=True)
+StagesOpt = Annotated[Any, STAGE_CHOICE.option("--stages", help="stages to run, in this order")]
 
 
 def demo(
-    out: Annotated[Path, typer.Option(help="output folder")] = Path("runs/demo"),
-    config: Annotated[str, typer.Option(help="YAML file or bundled name")] = "demo",
-    set_: Annotated[list[str] | None, typer.Option("--set", help="override KEY=VALUE")] = None,
-    n_jobs: Annotated[int, typer.Option(help="worker processes (0 = all cores)")] = 2,
-    stages: Annotated[str, typer.Option(help=f"comma list of {','.join(STAGES)}")] = ",".join(
-        STAGES
+    out: Annotated[Path, out_option("output folder (every stage's outputs; resumed)")] = Path(
+        "runs/demo"
     ),
+    config: ConfigOpt = "demo",
+    set_: SetOpt = None,
+    seed: SeedOpt = None,
+    n_jobs: JobsOpt = DEFAULT_JOBS,
+    stages: StagesOpt = ",".join(STAGES),
+    quiet: QuietOpt = False,
+    verbose: VerboseOpt = 0,
+    log_file: LogFileOpt = None,
 ) -> None:
-    """Run every stage on configs/demo.yaml: IAC, collect, fit, explore, report."""
-    cfg = resolve_config(config, set_)
+    """Run every stage on the bundled demo config: IAC, collect, fit, explore, report."""
+    start_logging(verbose, quiet, log_file, out / LOG_NAME)
+    cfg = resolve_config(config, set_, seed)
     plan = PipelinePlan(
-        out=out,
-        stages=[s.strip() for s in stages.split(",") if s.strip()],
-        n_jobs=n_jobs,
-        log=typer.echo,
+        out=out, stages=list(stages), n_jobs=n_jobs, progress=not quiet, log=LOG.info
     )
     products = run_pipeline(cfg, plan)
-    typer.echo("\nDone. Outputs:")
+    LOG.info("Done. Outputs:")
     for stage, path in products.items():
-        typer.echo(f"  {stage:<16} {path}")
+        result(f"  {stage:<16} {path}")
 
 
 def register(app: typer.Typer) -> None:

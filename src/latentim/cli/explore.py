@@ -2,14 +2,35 @@
 
 from __future__ import annotations
 
+import logging
 from pathlib import Path
+from typing import Annotated, Any
 
 import typer
 
-from latentim.cli.common import resolve_config
+from latentim.cli.common import (
+    DEFAULT_JOBS,
+    LOG,
+    LOG_NAME,
+    Choice,
+    ConfigOpt,
+    JobsOpt,
+    LogFileOpt,
+    QuietOpt,
+    SeedOpt,
+    SetOpt,
+    VerboseOpt,
+    out_option,
+    resolve_config,
+    result,
+    start_logging,
+)
 from latentim.config import ConfigError
 
-ALL_METHODS = "latent,effect,state,action,random"
+# Listed in --help; others pass to the grid, which knows the registered ones.
+GRID = Choice("--grid", ("fig8_2", "table8_1", "table8_2", "strategies"), open_=True)
+METHODS = Choice("--methods", ("latent", "effect", "state", "action", "random"), True, True)
+STRATEGIES = Choice("--strategies", ("ime", "fc", "sgs", "random"), many=True, open_=True)
 
 
 def _split(value: str | None, kind: type, flag: str) -> tuple | None:
@@ -25,20 +46,32 @@ def _split(value: str | None, kind: type, flag: str) -> tuple | None:
 
 
 def explore(
-    inputs: Path = typer.Option(..., "--inputs", help="MODELS folder of `latentim fit`"),
-    out: Path = typer.Option(..., "--out", help="experiment folder to write (resumable)"),
-    config: str = typer.Option(None, "--config", help="config file or bundled name (demo)"),
-    overrides: list[str] = typer.Option(None, "--set", help="KEY=VALUE config override"),
-    grid_name: str = typer.Option(
-        None, "--grid", help="named grid of the config: fig8_2, table8_1, table8_2, strategies"
-    ),
-    methods: str = typer.Option(None, "--methods", help=f"comma list of {ALL_METHODS}"),
-    runs: int = typer.Option(None, "--runs", help="runs per grid cell"),
-    epsilons: str = typer.Option(None, "--epsilons", help="comma list, e.g. 0,0.5,1"),
-    strategies: str = typer.Option(None, "--strategies", help="comma list of ime,fc,sgs,random"),
-    region_counts: str = typer.Option(None, "--region-counts", help="comma list, e.g. 2,3,5"),
-    n_jobs: int = typer.Option(1, "--n-jobs", "-j", help="processes over shards (0: all cores)"),
-    quiet: bool = typer.Option(False, "--quiet", "-q", help="no progress bar"),
+    inputs: Annotated[Path, typer.Option("--inputs", help="MODELS folder of `latentim fit`")],
+    out: Annotated[Path, out_option("experiment folder (resumed if it holds this grid)")],
+    config: ConfigOpt = "thesis",
+    set_: SetOpt = None,
+    seed: SeedOpt = None,
+    grid_name: Annotated[
+        str | None,
+        GRID.option("--grid", help="a named grid of the config [default: fig8_2]"),
+    ] = None,
+    methods: Annotated[
+        Any, METHODS.option("--methods", help="region formers (yours too, once registered)")
+    ] = None,
+    runs: Annotated[int | None, typer.Option("--runs", help="runs per grid cell")] = None,
+    epsilons: Annotated[
+        str | None, typer.Option("--epsilons", help="comma list, e.g. 0,0.5,1")
+    ] = None,
+    strategies: Annotated[
+        Any, STRATEGIES.option("--strategies", help="selection strategies (yours too)")
+    ] = None,
+    region_counts: Annotated[
+        str | None, typer.Option("--region-counts", help="comma list, e.g. 2,3,5")
+    ] = None,
+    n_jobs: JobsOpt = DEFAULT_JOBS,
+    quiet: QuietOpt = False,
+    verbose: VerboseOpt = 0,
+    log_file: LogFileOpt = None,
 ) -> None:
     """Explore: bootstrapping, LP-driven steps and probes for every run of a grid."""
     import time
@@ -47,11 +80,12 @@ def explore(
 
     from latentim.exploration.grid import Grid, run_grid, small_regions
 
-    cfg = resolve_config(config, overrides)
+    start_logging(verbose, quiet, log_file, out / LOG_NAME)
+    cfg = resolve_config(config, set_, seed)
     base = Grid.named(cfg, grid_name or "fig8_2", runs=runs)
     custom = {
-        "methods": _split(methods, str, "--methods"),
-        "strategies": _split(strategies, str, "--strategies"),
+        "methods": methods,
+        "strategies": strategies,
         "epsilons": _split(epsilons, float, "--epsilons"),
         "region_counts": _split(region_counts, int, "--region-counts"),
     }
@@ -76,8 +110,12 @@ def explore(
     from latentim.exploration.inputs import inputs_file
 
     for note in small_regions(cfg, inputs_file(inputs), specs):
-        typer.echo(f"note: {note}; its FM takes every point, then starts a new pass", err=True)
-    typer.echo(f"training kernel: {kernel_label(kernel)}", err=True)
+        LOG.info(f"note: {note}; its FM takes every point, then starts a new pass")
+    # the torch fallback of `auto` is 2.5x slower: worth a line even with -q
+    fell_back = kernel is None and cfg.exploration.engine_kernel != "torch"
+    LOG.log(
+        logging.WARNING if fell_back else logging.INFO, f"training kernel: {kernel_label(kernel)}"
+    )
     start = time.perf_counter()
     exp = run_grid(cfg, inputs, out, grid, n_jobs=n_jobs, progress=not quiet)
     seconds = time.perf_counter() - start
@@ -91,15 +129,15 @@ def explore(
     table = runs_df.set_index("run_id").join(per_run)
     summary = table.groupby(["method", "strategy", "epsilon", "n_regions"])["weighted_mse"]
     exhausted = int(runs_df["n_exhausted_regions"].sum())
-    typer.echo(f"{len(runs_df)} runs in {seconds:.1f} s -> {exp}")
+    result(f"{len(runs_df)} runs in {seconds:.1f} s -> {exp}")
     for key, values in summary:
-        typer.echo(
+        result(
             f"  {'/'.join(str(k) for k in key)}: final weighted MSE "
             f"{values.mean():.6f} ± {values.std(ddof=1) if len(values) > 1 else 0:.6f} "
             f"(n={len(values)})"
         )
     if exhausted:
-        typer.echo(f"note: {exhausted} region(s) ran out of new points during runs", err=True)
+        LOG.info(f"note: {exhausted} region(s) ran out of new points during runs")
 
 
 def register(app: typer.Typer) -> None:

@@ -3,37 +3,67 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Annotated
 
 import typer
 
-from latentim.cli.common import resolve_config
+from latentim.cli.common import (
+    LOG,
+    LOG_NAME,
+    ConfigOpt,
+    LogFileOpt,
+    QuietOpt,
+    SeedOpt,
+    SetOpt,
+    VerboseOpt,
+    out_option,
+    resolve_config,
+    result,
+    start_logging,
+)
 
 
-def register(app: typer.Typer) -> None:
-    """Add the ``fit`` command."""
+def _models_folder(log: Path) -> bool:
+    # fit refuses a non-empty folder that is no models folder: log only into a real one
+    return (log.parent / "manifest.json").is_file()
 
-    @app.command("fit")
-    def fit(
-        data: Path = typer.Option(..., "--data", help="data set: a Zarr store or an .npz"),
-        out: Path = typer.Option(..., "--out", help="models folder to write"),
-        config: str = typer.Option(None, "--config", help="config file or bundled name"),
-        set_: list[str] = typer.Option(None, "--set", help="override KEY=VALUE (repeatable)"),
-        progress: bool = typer.Option(True, "--progress/--no-progress"),
-        figures: bool = typer.Option(True, "--figures/--no-figures"),
-        allow_partial: bool = typer.Option(
-            False, "--allow-partial", help="fit on the finished chunks of an unfinished collection"
+
+def fit(
+    data: Annotated[Path, typer.Option("--data", help="data set: a Zarr store or an .npz")],
+    out: Annotated[Path, out_option("models folder (replaced when the fit is done)")],
+    config: ConfigOpt = "thesis",
+    set_: SetOpt = None,
+    seed: SeedOpt = None,
+    figures: Annotated[bool, typer.Option("--figures/--no-figures")] = True,
+    allow_partial: Annotated[
+        bool,
+        typer.Option(
+            "--allow-partial", help="fit on the finished chunks of an unfinished collection"
         ),
-    ) -> None:
-        """Fit the depth autoencoder, the VAE and every region former; write MODELS."""
-        from latentim.representation.pipeline import fit_all, read_interactions
+    ] = False,
+    quiet: QuietOpt = False,
+    verbose: VerboseOpt = 0,
+    log_file: LogFileOpt = None,
+    progress: Annotated[
+        bool, typer.Option("--progress/--no-progress", hidden=True, help="old name of -q")
+    ] = True,
+) -> None:
+    """Fit the depth autoencoder, the VAE and every region former; write MODELS."""
+    start_logging(verbose, quiet, log_file, out / LOG_NAME, ready=_models_folder)
+    from latentim.representation.pipeline import fit_all, read_interactions
 
-        cfg = resolve_config(config, set_)
-        interactions = read_interactions(data, allow_partial=allow_partial)
-        out_dir = fit_all(
-            cfg, interactions, out, progress=progress, data_path=str(data), figures=figures
-        )
-        _summary(out_dir, cfg.representation.regions.n_regions)
-        typer.echo(f"models written to {out_dir}")
+    cfg = resolve_config(config, set_, seed)
+    interactions = read_interactions(data, allow_partial=allow_partial)
+    out_dir = fit_all(
+        cfg,
+        interactions,
+        out,
+        progress=progress and not quiet,
+        data_path=str(data),
+        figures=figures,
+    )
+    _summary(out_dir, cfg.representation.regions.n_regions)
+    result(f"models written to {out_dir}")
 
 
 def _summary(out_dir: Path, n_regions: int) -> None:
@@ -46,14 +76,20 @@ def _summary(out_dir: Path, n_regions: int) -> None:
 
     manifest = json.loads((out_dir / "manifest.json").read_text())
     ae = manifest["autoencoder"]
-    typer.echo(
+    result(
         f"autoencoder: reconstruction RMSE {100 * ae['recon_rmse_m_all']:.2f} cm"
         f" over {manifest['n_valid']} valid images"
     )
     counts = manifest["elbow"]["counts"]
     found = ", ".join(f"{m} {k}" for m, k in manifest["elbow"]["found"].items())
     if counts and found:
-        typer.echo(f"elbow of the GMM log-likelihood, k = {counts[0]}..{counts[-1]}: {found}")
+        result(f"elbow of the GMM log-likelihood, k = {counts[0]}..{counts[-1]}: {found}")
     regions = pd.read_parquet(out_dir / "regions.parquet")
     if "latent" in set(regions["method"]):
-        typer.echo(purity_table_markdown(regions, "latent", n_regions))
+        result(purity_table_markdown(regions, "latent", n_regions))
+    LOG.debug(f"manifest: {out_dir / 'manifest.json'}")
+
+
+def register(app: typer.Typer) -> None:
+    """Add the ``fit`` command."""
+    app.command("fit")(fit)

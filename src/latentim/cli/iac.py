@@ -7,23 +7,32 @@ from typing import TYPE_CHECKING, Annotated, cast
 
 import typer
 
-from latentim.cli.common import resolve_config
+from latentim.cli.common import (
+    DEFAULT_JOBS,
+    LOG_NAME,
+    Choice,
+    ConfigOpt,
+    JobsOpt,
+    LogFileOpt,
+    QuietOpt,
+    SeedOpt,
+    SetOpt,
+    VerboseOpt,
+    out_option,
+    resolve_config,
+    result,
+    start_logging,
+)
 from latentim.config import ConfigError
 
 if TYPE_CHECKING:
     from latentim.iac.agent import Method
 
-ConfigOpt = Annotated[
-    str, typer.Option("--config", "-c", help="YAML file or bundled name (demo, thesis)")
-]
-SetOpt = Annotated[
-    list[str] | None, typer.Option("--set", help="override KEY=VALUE, e.g. iac.epsilon=0.2")
-]
+METHOD = Choice("--method", ("pe", "v"))
+OutOpt = Annotated[Path, out_option("output folder (runs, figures, summary.md; resumed)")]
 SeedsOpt = Annotated[
     int | None, typer.Option("--seeds", help="runs per method (default: iac.n_seeds)")
 ]
-JobsOpt = Annotated[int, typer.Option("--n-jobs", "-j", help="parallel runs (<= 0: all cores)")]
-QuietOpt = Annotated[bool, typer.Option("--quiet", "-q", help="no progress bar")]
 
 
 def _seeds(seeds: int | None, default: int) -> int:
@@ -34,18 +43,20 @@ def _seeds(seeds: int | None, default: int) -> int:
 
 
 def iac(
-    method: Annotated[str, typer.Option("--method", "-m", help="pe (PE-IAC) or v (V-IAC)")],
-    out: Annotated[Path, typer.Option("--out", "-o", help="output folder")],
+    method: Annotated[str, METHOD.option("--method", "-m", help="pe (PE-IAC) or v (V-IAC)")],
+    out: OutOpt,
     seeds: SeedsOpt = None,
     config: ConfigOpt = "thesis",
     set_: SetOpt = None,
-    n_jobs: JobsOpt = 1,
+    seed: SeedOpt = None,
+    n_jobs: JobsOpt = DEFAULT_JOBS,
     quiet: QuietOpt = False,
+    verbose: VerboseOpt = 0,
+    log_file: LogFileOpt = None,
 ) -> None:
     """Run one IAC method (Chapter 5) over seeds; write its runs, figures and summary."""
-    if method not in ("pe", "v"):
-        raise ConfigError(f"--method = {method!r}: expected 'pe' or 'v'")
-    cfg = resolve_config(config, set_)
+    start_logging(verbose, quiet, log_file, out / LOG_NAME)
+    cfg = resolve_config(config, set_, seed)
     from latentim.iac.experiment import run_methods, write_outputs
 
     runs = run_methods(
@@ -56,25 +67,29 @@ def iac(
         n_jobs=n_jobs,
         progress=not quiet,
     )
-    typer.echo(str(write_outputs(cfg, runs, out)))
+    result(str(write_outputs(cfg, runs, out)))
 
 
 def iac_compare(
-    out: Annotated[Path, typer.Option("--out", "-o", help="output folder")],
+    out: OutOpt,
     seeds: SeedsOpt = None,
     config: ConfigOpt = "thesis",
     set_: SetOpt = None,
-    n_jobs: JobsOpt = 1,
+    seed: SeedOpt = None,
+    n_jobs: JobsOpt = DEFAULT_JOBS,
     quiet: QuietOpt = False,
+    verbose: VerboseOpt = 0,
+    log_file: LogFileOpt = None,
 ) -> None:
     """Run PE-IAC and V-IAC over seeds; write Figures 5.2-5.5 and the Mann-Whitney summary."""
-    cfg = resolve_config(config, set_)
+    start_logging(verbose, quiet, log_file, out / LOG_NAME)
+    cfg = resolve_config(config, set_, seed)
     from latentim.iac.experiment import compare_methods
 
     summary = compare_methods(
         cfg, _seeds(seeds, cfg.iac.n_seeds), out, n_jobs=n_jobs, progress=not quiet
     )
-    typer.echo(str(summary))
+    result(str(summary))
 
 
 def register(app: typer.Typer) -> None:

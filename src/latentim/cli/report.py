@@ -8,6 +8,15 @@ from typing import Annotated
 import typer
 from pydantic import ValidationError
 
+from latentim.cli.common import (
+    LOG_NAME,
+    LogFileOpt,
+    QuietOpt,
+    VerboseOpt,
+    out_option,
+    result,
+    start_logging,
+)
 from latentim.config.base import ConfigError, format_validation_error
 
 
@@ -15,7 +24,7 @@ def report(
     experiments: Annotated[
         list[Path], typer.Argument(help="experiment folders written by `latentim explore`")
     ],
-    out: Annotated[Path, typer.Option("--out", "-o", help="folder to write the report to")],
+    out: Annotated[Path, out_option("report folder (index.html, tables/, figures/)")],
     smoothing_window: Annotated[
         int, typer.Option(help="alpha of the LP moving average (thesis: 16)")
     ] = 16,
@@ -25,12 +34,16 @@ def report(
     kruskal_from: Annotated[int, typer.Option(help="first step of the Kruskal-Wallis test")] = 0,
     kruskal_to: Annotated[int, typer.Option(help="last step of the Kruskal-Wallis test")] = 139,
     dpi: Annotated[int, typer.Option(help="resolution of the PNG figures")] = 110,
+    quiet: QuietOpt = False,
+    verbose: VerboseOpt = 0,
+    log_file: LogFileOpt = None,
 ) -> None:
     """Write OUT/index.html (figures embedded), OUT/tables/*.csv and OUT/figures/*.png.
 
     Several folders (e.g. one per grid) are combined; whatever grids are present are
     reported and the missing ones listed.
     """
+    start_logging(verbose, quiet, log_file, out / LOG_NAME)
     from latentim.analysis.report import ReportSettings, build_report
 
     try:
@@ -43,7 +56,7 @@ def report(
     except ValidationError as err:
         raise ConfigError(f"report options: {format_validation_error(err)}") from None
     path = build_report(list(experiments), out, settings)
-    typer.echo(f"report written to {path}")
+    result(f"report written to {path}")
 
 
 def register(app: typer.Typer) -> None:

@@ -3,41 +3,69 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 
-from latentim.cli.common import resolve_config
+from latentim.cli.common import (
+    DEFAULT_JOBS,
+    LOG,
+    LOG_NAME,
+    Choice,
+    ConfigOpt,
+    JobsOpt,
+    LogFileOpt,
+    QuietOpt,
+    SeedOpt,
+    SetOpt,
+    VerboseOpt,
+    out_option,
+    resolve_config,
+    result,
+    start_logging,
+)
+from latentim.cli.demo import StagesOpt
 from latentim.pipeline import STAGES, THESIS_GRIDS, PipelinePlan, run_pipeline
+
+GRIDS_CHOICE = Choice("--grids", THESIS_GRIDS, many=True, open_=True)
 
 
 def reproduce(
-    out: Annotated[Path, typer.Option(help="output folder")] = Path("runs/thesis"),
-    config: Annotated[str, typer.Option(help="YAML file or bundled name")] = "thesis",
-    set_: Annotated[list[str] | None, typer.Option("--set", help="override KEY=VALUE")] = None,
+    out: Annotated[Path, out_option("output folder (every stage's outputs; resumed)")] = Path(
+        "runs/thesis"
+    ),
+    config: ConfigOpt = "thesis",
+    set_: SetOpt = None,
+    seed: SeedOpt = None,
     data: Annotated[
         Path | None, typer.Option(help="use an existing data set instead of collecting")
     ] = None,
-    n_jobs: Annotated[int, typer.Option(help="worker processes (0 = all cores)")] = 0,
-    stages: Annotated[str, typer.Option(help=f"comma list of {','.join(STAGES)}")] = ",".join(
-        STAGES
-    ),
-    grids: Annotated[str, typer.Option(help="comma list of exploration grids")] = ",".join(
-        THESIS_GRIDS
-    ),
+    n_jobs: JobsOpt = DEFAULT_JOBS,
+    stages: StagesOpt = ",".join(STAGES),
+    grids: Annotated[
+        Any,
+        GRIDS_CHOICE.option(
+            "--grids", help="exploration grids: the thesis's, or others your config defines"
+        ),
+    ] = ",".join(THESIS_GRIDS),
+    quiet: QuietOpt = False,
+    verbose: VerboseOpt = 0,
+    log_file: LogFileOpt = None,
 ) -> None:
     """Run the thesis's experiments; rerun the same command to resume after an interruption."""
-    cfg = resolve_config(config, set_)
+    start_logging(verbose, quiet, log_file, out / LOG_NAME)
+    cfg = resolve_config(config, set_, seed)
     plan = PipelinePlan(
         out=out,
-        stages=[s.strip() for s in stages.split(",") if s.strip()],
-        grids=[g.strip() for g in grids.split(",") if g.strip()],
+        stages=list(stages),
+        grids=list(grids),
         data=data,
         n_jobs=n_jobs,
-        log=typer.echo,
+        progress=not quiet,
+        log=LOG.info,
     )
     for stage, path in run_pipeline(cfg, plan).items():
-        typer.echo(f"  {stage:<16} {path}")
+        result(f"  {stage:<16} {path}")
 
 
 def register(app: typer.Typer) -> None:

@@ -35,7 +35,10 @@ def format_validation_error(err: ValidationError, prefix: str = "") -> str:
         field = _format_loc(tuple(e.get("loc", ())), prefix)
         value = e.get("input")
         if e.get("type") == "extra_forbidden":
-            lines.append(f"{field}: unknown field (check the spelling; see configs/thesis.yaml)")
+            lines.append(
+                f"{field}: unknown field (check the spelling; "
+                "`latentim config show thesis` lists every field)"
+            )
         elif e.get("type") == "missing":
             lines.append(f"{field}: required field is missing")
         else:
