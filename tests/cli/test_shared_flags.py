@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -168,3 +169,25 @@ def test_version_is_the_package_metadata() -> None:
     meta = tomllib.loads((REPO / "pyproject.toml").read_text())
     assert meta["project"]["dynamic"] == ["version"]
     assert meta["tool"]["setuptools"]["dynamic"]["version"] == {"attr": "latentim.__version__"}
+
+
+@pytest.mark.parametrize(
+    ("words", "expected"),
+    [
+        ("latentim iac --method ", ["pe", "v"]),
+        ("latentim demo --stages fit,e", ["fit,explore"]),
+        ("latentim collect --backend ", ["loky", "dask", "sequential"]),
+        ("latentim iac-c", ["iac-compare"]),
+    ],
+)
+def test_shell_completion_completes_commands_and_choices(words: str, expected) -> None:
+    env = {
+        **os.environ,
+        "PYTHONPATH": str(REPO / "src"),
+        "_LATENTIM_COMPLETE": "complete_bash",
+        "COMP_WORDS": words,
+        "COMP_CWORD": str(len(words.split(" ")) - 1),
+    }
+    code = "import sys; sys.argv[0] = 'latentim'; from latentim.cli import main; main()"
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
+    assert r.returncode == 0 and r.stdout.split() == expected, r.stderr
