@@ -29,7 +29,7 @@ lock: $(STAMP)
 		-o requirements.lock pyproject.toml
 
 demo: $(STAMP)
-	$(BIN)/latentim demo --out $(OUT)
+	$(BIN)/latentim demo --out $(OUT) -j 2
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
