@@ -69,6 +69,7 @@ def small_config_dict(seed: int = 0) -> dict:
                 "n_regions": 3,
                 "elbow_max": 6,
                 "elbow_methods": ["latent", "effect"],
+                "n_init": 3,  # the default 10 is slow on 2 busy cores; >1 still exercised
             },
         },
     }

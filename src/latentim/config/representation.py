@@ -13,6 +13,7 @@ from pydantic import Field, field_validator, model_validator
 
 from latentim.config.base import StrictModel
 
+VAEVariant = Literal["keras", "torch_default"]
 RegionMethod = Literal["latent", "effect", "state", "action", "random"]
 ALL_METHODS: tuple[RegionMethod, ...] = ("latent", "effect", "state", "action", "random")
 
@@ -83,8 +84,27 @@ class ScalingConfig(StrictModel):
 
 
 class VAEConfig(StrictModel):
-    """Section 6.3: 18 -> 9 (ReLU) -> 3 (mu, log sigma), symmetric decoder, sigmoid, BCE + KL."""
+    """Section 6.3: 18 -> 9 (ReLU) -> 3 (mu, spread), symmetric decoder, sigmoid, BCE + KL."""
 
+    variant: VAEVariant = Field(
+        "keras",
+        description=(
+            "keras: the Keras VAE example of 2019 (Glorot-uniform weights, zero biases,"
+            " log-variance head, Keras Adam with epsilon 1e-7, Keras BCE); torch_default:"
+            " PyTorch's initialisation, log-sigma head, torch Adam (the fits before issue 11)"
+        ),
+    )
+    seed_index: int = Field(
+        0,
+        ge=0,
+        description=(
+            "which VAE seed: 0 = streams vae.init / vae.train of the root seed,"
+            " k > 0 = vae.init.k / vae.train.k (same data subset and scaling)"
+        ),
+    )
+    active_kl_nats: float = Field(
+        0.01, gt=0, description="a latent dimension whose mean KL exceeds this is active"
+    )
     hidden_dim: int = Field(9, ge=1)
     latent_dim: int = Field(3, ge=1)
     train_fraction: float = Field(0.1, gt=0, le=1, description="share of interactions trained on")
@@ -106,7 +126,22 @@ class RegionsConfig(StrictModel):
         default_factory=_all_methods, min_length=1, description="region formers"
     )
     covariance_type: Literal["full", "tied", "diag", "spherical"] = "tied"
-    n_init: int = Field(1, ge=1, description="GMM restarts (scikit-learn default)")
+    n_init: int = Field(
+        10,
+        ge=1,
+        description=(
+            "GMM initialisations (k-means starts) per fit, the best log-likelihood kept;"
+            " scikit-learn's default is 1"
+        ),
+    )
+    elbow_n_init: int = Field(
+        1,
+        ge=1,
+        description=(
+            "GMM initialisations per fit of the elbow scan (its cost grows linearly with"
+            " it; the elbow is only reported)"
+        ),
+    )
     max_iter: int = Field(100, ge=1, description="GMM EM iterations (scikit-learn default)")
     tol: float = Field(1e-3, gt=0)
     reg_covar: float = Field(1e-6, ge=0, description="added to the covariance diagonal")

@@ -5,10 +5,14 @@
 processes over shards), writes each finished shard at once, and merges the shards into
 ``runs.parquet``, ``steps.parquet`` and ``probes.parquet``. Rerunning the same command
 skips the finished shards, so an interrupted experiment resumes where it stopped.
+Runs whose label array has an empty region are not run: ``experiment.yaml`` lists their
+cells under ``skipped_cells`` (method, strategy, epsilon, n_regions, runs, empty regions,
+reason), for the report to show as such.
 """
 
 from __future__ import annotations
 
+import json
 import shutil
 import time
 from collections.abc import Callable, Iterator, Sequence
@@ -208,16 +212,64 @@ def _copy_regions(inputs: Path, out_dir: Path, specs: Sequence[RunSpec]) -> None
     regions[keep].to_parquet(out_dir / "regions.parquet", index=False)
 
 
-def check_labels(inputs: Path, specs: Sequence[RunSpec]) -> dict[str, list[Any]]:
-    """The region points of every label array the runs need; DataError naming the file."""
+def empty_label_arrays(inputs: Path, specs: Sequence[RunSpec]) -> dict[str, list[int]]:
+    """The label arrays the runs need that have empty regions, with those regions;
+    DataError naming the file for any other unusable label array."""
     data = load_inputs(inputs)
     out = {}
     for key, k in sorted({(s.labels_key, s.n_regions) for s in specs}):
         try:
-            out[key] = data.region_points(key, k)
+            empty = data.empty_regions(key, k)
         except DataError as err:
             raise DataError(f"{inputs}: {str(err).removeprefix('inputs: ')}") from None
+        if empty:
+            out[key] = empty
     return out
+
+
+def check_labels(inputs: Path, specs: Sequence[RunSpec]) -> dict[str, list[Any]]:
+    """The region points of every usable label array the runs need (those with an empty
+    region are left out: :func:`run_grid` skips their runs); DataError naming the file."""
+    empty = empty_label_arrays(inputs, specs)
+    data = load_inputs(inputs)
+    return {
+        key: data.region_points(key, k)
+        for key, k in sorted({(s.labels_key, s.n_regions) for s in specs})
+        if key not in empty
+    }
+
+
+def skipped_cells(
+    inputs: Path, specs: Sequence[RunSpec], empty: dict[str, list[int]]
+) -> list[dict[str, Any]]:
+    """One record per grid cell whose label array has an empty region: the report shows
+    the cell as such instead of a number. The reason comes from the models folder's
+    manifest (``empty_regions``, written by ``latentim fit``) when there is one."""
+    reasons: dict[str, str] = {}
+    manifest = inputs.parent / "manifest.json"
+    if manifest.is_file():
+        try:
+            for e in json.loads(manifest.read_text()).get("empty_regions", []):
+                reasons[f"labels_{e['method']}_k{e['n_regions']}"] = str(e["reason"])
+        except (ValueError, KeyError, TypeError, AttributeError):
+            pass  # an unreadable reason is not worth failing the grid for
+    cells: dict[tuple[str, str, float, int], dict[str, Any]] = {}
+    for s in specs:
+        if s.labels_key not in empty:
+            continue
+        cell = (s.method, s.strategy, s.epsilon, s.n_regions)
+        if cell not in cells:
+            cells[cell] = {
+                "method": s.method,
+                "strategy": s.strategy,
+                "epsilon": s.epsilon,
+                "n_regions": s.n_regions,
+                "runs": 0,
+                "empty_regions": empty[s.labels_key],
+                "reason": reasons.get(s.labels_key, "the region(s) hold no interactions"),
+            }
+        cells[cell]["runs"] += 1
+    return list(cells.values())
 
 
 def small_regions(config: LatentIMConfig, inputs: Path, specs: Sequence[RunSpec]) -> list[str]:
@@ -278,9 +330,20 @@ def run_grid(
     """
     inputs = inputs_file(Path(inputs))
     out_dir = Path(out_dir)
-    specs = grid.expand(config)
-    check_labels(inputs, specs)  # fail early, with one line, on unusable inputs
-    _check_or_write_header(out_dir, _experiment_header(config, inputs, grid, len(specs)))
+    all_specs = grid.expand(config)
+    # A cell whose regions include an empty one is skipped and recorded, not refused.
+    empty = empty_label_arrays(inputs, all_specs)  # fails early on unusable inputs
+    specs = [s for s in all_specs if s.labels_key not in empty]
+    if not specs:
+        raise DataError(
+            f"{inputs}: every run of grid {grid.name!r} needs a label array with an empty"
+            f" region ({', '.join(f'{k}: {v}' for k, v in empty.items())}); refit with fewer"
+            " regions or another region former"
+        )
+    header = _experiment_header(config, inputs, grid, len(all_specs))
+    if empty:
+        header["skipped_cells"] = skipped_cells(inputs, all_specs, empty)
+    _check_or_write_header(out_dir, header)
     shards = shards_of(specs, config.exploration.shard_runs)
     folders = [out_dir / "shards" / f"shard_{i:04d}" for i in range(len(shards))]
     todo = [i for i, f in enumerate(folders) if not shard_done(f)]
@@ -314,5 +377,5 @@ def run_grid(
                 if on_shard is not None:
                     on_shard(done, len(shards), time.perf_counter() - start)
     merge_shards(folders, out_dir)
-    _copy_regions(inputs, out_dir, specs)
+    _copy_regions(inputs, out_dir, all_specs)  # skipped cells too: their empty regions
     return out_dir

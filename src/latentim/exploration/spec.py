@@ -90,8 +90,22 @@ class ExplorationData:
         if self.effect_min.shape != (N_EFFECT,) or self.effect_max.shape != (N_EFFECT,):
             raise DataError("inputs: effect_min and effect_max must have 5 values each")
 
+    def empty_regions(self, key: str, n_regions: int) -> list[int]:
+        """The regions of ``key`` without points; raises DataError on unusable labels."""
+        return [m for m, p in enumerate(self._points(key, n_regions)) if len(p) == 0]
+
     def region_points(self, key: str, n_regions: int) -> list[np.ndarray]:
         """Global indices of each region's points; raises DataError on unusable labels."""
+        points = self._points(key, n_regions)
+        empty = [m for m, p in enumerate(points) if len(p) == 0]
+        if empty:
+            raise DataError(
+                f"inputs: {key}: region(s) {empty} have no points; "
+                "refit with fewer regions or another region former"
+            )
+        return points
+
+    def _points(self, key: str, n_regions: int) -> list[np.ndarray]:
         if key not in self.labels:
             known = ", ".join(sorted(self.labels)) or "none"
             raise DataError(f"inputs: no label array {key!r}; available: {known}")
@@ -105,14 +119,7 @@ class ExplorationData:
                 f"inputs: {key} has labels in {labels.min()}..{labels.max()}, "
                 f"expected 0..{n_regions - 1}"
             )
-        points = [np.flatnonzero(labels == m) for m in range(n_regions)]
-        empty = [m for m, p in enumerate(points) if len(p) == 0]
-        if empty:
-            raise DataError(
-                f"inputs: {key}: region(s) {empty} have no points; "
-                "refit with fewer regions or another region former"
-            )
-        return points
+        return [np.flatnonzero(labels == m) for m in range(n_regions)]
 
 
 @dataclass

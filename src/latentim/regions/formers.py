@@ -107,6 +107,25 @@ class RandomFormer(RegionFormer):
         return rng.integers(0, self.n_regions, size=n, dtype=np.int64)
 
 
+def empty_regions(labels: np.ndarray, n_regions: int) -> list[int]:
+    """The regions 0..n_regions-1 that no interaction falls in."""
+    sizes = np.bincount(np.asarray(labels, dtype=np.int64), minlength=n_regions)[:n_regions]
+    return [int(r) for r in np.flatnonzero(sizes == 0)]
+
+
+def empty_region_reason(former: RegionFormer, regions: list[int]) -> str:
+    """Why ``regions`` of a fitted former hold no interaction, in one line for the records."""
+    if isinstance(former, GMMFormer) and former.gmm is not None:
+        weights = ", ".join(f"R{r + 1} {float(former.gmm.weights_[r]):.3g}" for r in regions)
+        return (
+            f"GMM component(s) with weight {weights} are the most probable component of no"
+            f" interaction (best of n_init = {former.params.n_init} fits)"
+        )
+    if isinstance(former, RandomFormer) and not former.balanced:
+        return "independent random labels: no interaction drew these regions"
+    return f"{type(former).__name__} left these regions without interactions"
+
+
 @dataclass(frozen=True)
 class FormerContext:
     """What a former factory may use: clustering parameters, a seed, the trained VAE."""

@@ -23,10 +23,14 @@ from latentim.errors import DataError
 
 @dataclass(frozen=True)
 class GMMParams:
-    """Clustering parameters shared by every space (Section 8: same algorithm, same parameters)."""
+    """Clustering parameters shared by every space (Section 8: same algorithm, same parameters).
+
+    ``n_init`` k-means starts are each run to convergence and the fit with the highest
+    log-likelihood is kept (scikit-learn's ``GaussianMixture(n_init=...)``, whose default is 1).
+    """
 
     covariance_type: Literal["full", "tied", "diag", "spherical"] = "tied"
-    n_init: int = 1
+    n_init: int = 10
     max_iter: int = 100
     tol: float = 1e-3
     reg_covar: float = 1e-6

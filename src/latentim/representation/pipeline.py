@@ -12,6 +12,11 @@ and writes the models folder: the fitted models, the config and a hash of the da
 set, ``exploration_inputs.npz`` and ``regions.parquet`` (the contract read by
 ``latentim explore``) and figures. ``load_fitted`` re-creates the labels identically.
 
+Two additions: ``reuse_encoder`` takes the autoencoder and the state codes of an earlier
+models folder of the same data instead of training (the expensive step), and
+``vae_seeds`` runs the VAE seed study (several VAE seeds on the same codes, each a
+complete models folder ``vae_seeds/seed_<k>``, the adjusted Rand index between seeds).
+
 The folder is written in a staging directory and moved into place at the end, so an
 interrupted or failed fit leaves an earlier models folder untouched.
 """
@@ -24,9 +29,9 @@ import os
 import shutil
 import time
 import zlib
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, cast
 
@@ -34,9 +39,10 @@ import numpy as np
 import pandas as pd
 import torch
 import yaml
+from sklearn.metrics import adjusted_rand_score
 from sklearn.mixture import GaussianMixture
 
-from latentim.config import LatentIMConfig, load_config_dict
+from latentim.config import ConfigError, LatentIMConfig, load_config_dict
 from latentim.config.representation import AutoencoderConfig, RegionsConfig
 from latentim.data.interactions import (
     ACTION_DIM,
@@ -55,6 +61,8 @@ from latentim.regions.formers import (
     LatentGMMFormer,
     RandomFormer,
     SpaceGMMFormer,
+    empty_region_reason,
+    empty_regions,
     make_former,
 )
 from latentim.regions.gmm import GMMParams, fit_gmm
@@ -66,6 +74,10 @@ FIT_FORMAT_VERSION = 1
 MANIFEST = "manifest.json"
 INPUTS_FILE = "exploration_inputs.npz"
 REGIONS_FILE = "regions.parquet"
+STATE_CODES_FILE = "state_codes.npz"
+SEEDS_FILE = "vae_seeds.json"
+SEEDS_SUMMARY = "vae_seeds.md"
+SEEDS_DIR = "vae_seeds"
 REQUIRED_FIELDS = ("depth", "object_type", "object_params", "action", "effect", "flags", "index")
 REGION_COLUMNS = [
     "method",
@@ -404,6 +416,83 @@ def _profiles_rows(
     return rows
 
 
+def vae_streams(seed_index: int) -> tuple[str, str]:
+    """The (init, train) random streams of VAE seed ``seed_index`` (0: ``vae.init``,
+    ``vae.train``, the streams of every fit before the seed study existed)."""
+    if seed_index == 0:
+        return "vae.init", "vae.train"
+    return f"vae.init.{seed_index}", f"vae.train.{seed_index}"
+
+
+def with_vae_seed(config: LatentIMConfig, seed_index: int) -> LatentIMConfig:
+    """``config`` with ``representation.vae.seed_index`` set to ``seed_index``."""
+    rep = config.representation
+    vae = rep.vae.model_copy(update={"seed_index": seed_index})
+    return config.model_copy(update={"representation": rep.model_copy(update={"vae": vae})})
+
+
+@dataclass
+class _Encoder:
+    """The state encoder's products: the autoencoder, the 8D code of every valid image."""
+
+    ae: DepthAutoencoder
+    state: np.ndarray  # [N_valid, latent_dim] float32, exactly the autoencoder's output
+    summary: dict[str, Any]
+    depth: np.ndarray | None  # the valid images; None when the encoder is reused
+    reconstructions_png: Path | None = None  # the reused folder's figure, copied
+
+
+@dataclass
+class _Valid:
+    """The raw fields of the valid interactions that the regions are characterised by."""
+
+    index: np.ndarray
+    action: np.ndarray
+    effect: np.ndarray
+    object_type: np.ndarray
+    aperture: np.ndarray
+
+
+@dataclass
+class _Regions:
+    """Fitted region formers, their labels, profiles (8.1) and the empty regions."""
+
+    formers: dict[tuple[str, int], RegionFormer] = field(default_factory=dict)
+    labels: dict[str, np.ndarray] = field(default_factory=dict)
+    rows: list[dict[str, Any]] = field(default_factory=list)
+    empty: list[dict[str, Any]] = field(default_factory=list)
+
+    def without(self, method: str) -> _Regions:
+        return _Regions(
+            {key: f for key, f in self.formers.items() if key[0] != method},
+            {k: v for k, v in self.labels.items() if not k.startswith(f"labels_{method}_k")},
+            [r for r in self.rows if r["method"] != method],
+            [e for e in self.empty if e["method"] != method],
+        )
+
+    def merged(self, other: _Regions) -> _Regions:
+        return _Regions(
+            {**self.formers, **other.formers},
+            {**self.labels, **other.labels},
+            self.rows + other.rows,
+            self.empty + other.empty,
+        )
+
+
+@dataclass
+class _Elbow:
+    table: pd.DataFrame
+    counts: list[int]
+    found: dict[str, int | None]
+
+    def without(self, method: str) -> _Elbow:
+        return _Elbow(
+            self.table[self.table["method"] != method].reset_index(drop=True),
+            self.counts,
+            {m: k for m, k in self.found.items() if m != method},
+        )
+
+
 def fit_all(
     config: LatentIMConfig,
     data: Interactions,
@@ -411,15 +500,24 @@ def fit_all(
     progress: bool = True,
     data_path: str | None = None,
     figures: bool = True,
+    reuse_encoder: str | Path | None = None,
+    vae_seeds: int = 0,
 ) -> Path:
     """Fit the autoencoder, scaling, VAE and every region former; write the models folder.
 
-    Returns ``out_dir``. Raises DataError (naming the field and value) on bad data.
+    ``reuse_encoder``: a models folder fitted on the same data with the same seed and
+    autoencoder config; its autoencoder and state codes are taken instead of training
+    (only the data hash is computed). ``vae_seeds`` >= 2: also run the VAE seed study
+    (:func:`_vae_seed_study`). Returns ``out_dir``. Raises DataError (naming the field and
+    value) on bad data, ConfigError on an unusable option.
     """
     out_dir = Path(out_dir)
     rep = config.representation
     rcfg = rep.regions
+    if vae_seeds == 1 or vae_seeds < 0:
+        raise ConfigError(f"--vae-seeds {vae_seeds}: give 0 (no study) or at least 2 seeds")
     _check_out_dir(out_dir)
+    source = _reuse_source(Path(reuse_encoder), config) if reuse_encoder is not None else None
     validate_interactions(data, image_size=None)
     if data.depth.shape[1] != data.depth.shape[2]:
         raise DataError(f"data set: depth images must be square, got {list(data.depth.shape[1:])}")
@@ -437,95 +535,211 @@ def fit_all(
     with _Progress(progress) as bar, _staging(out_dir) as stage:
         t0 = time.perf_counter()
         hasher = data_hash_start(data)
-        depth = load_depth(data, valid_rows, bar, hasher)
+        rows_kept = valid_rows if source is None else np.empty(0, dtype=np.int64)
+        depth = load_depth(data, rows_kept, bar, hasher)
         data_hash = hasher.hexdigest()
         timings["read_depth"] = time.perf_counter() - t0
 
         t0 = time.perf_counter()
-        ae, state, ae_summary = _fit_state_encoder(rep.autoencoder, depth, seed, bar)
+        valid_index = np.asarray(data.index)[valid_rows].astype(np.int64)
+        if source is None:
+            ae, state, ae_summary = _fit_state_encoder(rep.autoencoder, depth, seed, bar)
+            encoder = _Encoder(ae, state, ae_summary, depth)
+        else:
+            encoder = source.encoder(data_hash, valid_index)
         timings["autoencoder"] = time.perf_counter() - t0
 
         t0 = time.perf_counter()
         action = np.asarray(data.action, dtype=np.float64)[valid_rows]
-        effect = np.asarray(data.effect, dtype=np.float64)[valid_rows]
-        object_type = np.asarray(data.object_type)[valid_rows].astype(np.int8)
-        aperture = np.argmax(action[:, 2:5], axis=1)
-        scaling, spaces, vae, latent, vae_summary = _fit_latent(config, state, action, effect, bar)
+        valid = _Valid(
+            index=valid_index,
+            action=action,
+            effect=np.asarray(data.effect, dtype=np.float64)[valid_rows],
+            object_type=np.asarray(data.object_type)[valid_rows].astype(np.int8),
+            aperture=np.argmax(action[:, 2:5], axis=1),
+        )
+        scaling, spaces, vae_rows = _fit_scaling(config, encoder.state, valid)
+        vae, vae_summary = _train_vae(config, spaces, vae_rows, bar)
+        latent = vae.encode(spaces.concatenated())
         timings["scaling_and_vae"] = time.perf_counter() - t0
 
         t0 = time.perf_counter()
-        elbow_df, elbow_counts, elbow_found = _elbow_scan(rcfg, spaces, latent, seed, bar)
+        elbow = _elbow_scan(rcfg, spaces, latent, seed, bar)
         timings["elbow"] = time.perf_counter() - t0
 
         t0 = time.perf_counter()
-        formers: dict[tuple[str, int], RegionFormer] = {}
-        label_arrays: dict[str, np.ndarray] = {}
-        region_rows: list[dict[str, Any]] = []
-        params = gmm_params(rcfg)
-        task = bar.task("fitting region formers", len(rcfg.methods) * len(counts))
-        for method in rcfg.methods:
-            for k in counts:
-                ctx = FormerContext(
-                    seed=derive_seed(seed, f"regions.{method}.k{k}"),
-                    gmm=params,
-                    vae=vae,
-                    random_balanced=rcfg.random_balanced,
-                )
-                former = make_former(method, k, ctx)
-                labels = former.fit_predict(spaces)
-                formers[(method, k)] = former
-                label_arrays[labels_key(method, k)] = labels.astype(np.int64)
-                region_rows += _profiles_rows(
-                    method, k, labels, aperture, object_type, effect, rcfg
-                )
-                bar.advance(task)
+        regions = _form_regions(config, spaces, vae, list(rcfg.methods), counts, valid, bar)
         timings["region_formers"] = time.perf_counter() - t0
 
+        def write(
+            folder: Path,
+            cfg: LatentIMConfig,
+            vae_k: LatentVAE,
+            latent_k: np.ndarray,
+            regions_k: _Regions,
+            elbow_k: _Elbow,
+            vae_summary_k: dict[str, Any],
+            extra: dict[str, Any],
+        ) -> None:
+            _write_models(
+                folder,
+                cfg,
+                encoder=encoder,
+                scaling=scaling,
+                spaces=spaces,
+                valid=valid,
+                vae=vae_k,
+                latent=latent_k,
+                regions=regions_k,
+                elbow=elbow_k,
+                figures=figures,
+                manifest={
+                    "format_version": FIT_FORMAT_VERSION,
+                    "data_path": data_path,
+                    "data_hash_sha256": data_hash,
+                    "n_interactions": len(data),
+                    "n_valid": n_valid,
+                    "seed": seed,
+                    "methods": [
+                        m
+                        for m in _methods_in_order(cfg)
+                        if any(f == m for f, _ in regions_k.formers)
+                    ],
+                    "region_counts": counts,
+                    "n_regions": rcfg.n_regions,
+                    "elbow": {"counts": elbow_k.counts, "found": elbow_k.found},
+                    "autoencoder": encoder.summary,
+                    "vae": vae_summary_k,
+                    "empty_regions": regions_k.empty,
+                    **extra,
+                    "torch_version": torch.__version__,
+                },
+            )
+
         t0 = time.perf_counter()
-        inputs: dict[str, Any] = {
-            "state": spaces.state.astype(np.float32),
-            "action": spaces.action.astype(np.float32),
-            "effect": spaces.effect.astype(np.float32),
-            "effect_min": scaling.effect.minimum.astype(np.float64),
-            "effect_max": scaling.effect.maximum.astype(np.float64),
-            "index": np.asarray(data.index)[valid_rows].astype(np.int64),
-            "object_type": object_type,
-            "aperture": aperture.astype(np.int8),
-            "latent": latent.astype(np.float32),
-            **label_arrays,
-        }
-        np.savez(stage / INPUTS_FILE, **inputs)
-        pd.DataFrame(region_rows, columns=REGION_COLUMNS).to_parquet(
-            stage / REGIONS_FILE, index=False
-        )
-        elbow_df.to_csv(stage / "elbow.csv", index=False)
-        torch.save(ae.state(), stage / "autoencoder.pt")
-        torch.save(vae.state(), stage / "vae.pt")
-        scaling_arrays: dict[str, Any] = scaling.to_arrays()
-        np.savez(stage / "scaling.npz", **scaling_arrays)
-        _save_gmms(stage / "gmms.npz", formers)
-        (stage / "config.yaml").write_text(yaml.safe_dump(config.model_dump(mode="json")))
-        if figures:
-            _write_figures(stage, config, ae, depth, latent, inputs, elbow_df, elbow_found)
+        study: dict[str, Any] = {}
+        if vae_seeds:
+            study = {"vae_seed_study": {"n_seeds": vae_seeds, "file": SEEDS_FILE}}
+            _vae_seed_study(
+                stage,
+                config,
+                vae_seeds,
+                main=(vae, latent, vae_summary, regions),
+                spaces=spaces,
+                vae_rows=vae_rows,
+                valid=valid,
+                counts=counts,
+                elbow=elbow.without("latent"),
+                write=write,
+                bar=bar,
+            )
+            timings["vae_seed_study"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        write(stage, config, vae, latent, regions, elbow, vae_summary, study)
         timings["write"] = time.perf_counter() - t0
-        manifest = {
-            "format_version": FIT_FORMAT_VERSION,
-            "data_path": data_path,
-            "data_hash_sha256": data_hash,
-            "n_interactions": len(data),
-            "n_valid": n_valid,
-            "seed": seed,
-            "methods": list(rcfg.methods),
-            "region_counts": counts,
-            "n_regions": rcfg.n_regions,
-            "elbow": {"counts": elbow_counts, "found": elbow_found},
-            "autoencoder": ae_summary,
-            "vae": vae_summary,
-            "timings_s": timings,
-            "torch_version": torch.__version__,
-        }
+        # the timings are known only now: rewrite the manifest with them
+        manifest = json.loads((stage / MANIFEST).read_text())
+        manifest["timings_s"] = timings
         (stage / MANIFEST).write_text(json.dumps(manifest, indent=1))
     return out_dir
+
+
+def _methods_in_order(config: LatentIMConfig) -> list[str]:
+    """The config's region methods in its order; ``latent`` last when the seed study adds it."""
+    methods: list[str] = list(config.representation.regions.methods)
+    return methods + [m for m in ("latent",) if m not in methods]
+
+
+@dataclass
+class _ReuseSource:
+    """A models folder whose autoencoder and state codes a fit takes instead of training."""
+
+    path: Path
+    manifest: dict[str, Any]
+
+    def encoder(self, data_hash: str, valid_index: np.ndarray) -> _Encoder:
+        where = f"--reuse-encoder {self.path}"
+        if self.manifest.get("data_hash_sha256") != data_hash:
+            raise DataError(
+                f"{where}: fitted on another data set (sha256"
+                f" {str(self.manifest.get('data_hash_sha256'))[:12]}…, this one"
+                f" {data_hash[:12]}…)"
+            )
+        codes = _load_npz(self.path / STATE_CODES_FILE)
+        state, index = codes.get("state"), codes.get("index")
+        if state is None or index is None or not np.array_equal(index, valid_index):
+            raise DataError(
+                f"{where}: {STATE_CODES_FILE} does not hold the codes of this data set's"
+                " valid interactions; refit it with `latentim fit`"
+            )
+        ae = DepthAutoencoder.from_state(_load_torch(self.path / "autoencoder.pt"))
+        if state.shape != (len(valid_index), ae.net.latent_dim) or state.dtype != np.float32:
+            raise DataError(f"{where}: {STATE_CODES_FILE} state has shape {list(state.shape)}")
+        summary = {**self.manifest["autoencoder"], "reused_from": str(self.path)}
+        png = self.path / "figures" / "ae_reconstructions.png"
+        return _Encoder(ae, state, summary, None, png if png.is_file() else None)
+
+
+def _read_manifest(d: Path) -> dict[str, Any]:
+    if not (d / MANIFEST).is_file():
+        raise DataError(f"models folder {d}: {MANIFEST} is missing; run `latentim fit` first")
+    try:
+        manifest: dict[str, Any] = json.loads((d / MANIFEST).read_text())
+    except json.JSONDecodeError as err:
+        raise DataError(f"models folder {d}: {MANIFEST} is corrupted ({err.msg})") from None
+    if manifest.get("format_version") != FIT_FORMAT_VERSION:
+        raise DataError(
+            f"models folder {d}: format_version {manifest.get('format_version')!r}, this"
+            f" latentim reads {FIT_FORMAT_VERSION}; refit with `latentim fit`"
+        )
+    return manifest
+
+
+def _read_config(d: Path) -> LatentIMConfig:
+    path = d / "config.yaml"
+    if not path.is_file():
+        raise DataError(f"models folder {d}: config.yaml is missing")
+    return load_config_dict(yaml.safe_load(path.read_text()), str(path))
+
+
+def _first_difference(a: Any, b: Any, prefix: str) -> tuple[str, Any, Any] | None:
+    if isinstance(a, dict) and isinstance(b, dict):
+        for key in sorted(set(a) | set(b)):
+            diff = _first_difference(a.get(key), b.get(key), f"{prefix}.{key}")
+            if diff is not None:
+                return diff
+        return None
+    return None if a == b else (prefix, a, b)
+
+
+def _reuse_source(path: Path, config: LatentIMConfig) -> _ReuseSource:
+    """Check that ``path`` holds an encoder this config would have trained; ConfigError if not."""
+    where = f"--reuse-encoder {path}"
+    if not path.is_dir():
+        raise DataError(f"{where}: not a models folder")
+    manifest = _read_manifest(path)
+    theirs = _read_config(path)
+    if theirs.seed != config.seed:
+        raise ConfigError(
+            f"{where}: fitted with seed {theirs.seed}, this config has seed {config.seed};"
+            " its autoencoder is not the one this config trains"
+        )
+    diff = _first_difference(
+        theirs.representation.autoencoder.model_dump(mode="json"),
+        config.representation.autoencoder.model_dump(mode="json"),
+        "representation.autoencoder",
+    )
+    if diff is not None:
+        raise ConfigError(
+            f"{where}: {diff[0]} is {diff[1]!r} there and {diff[2]!r} here;"
+            " its autoencoder is not the one this config trains"
+        )
+    if not (path / STATE_CODES_FILE).is_file():
+        raise DataError(
+            f"{where}: {STATE_CODES_FILE} is missing (fitted by an older latentim);"
+            " refit it once with `latentim fit`"
+        )
+    return _ReuseSource(path, manifest)
 
 
 def _fit_state_encoder(
@@ -584,51 +798,115 @@ def _fit_state_encoder(
     return ae, np.concatenate(codes), summary
 
 
-def _fit_latent(
-    config: LatentIMConfig,
-    state: np.ndarray,
-    action: np.ndarray,
-    effect: np.ndarray,
-    bar: _Progress,
-) -> tuple[SAEScaling, RegionSpaces, LatentVAE, np.ndarray, dict[str, Any]]:
-    """Scale S, A, E to [0, 1]; train the VAE on its subset (6.3); mu(z) of every point."""
+def _fit_scaling(
+    config: LatentIMConfig, state: np.ndarray, valid: _Valid
+) -> tuple[SAEScaling, RegionSpaces, np.ndarray]:
+    """Draw the VAE's subset (6.3), scale S, A, E to [0, 1]; (scaling, spaces, subset rows)."""
     rep = config.representation
-    vcfg = rep.vae
     n = len(state)
-    n_vae = max(1, round(vcfg.train_fraction * n))
+    n_vae = max(1, round(rep.vae.train_fraction * n))
     vae_rng = np.random.default_rng(derive_seed(config.seed, "vae.subset"))
     vae_rows = np.sort(vae_rng.choice(n, n_vae, replace=False))
     fit_rows = vae_rows if rep.scaling.fit_on == "vae_train" else np.arange(n)
     scaling = SAEScaling.fit(
-        state[fit_rows], action[fit_rows], effect[fit_rows], clip=rep.scaling.clip
+        state[fit_rows], valid.action[fit_rows], valid.effect[fit_rows], clip=rep.scaling.clip
     )
     spaces = RegionSpaces(
         state=scaling.state.transform(state),
-        action=scaling.action.transform(action),
-        effect=scaling.effect.transform(effect),
+        action=scaling.action.transform(valid.action),
+        effect=scaling.effect.transform(valid.effect),
     )
+    return scaling, spaces, vae_rows
+
+
+def _train_vae(
+    config: LatentIMConfig, spaces: RegionSpaces, vae_rows: np.ndarray, bar: _Progress
+) -> tuple[LatentVAE, dict[str, Any]]:
+    """Train the VAE (6.3) of ``representation.vae`` on its subset; its latent usage on all."""
+    vcfg = config.representation.vae
+    init_stream, train_stream = vae_streams(vcfg.seed_index)
     sae = spaces.concatenated()
     vae = LatentVAE.create(
-        sae.shape[1], vcfg.hidden_dim, vcfg.latent_dim, derive_seed(config.seed, "vae.init")
+        sae.shape[1],
+        vcfg.hidden_dim,
+        vcfg.latent_dim,
+        derive_seed(config.seed, init_stream),
+        variant=vcfg.variant,
     )
-    task = bar.task("training VAE", vcfg.epochs)
+    label = f"training VAE (seed {vcfg.seed_index})" if vcfg.seed_index else "training VAE"
+    task = bar.task(label, vcfg.epochs)
     vae.fit(
         sae[vae_rows],
         epochs=vcfg.epochs,
         batch_size=vcfg.batch_size,
         learning_rate=vcfg.learning_rate,
-        seed=derive_seed(config.seed, "vae.train"),
+        seed=derive_seed(config.seed, train_stream),
         on_epoch=lambda _e, _l: bar.advance(task),
     )
-    summary = {"train_points": n_vae, "epochs": vcfg.epochs, "loss_per_epoch": vae.losses}
-    return scaling, spaces, vae, vae.encode(sae), summary
+    summary = {
+        "variant": vcfg.variant,
+        "seed_index": vcfg.seed_index,
+        "streams": {"init": init_stream, "train": train_stream},
+        "train_points": len(vae_rows),
+        "epochs": vcfg.epochs,
+        "loss_per_epoch": vae.losses,
+        "latent_usage": vae.latent_usage(sae, vcfg.active_kl_nats).to_dict(),
+    }
+    return vae, summary
+
+
+def _form_regions(
+    config: LatentIMConfig,
+    spaces: RegionSpaces,
+    vae: LatentVAE,
+    methods: list[str],
+    counts: list[int],
+    valid: _Valid,
+    bar: _Progress,
+) -> _Regions:
+    """Every former of ``methods`` for every count: labels, profiles (8.1), empty regions.
+
+    An empty region is recorded (method, count, regions, why), never refused: the
+    exploration grid skips that cell and says so.
+    """
+    rcfg = config.representation.regions
+    params = gmm_params(rcfg)
+    out = _Regions()
+    task = bar.task("fitting region formers", len(methods) * len(counts))
+    for method in methods:
+        for k in counts:
+            ctx = FormerContext(
+                seed=derive_seed(config.seed, f"regions.{method}.k{k}"),
+                gmm=params,
+                vae=vae,
+                random_balanced=rcfg.random_balanced,
+            )
+            former = make_former(method, k, ctx)
+            labels = former.fit_predict(spaces).astype(np.int64)
+            out.formers[(method, k)] = former
+            out.labels[labels_key(method, k)] = labels
+            out.rows += _profiles_rows(
+                method, k, labels, valid.aperture, valid.object_type, valid.effect, rcfg
+            )
+            empty = empty_regions(labels, k)
+            if empty:
+                out.empty.append(
+                    {
+                        "method": method,
+                        "n_regions": k,
+                        "regions": empty,
+                        "reason": empty_region_reason(former, empty),
+                    }
+                )
+            bar.advance(task)
+    return out
 
 
 def _elbow_scan(
     rcfg: RegionsConfig, spaces: RegionSpaces, latent: np.ndarray, seed: int, bar: _Progress
-) -> tuple[pd.DataFrame, list[int], dict[str, int | None]]:
+) -> _Elbow:
     """Section 6.4: per-sample average log-likelihood for elbow_min..elbow_max Gaussians."""
-    params = gmm_params(rcfg)
+    params = replace(gmm_params(rcfg), n_init=rcfg.elbow_n_init)
     counts = [k for k in range(rcfg.elbow_min, rcfg.elbow_max + 1) if k <= len(latent)]
     methods = [m for m in rcfg.elbow_methods if m != "random"]
     rows: list[dict[str, Any]] = []
@@ -647,7 +925,210 @@ def _elbow_scan(
             rows.append({"method": method, "n_components": k, "score": scores[-1]})
             bar.advance(task)
         found[method] = find_elbow(counts, scores) if len(scores) >= 3 else None
-    return pd.DataFrame(rows, columns=["method", "n_components", "score"]), counts, found
+    return _Elbow(pd.DataFrame(rows, columns=["method", "n_components", "score"]), counts, found)
+
+
+def adjusted_rand_matrix(labels: list[np.ndarray]) -> np.ndarray:
+    """Adjusted Rand index (sklearn.metrics.adjusted_rand_score) of every pair of labelings."""
+    n = len(labels)
+    out = np.ones((n, n))
+    for i in range(n):
+        for j in range(i + 1, n):
+            out[i, j] = out[j, i] = adjusted_rand_score(labels[i], labels[j])
+    return out
+
+
+def _vae_seed_study(
+    stage: Path,
+    config: LatentIMConfig,
+    n_seeds: int,
+    *,
+    main: tuple[LatentVAE, np.ndarray, dict[str, Any], _Regions],
+    spaces: RegionSpaces,
+    vae_rows: np.ndarray,
+    valid: _Valid,
+    counts: list[int],
+    elbow: _Elbow,
+    write: Callable[..., None],
+    bar: _Progress,
+) -> None:
+    """VAE seeds 0..n_seeds-1 on the same state codes, scaling and subset: for each, the
+    latent usage (KL per dimension), the latent regions of every count and their profiles,
+    and a complete models folder ``vae_seeds/seed_<k>``; the adjusted Rand index of every
+    pair of seeds per count. Writes ``vae_seeds.json`` and ``vae_seeds.md``.
+
+    The seed of the main fit (``vae.seed_index``) is not retrained; its folder equals the
+    main one except for the elbow scan, which the seed folders hold for the non-latent
+    spaces only (the latent scan is not repeated per seed).
+    """
+    main_vae, main_latent, main_summary, main_regions = main
+    base = main_regions.without("latent")
+    records: list[dict[str, Any]] = []
+    latent_labels: dict[int, list[np.ndarray]] = {k: [] for k in counts}
+    for s in range(n_seeds):
+        cfg = with_vae_seed(config, s)
+        if s == config.representation.vae.seed_index:
+            vae, latent, summary = main_vae, main_latent, main_summary
+        else:
+            vae, summary = _train_vae(cfg, spaces, vae_rows, bar)
+            latent = vae.encode(spaces.concatenated())
+        if (
+            s == config.representation.vae.seed_index
+            and (
+                "latent",
+                counts[0],
+            )
+            in main_regions.formers
+        ):
+            latent_regions = _Regions(
+                {k: f for k, f in main_regions.formers.items() if k[0] == "latent"},
+                {k: v for k, v in main_regions.labels.items() if k.startswith("labels_latent_")},
+                [r for r in main_regions.rows if r["method"] == "latent"],
+                [e for e in main_regions.empty if e["method"] == "latent"],
+            )
+        else:
+            latent_regions = _form_regions(cfg, spaces, vae, ["latent"], counts, valid, bar)
+        folder = stage / SEEDS_DIR / f"seed_{s}"
+        folder.mkdir(parents=True)
+        write(
+            folder,
+            cfg,
+            vae,
+            latent,
+            latent_regions.merged(base),
+            elbow,
+            summary,
+            {"vae_seed_of": {"parent": "../..", "seed_index": s}},
+        )
+        for k in counts:
+            latent_labels[k].append(latent_regions.labels[labels_key("latent", k)])
+        records.append(
+            {
+                "seed_index": s,
+                "folder": f"{SEEDS_DIR}/seed_{s}",
+                "streams": summary["streams"],
+                "final_loss": summary["loss_per_epoch"][-1],
+                "latent_usage": summary["latent_usage"],
+                "empty_regions": latent_regions.empty,
+                "regions": latent_regions.rows,
+            }
+        )
+    ari = {}
+    for k in counts:
+        matrix = adjusted_rand_matrix(latent_labels[k])
+        pairs = matrix[np.triu_indices(n_seeds, 1)]
+        ari[str(k)] = {
+            "matrix": matrix.tolist(),
+            "mean": float(pairs.mean()),
+            "min": float(pairs.min()),
+            "max": float(pairs.max()),
+        }
+    study = {
+        "n_seeds": n_seeds,
+        "variant": config.representation.vae.variant,
+        "root_seed": config.seed,
+        "n_regions": config.representation.regions.n_regions,
+        "region_counts": counts,
+        "active_kl_nats": config.representation.vae.active_kl_nats,
+        "seeds": records,
+        "ari": ari,
+    }
+    (stage / SEEDS_FILE).write_text(json.dumps(study, indent=1))
+    (stage / SEEDS_SUMMARY).write_text(seed_study_markdown(study))
+
+
+def seed_study_markdown(study: dict[str, Any]) -> str:
+    """A short report of ``vae_seeds.json``: latent usage, region labels and ARI per seed."""
+    k = study["n_regions"]
+    lines = [
+        f"# VAE seed study: {study['n_seeds']} seeds, variant {study['variant']}",
+        "",
+        "Same state codes, scaling and VAE subset; seed k trains with the streams shown."
+        f" Active dimension: mean KL > {study['active_kl_nats']} nats.",
+        "",
+        f"| seed | final loss | KL per dim (nats) | active | latent regions, k = {k} |",
+        "|---|---|---|---|---|",
+    ]
+    for rec in study["seeds"]:
+        usage = rec["latent_usage"]
+        kl = ", ".join(f"{v:.3f}" for v in usage["kl_per_dim_nats"])
+        regions = [r for r in rec["regions"] if r["n_regions"] == k]
+        labels = ", ".join(f"{r['label']} ({r['n_points']})" for r in regions)
+        lines.append(
+            f"| {rec['seed_index']} | {rec['final_loss']:.3f} | {kl} | {usage['n_active']}"
+            f" | {labels} |"
+        )
+    lines += ["", "Adjusted Rand index of the latent regions between seeds:", ""]
+    lines += ["| k | mean | min | max |", "|---|---|---|---|"]
+    for count, a in study["ari"].items():
+        lines.append(f"| {count} | {a['mean']:.3f} | {a['min']:.3f} | {a['max']:.3f} |")
+    matrix = study["ari"][str(k)]["matrix"]
+    n = len(matrix)
+    lines += ["", f"ARI matrix, k = {k}:", ""]
+    lines.append("| seed | " + " | ".join(str(i) for i in range(n)) + " |")
+    lines.append("|---" * (n + 1) + "|")
+    for i, row in enumerate(matrix):
+        lines.append(f"| {i} | " + " | ".join(f"{v:.3f}" for v in row) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def _write_models(
+    folder: Path,
+    config: LatentIMConfig,
+    *,
+    encoder: _Encoder,
+    scaling: SAEScaling,
+    spaces: RegionSpaces,
+    valid: _Valid,
+    vae: LatentVAE,
+    latent: np.ndarray,
+    regions: _Regions,
+    elbow: _Elbow,
+    figures: bool,
+    manifest: dict[str, Any],
+) -> None:
+    """Write one complete models folder (the contract of ``latentim explore``)."""
+    rank = _Rank(_methods_in_order(config))
+    inputs: dict[str, Any] = {
+        "state": spaces.state.astype(np.float32),
+        "action": spaces.action.astype(np.float32),
+        "effect": spaces.effect.astype(np.float32),
+        "effect_min": scaling.effect.minimum.astype(np.float64),
+        "effect_max": scaling.effect.maximum.astype(np.float64),
+        "index": valid.index,
+        "object_type": valid.object_type,
+        "aperture": valid.aperture.astype(np.int8),
+        "latent": latent.astype(np.float32),
+        **{k: regions.labels[k] for k in sorted(regions.labels, key=rank.labels)},
+    }
+    np.savez(folder / INPUTS_FILE, **inputs)
+    rows = sorted(regions.rows, key=rank.row)
+    pd.DataFrame(rows, columns=REGION_COLUMNS).to_parquet(folder / REGIONS_FILE, index=False)
+    elbow.table.to_csv(folder / "elbow.csv", index=False)
+    torch.save(encoder.ae.state(), folder / "autoencoder.pt")
+    np.savez(folder / STATE_CODES_FILE, state=encoder.state, index=valid.index)
+    torch.save(vae.state(), folder / "vae.pt")
+    scaling_arrays: dict[str, Any] = scaling.to_arrays()
+    np.savez(folder / "scaling.npz", **scaling_arrays)
+    _save_gmms(folder / "gmms.npz", regions.formers)
+    (folder / "config.yaml").write_text(yaml.safe_dump(config.model_dump(mode="json")))
+    if figures:
+        _write_figures(folder, config, encoder, latent, inputs, elbow)
+    (folder / MANIFEST).write_text(json.dumps(manifest, indent=1))
+
+
+@dataclass(frozen=True)
+class _Rank:
+    """Sort keys that keep the config's method order, then the region count."""
+
+    methods: list[str]
+
+    def labels(self, key: str) -> tuple[int, int]:
+        method, k = key.removeprefix("labels_").rsplit("_k", 1)
+        return self.methods.index(method), int(k)
+
+    def row(self, row: dict[str, Any]) -> tuple[int, int]:
+        return self.methods.index(row["method"]), int(row["n_regions"])
 
 
 def _save_gmms(path: Path, formers: dict[tuple[str, int], RegionFormer]) -> None:
@@ -661,24 +1142,22 @@ def _save_gmms(path: Path, formers: dict[tuple[str, int], RegionFormer]) -> None
 
 
 def _write_figures(
-    stage: Path,
+    folder: Path,
     config: LatentIMConfig,
-    ae: DepthAutoencoder,
-    depth: np.ndarray,
+    encoder: _Encoder,
     latent: np.ndarray,
     inputs: dict[str, np.ndarray],
-    elbow_df: pd.DataFrame,
-    elbow_found: dict[str, int | None],
+    elbow: _Elbow,
 ) -> None:
     from latentim.analysis import representation_figures as figs
 
-    fig_dir = stage / "figures"
+    fig_dir = folder / "figures"
     fig_dir.mkdir()
     rep = config.representation
     k = rep.regions.n_regions
-    if not elbow_df.empty:
-        figs.plot_elbow(elbow_df, elbow_found, fig_dir / "elbow.png")
-    if "latent" in rep.regions.methods:
+    if not elbow.table.empty:
+        figs.plot_elbow(elbow.table, elbow.found, fig_dir / "elbow.png")
+    if labels_key("latent", k) in inputs:
         figs.plot_latent_scatter(
             latent,
             inputs[labels_key("latent", k)],
@@ -693,12 +1172,17 @@ def _write_figures(
         title="latent space by aperture",
         names=list(APERTURE_NAMES),
     )
+    if encoder.depth is None:
+        if encoder.reconstructions_png is not None:
+            shutil.copyfile(encoder.reconstructions_png, fig_dir / "ae_reconstructions.png")
+        return
+    depth = encoder.depth
     rng = np.random.default_rng(derive_seed(config.seed, "figures.reconstructions"))
     n_fig = min(rep.autoencoder.n_figure_images, len(depth))
     rows = np.sort(rng.choice(len(depth), n_fig, replace=False))
     originals = depth[rows].astype(np.float32)
     figs.plot_reconstructions(
-        originals, ae.reconstruct(originals), fig_dir / "ae_reconstructions.png"
+        originals, encoder.ae.reconstruct(originals), fig_dir / "ae_reconstructions.png"
     )
 
 
@@ -742,20 +1226,8 @@ def _rebuild_gmm(
 def load_fitted(models_dir: str | Path) -> FittedModels:
     """Load a models folder written by :func:`fit_all`; its formers give the same labels."""
     d = Path(models_dir)
-    if not (d / MANIFEST).is_file():
-        raise DataError(f"models folder {d}: {MANIFEST} is missing; run `latentim fit` first")
-    try:
-        manifest = json.loads((d / MANIFEST).read_text())
-    except json.JSONDecodeError as err:
-        raise DataError(f"models folder {d}: {MANIFEST} is corrupted ({err.msg})") from None
-    if manifest.get("format_version") != FIT_FORMAT_VERSION:
-        raise DataError(
-            f"models folder {d}: format_version {manifest.get('format_version')!r}, this"
-            f" latentim reads {FIT_FORMAT_VERSION}; refit with `latentim fit`"
-        )
-    config = load_config_dict(
-        yaml.safe_load((d / "config.yaml").read_text()), str(d / "config.yaml")
-    )
+    manifest = _read_manifest(d)
+    config = _read_config(d)
     rcfg = config.representation.regions
     ae = DepthAutoencoder.from_state(_load_torch(d / "autoencoder.pt"))
     vae = LatentVAE.from_state(_load_torch(d / "vae.pt"))
