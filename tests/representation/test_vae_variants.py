@@ -210,7 +210,7 @@ def test_keras_adam_is_the_keras_update_by_hand() -> None:
     keras_opt = KerasAdam([k], lr=0.1)
     k.grad = torch.tensor([1e-9])
     keras_opt.step()
-    assert abs(float(k)) < abs(float(q))
+    assert abs(k.item()) < abs(q.item())
 
 
 def test_latent_usage_by_hand() -> None:

@@ -462,13 +462,24 @@ class _Regions:
     rows: list[dict[str, Any]] = field(default_factory=list)
     empty: list[dict[str, Any]] = field(default_factory=list)
 
-    def without(self, method: str) -> _Regions:
+    def select(self, keep: Callable[[str], bool]) -> _Regions:
+        """The formers, labels, rows and empty regions of the methods ``keep`` accepts."""
         return _Regions(
-            {key: f for key, f in self.formers.items() if key[0] != method},
-            {k: v for k, v in self.labels.items() if not k.startswith(f"labels_{method}_k")},
-            [r for r in self.rows if r["method"] != method],
-            [e for e in self.empty if e["method"] != method],
+            {key: f for key, f in self.formers.items() if keep(key[0])},
+            {
+                k: v
+                for k, v in self.labels.items()
+                if keep(k.removeprefix("labels_").rsplit("_k", 1)[0])
+            },
+            [r for r in self.rows if keep(r["method"])],
+            [e for e in self.empty if keep(e["method"])],
         )
+
+    def without(self, method: str) -> _Regions:
+        return self.select(lambda m: m != method)
+
+    def only(self, method: str) -> _Regions:
+        return self.select(lambda m: m == method)
 
     def merged(self, other: _Regions) -> _Regions:
         return _Regions(
@@ -962,30 +973,20 @@ def _vae_seed_study(
     spaces only (the latent scan is not repeated per seed).
     """
     main_vae, main_latent, main_summary, main_regions = main
+    main_index = config.representation.vae.seed_index
     base = main_regions.without("latent")
+    main_latent_regions = main_regions.only("latent")
     records: list[dict[str, Any]] = []
     latent_labels: dict[int, list[np.ndarray]] = {k: [] for k in counts}
     for s in range(n_seeds):
         cfg = with_vae_seed(config, s)
-        if s == config.representation.vae.seed_index:
+        if s == main_index:
             vae, latent, summary = main_vae, main_latent, main_summary
         else:
             vae, summary = _train_vae(cfg, spaces, vae_rows, bar)
             latent = vae.encode(spaces.concatenated())
-        if (
-            s == config.representation.vae.seed_index
-            and (
-                "latent",
-                counts[0],
-            )
-            in main_regions.formers
-        ):
-            latent_regions = _Regions(
-                {k: f for k, f in main_regions.formers.items() if k[0] == "latent"},
-                {k: v for k, v in main_regions.labels.items() if k.startswith("labels_latent_")},
-                [r for r in main_regions.rows if r["method"] == "latent"],
-                [e for e in main_regions.empty if e["method"] == "latent"],
-            )
+        if s == main_index and main_latent_regions.formers:
+            latent_regions = main_latent_regions
         else:
             latent_regions = _form_regions(cfg, spaces, vae, ["latent"], counts, valid, bar)
         folder = stage / SEEDS_DIR / f"seed_{s}"
