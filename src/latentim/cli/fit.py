@@ -41,6 +41,22 @@ def fit(
             "--allow-partial", help="fit on the finished chunks of an unfinished collection"
         ),
     ] = False,
+    reuse_encoder: Annotated[
+        Path | None,
+        typer.Option(
+            "--reuse-encoder",
+            help="take the autoencoder and state codes of this models folder (same data,"
+            " seed and autoencoder config) instead of training them",
+        ),
+    ] = None,
+    vae_seeds: Annotated[
+        int,
+        typer.Option(
+            "--vae-seeds",
+            help="also train VAE seeds 0..N-1 on the same state codes: MODELS/vae_seeds.json,"
+            " vae_seeds.md and a models folder MODELS/vae_seeds/seed_<k> per seed",
+        ),
+    ] = 0,
     quiet: QuietOpt = False,
     verbose: VerboseOpt = 0,
     log_file: LogFileOpt = None,
@@ -61,6 +77,8 @@ def fit(
         progress=progress and not quiet,
         data_path=str(data),
         figures=figures,
+        reuse_encoder=reuse_encoder,
+        vae_seeds=vae_seeds,
     )
     _summary(out_dir, cfg.representation.regions.n_regions)
     result(f"models written to {out_dir}")
@@ -84,9 +102,26 @@ def _summary(out_dir: Path, n_regions: int) -> None:
     found = ", ".join(f"{m} {k}" for m, k in manifest["elbow"]["found"].items())
     if counts and found:
         result(f"elbow of the GMM log-likelihood, k = {counts[0]}..{counts[-1]}: {found}")
+    usage = manifest["vae"]["latent_usage"]
+    kl = ", ".join(f"{v:.3f}" for v in usage["kl_per_dim_nats"])
+    result(
+        f"VAE ({manifest['vae']['variant']}): KL per latent dimension {kl} nats,"
+        f" {usage['n_active']} active (> {usage['threshold_nats']})"
+    )
+    for e in manifest["empty_regions"]:
+        result(f"note: {e['method']} k = {e['n_regions']}: empty region(s), {e['reason']}")
     regions = pd.read_parquet(out_dir / "regions.parquet")
     if "latent" in set(regions["method"]):
         result(purity_table_markdown(regions, "latent", n_regions))
+    if "vae_seed_study" in manifest:
+        study = json.loads((out_dir / manifest["vae_seed_study"]["file"]).read_text())
+        active = ", ".join(str(s["latent_usage"]["n_active"]) for s in study["seeds"])
+        ari = study["ari"][str(n_regions)]
+        result(
+            f"VAE seed study, {study['n_seeds']} seeds: active dimensions {active};"
+            f" ARI of the {n_regions} latent regions between seeds: mean {ari['mean']:.3f},"
+            f" min {ari['min']:.3f}, max {ari['max']:.3f} (vae_seeds.md)"
+        )
     LOG.debug(f"manifest: {out_dir / 'manifest.json'}")
 
 
