@@ -53,7 +53,8 @@ def significance_over_steps(
     """Figure 8.2(b): at every probe step, ANOVA over ``methods`` then the post-hoc pairs.
 
     One row per step: step, F, p_anova, levene_p, test (tukey / games-howell), and for
-    each pair (a, b) ``diff_<A>_<B>`` (mean_a - mean_b) and ``p_<A>_<B>``.
+    each pair (a, b) ``diff_<A>_<B>`` (mean_a - mean_b) and ``p_<A>_<B>``; ``*_reason``
+    columns say why a test is undefined at that step ("" where it is defined).
     """
     rows = []
     for step, sub in wmse[wmse["method"].isin(methods)].groupby("step", sort=True):
@@ -66,6 +67,9 @@ def significance_over_steps(
             "p_anova": cmp.anova.p,
             "levene_p": cmp.levene.p,
             "test": cmp.pairs["test"].iloc[0] if len(cmp.pairs) else "",
+            "anova_reason": cmp.anova.reason,
+            "levene_reason": cmp.levene.reason,
+            "posthoc_reason": _first_reason(cmp.pairs),
         }
         for rec in cmp.pairs.itertuples():
             key = _pair_key(str(rec.a), str(rec.b))
@@ -110,6 +114,8 @@ def _comparison_row(final: pd.DataFrame, methods: Sequence[str], test: PosthocCh
         "df_within": cmp.anova.df_within,
         "p_anova": cmp.anova.p,
         "levene_p": cmp.levene.p,
+        "anova_reason": cmp.anova.reason,
+        "levene_reason": cmp.levene.reason,
     }
     for m in methods:
         vals = final.loc[final["method"] == m, "wmse"]
@@ -121,9 +127,16 @@ def _comparison_row(final: pd.DataFrame, methods: Sequence[str], test: PosthocCh
         row[f"diff_{key}"] = rec.diff
         row[f"p_{key}"] = rec.p
         row[f"stars_{key}"] = rec.stars
+        row[f"reason_{key}"] = rec.reason
     row["posthoc"] = cmp.pairs["test"].iloc[0] if len(cmp.pairs) else ""
     row["lowest_significant"] = lowest_significant(cmp.pairs, row, methods)
     return row
+
+
+def _first_reason(pairs: pd.DataFrame) -> str:
+    """The reason of the first undefined post-hoc pair ("" when every pair is defined)."""
+    reasons = [r for r in pairs.get("reason", pd.Series(dtype=object)) if r]
+    return str(reasons[0]) if reasons else ""
 
 
 def lowest_significant(
@@ -177,7 +190,8 @@ def strategy_tests(
 ) -> pd.DataFrame:
     """Section 8.4.3: at the last step, Mann-Whitney U on the dy error (cm) and dphi_z error
     (degrees) between strategies: "the error of a is less than that of b" (one-sided) and
-    the two-sided p beside it. SGS runs of every selected region are pooled."""
+    the two-sided p beside it. SGS runs of every selected region are pooled. ``reason``
+    says why the test is undefined ("" where it is defined)."""
     final = last_step(wmse)
     rows = []
     for channel, col in STRATEGY_CHANNELS.items():
@@ -194,6 +208,7 @@ def strategy_tests(
                         mean_a=float(np.mean(xa)) if xa.size else float("nan"),
                         mean_b=float(np.mean(xb)) if xb.size else float("nan"),
                         U=less.u, p_less=less.p, stars=stars(less.p), p_two_sided=two.p,
+                        reason=less.reason,
                     )
                 )  # fmt: skip
     return pd.DataFrame(rows)
@@ -277,7 +292,8 @@ def lp_kruskal(
     """Section 8.3's Kruskal-Wallis over the regions' LP on steps in ``interval`` (inclusive).
 
     One sample per run and region: the run's mean LP over the interval (samples then are
-    independent runs, not autocorrelated steps). Returns H, p, df and the per-region medians.
+    independent runs, not autocorrelated steps). Returns H, p, df and the per-region medians
+    (with a ``reason`` column: why H is undefined, "" where it is defined).
     """
     lo, hi = interval
     mask = (cube.steps >= lo) & (cube.steps <= hi)
@@ -293,6 +309,7 @@ def lp_kruskal(
             "label": [cube.labels.get(r, f"R{r + 1}") for r in range(per_run.shape[1])],
             "median_lp": medians,
             "mean_lp": means,
+            "reason": res.reason,
         }
     )
     return res.h, res.p, res.df, summary
@@ -355,7 +372,8 @@ def point_tests(
     """Mann-Whitney U (two-sided) between every pair of regions at each point.
 
     Samples: each run's LP smoothed with the same window, at the point's step. Rows:
-    point, step, a, b (a has the higher mean), mean_a, mean_b, U, p, stars.
+    point, step, a, b (a has the higher mean), mean_a, mean_b, U, p, stars, reason (why p
+    is undefined, "" where it is defined).
     """
     smoothed = moving_average(cube.lp, window, mode)  # [run, region, step]
     rows = []
@@ -373,7 +391,7 @@ def point_tests(
                         label_a=cube.labels.get(a, f"R{a + 1}"),
                         label_b=cube.labels.get(b, f"R{b + 1}"),
                         mean_a=float(means[a]), mean_b=float(means[b]),
-                        U=res.u, p=res.p, stars=stars(res.p),
+                        U=res.u, p=res.p, stars=stars(res.p), reason=res.reason,
                     )
                 )  # fmt: skip
     return pd.DataFrame(rows)

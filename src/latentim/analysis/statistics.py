@@ -6,6 +6,10 @@
   two-sided or one-sided ("the error of IME is less than FC's");
 * significance stars: ``***`` p < 0.001, ``**`` p < 0.01, ``*`` p < 0.05, ``ns``.
 
+A test whose statistic is undefined for its input (too few values, no variance where the
+statistic divides by it) returns NaN and says why in ``reason``; scipy and pingouin
+would give ``inf`` and p = 0 there, which would read as overwhelming significance.
+
 Pure functions on arrays / DataFrames (scipy and pingouin do the arithmetic).
 
 >>> stars(0.0004), stars(0.004), stars(0.04), stars(0.4)
@@ -47,6 +51,18 @@ def _clean(x: Sequence[float] | np.ndarray) -> np.ndarray:
     return arr[np.isfinite(arr)]
 
 
+def _constant(x: np.ndarray, scale: float | None = None) -> bool:
+    """All values equal, up to rounding (1e-10 of ``scale``, by default the largest |x|).
+
+    Rounding matters: the two deviations of ``[0.1, 0.2]`` from its median differ by 1e-17,
+    enough for scipy's Levene W to come out finite (p ~ 1e-46) rather than infinite.
+    """
+    if x.size == 0:
+        return True
+    size = float(np.max(np.abs(x))) if scale is None else scale
+    return bool(np.ptp(x) <= 1e-10 * size)
+
+
 @dataclass(frozen=True)
 class AnovaResult:
     """One-way ANOVA: F(df_between, df_within), p."""
@@ -55,21 +71,37 @@ class AnovaResult:
     p: float
     df_between: int
     df_within: int
+    reason: str = ""  # why F is undefined; "" when it is defined
+
+    @property
+    def defined(self) -> bool:
+        return not self.reason
 
 
 def one_way_anova(groups: Sequence[Sequence[float] | np.ndarray]) -> AnovaResult:
-    """One-way ANOVA over groups (non-finite values dropped); NaN result if undefined.
+    """One-way ANOVA over groups (non-finite values dropped); NaN and a reason if undefined.
+
+    F divides by the within-group variance, so it is undefined without within-group
+    degrees of freedom or when every group is constant.
 
     >>> r = one_way_anova([[1.0, 2.0, 3.0], [4.0, 5.0, 6.0]])
     >>> round(r.f, 3), r.df_between, r.df_within
     (13.5, 1, 4)
+    >>> one_way_anova([[1.0, 1.0], [2.0, 2.0]]).reason
+    'no variance within any group: F divides by zero'
     """
     clean = [_clean(g) for g in groups]
     clean = [g for g in clean if g.size > 0]
     n = sum(g.size for g in clean)
     k = len(clean)
-    if k < 2 or n - k < 1:
-        return AnovaResult(float("nan"), float("nan"), max(k - 1, 0), max(n - k, 0))
+    dfs = (max(k - 1, 0), max(n - k, 0))
+    nan = float("nan")
+    if k < 2:
+        return AnovaResult(nan, nan, *dfs, reason=f"{k} group(s) with data: needs 2")
+    if n - k < 1:
+        return AnovaResult(nan, nan, *dfs, reason="one value per group: no within-group df")
+    if all(_constant(g) for g in clean):
+        return AnovaResult(nan, nan, *dfs, reason="no variance within any group: F divides by zero")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # constant groups: scipy warns and returns nan/inf
         res = stats.f_oneway(*clean)
@@ -83,6 +115,11 @@ class LeveneResult:
     w: float
     p: float
     equal: bool
+    reason: str = ""  # why W is undefined; "" when it is defined
+
+    @property
+    def defined(self) -> bool:
+        return not self.reason
 
 
 def levene(
@@ -92,11 +129,33 @@ def levene(
 ) -> LeveneResult:
     """Levene's test (Brown-Forsythe median centring by default, robust to skew).
 
-    Degenerate input (all groups constant) counts as equal variances.
+    W is an ANOVA on the deviations ``|x - centre(group)|``, so it is undefined when those
+    do not vary within any group. That is always so with 2 values per group (both lie
+    equally far from their centre): scipy then returns W = inf, p = 0. An undefined test
+    gives NaN with the reason, and counts as equal variances (Tukey, as in the thesis).
+
+    >>> r = levene([[0, 1], [0, 2], [0, 3]])
+    >>> r.w, r.equal, r.reason.split(":")[0]
+    (nan, True, '2 values per group')
     """
     clean = [_clean(g) for g in groups]
+    nan = float("nan")
     if any(g.size < 2 for g in clean):
-        return LeveneResult(float("nan"), float("nan"), True)
+        return LeveneResult(nan, nan, True, "a group has fewer than 2 values")
+    centre = np.median if center == "median" else np.mean
+    deviations = [np.abs(g - centre(g)) for g in clean]
+    scale = max(float(np.max(np.abs(g))) for g in clean)
+    if all(_constant(d, scale) for d in deviations):
+        if all(g.size == 2 for g in clean):
+            why = (
+                f"2 values per group: both lie equally far from their group's {center}, so "
+                "the deviations do not vary and W is infinite (needs 3 or more per group)"
+            )
+        elif all(_constant(g) for g in clean):
+            why = "every group is constant: no spread to compare"
+        else:
+            why = f"the deviations from each group's {center} do not vary: W is infinite"
+        return LeveneResult(nan, nan, True, why)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         res = stats.levene(*clean, center=center)
@@ -116,7 +175,10 @@ def posthoc_pairs(
 
     ``test="auto"`` is Section 8.2's rule: Tukey HSD if Levene's test keeps equal variances
     at ``levene_alpha``, else Games-Howell. One row per pair (a, b) with a before b in
-    ``order``: a, b, mean_a, mean_b, diff (= mean_a - mean_b), p, stars, test.
+    ``order``: a, b, mean_a, mean_b, diff (= mean_a - mean_b), p, stars, test, reason.
+    ``reason`` says why p is undefined (NaN): Tukey's HSD needs within-group degrees of
+    freedom and variance (pooled over all groups), Games-Howell a variance from each of
+    the two groups (2 or more values each, not both constant); else it is "".
     """
     sub = data[data[between].isin(order)][[between, dv]].dropna()
     present = [g for g in order if (sub[between] == g).sum() > 0]
@@ -138,11 +200,39 @@ def posthoc_pairs(
             (a, b): float(p) for a, b, p in zip(table["A"], table["B"], table[pcol], strict=True)
         }
         means = {g: float(np.mean(x)) for g, x in zip(present, groups, strict=True)}
+        by_name = dict(zip(present, groups, strict=True))
+        tukey_reason = _tukey_reason(groups) if chosen == "tukey" else ""
         for i, a in enumerate(present):
             for b in present[i + 1 :]:
                 p = lookup.get((a, b), lookup.get((b, a), float("nan")))
-                rows.append((a, b, means[a], means[b], means[a] - means[b], p, stars(p), chosen))
-    return pd.DataFrame(rows, columns=["a", "b", "mean_a", "mean_b", "diff", "p", "stars", "test"])
+                why = tukey_reason or (
+                    _games_howell_reason(by_name[a], by_name[b]) if chosen != "tukey" else ""
+                )
+                if why:
+                    p = float("nan")
+                d = means[a] - means[b]
+                rows.append((a, b, means[a], means[b], d, p, stars(p), chosen, why))
+    columns = ["a", "b", "mean_a", "mean_b", "diff", "p", "stars", "test", "reason"]
+    return pd.DataFrame(rows, columns=columns)
+
+
+def _tukey_reason(groups: Sequence[np.ndarray]) -> str:
+    """Why Tukey's HSD is undefined for these groups ("" if it is defined)."""
+    n = sum(len(g) for g in groups)
+    if n - len(groups) < 1:
+        return "one value per group: no within-group df"
+    if all(_constant(np.asarray(g, dtype=float)) for g in groups):
+        return "no variance within any group: the studentized range divides by zero"
+    return ""
+
+
+def _games_howell_reason(x: np.ndarray, y: np.ndarray) -> str:
+    """Why Games-Howell is undefined for the pair (x, y) ("" if it is defined)."""
+    if min(len(x), len(y)) < 2:
+        return "a group has one value: no variance estimate"
+    if _constant(np.asarray(x, dtype=float)) and _constant(np.asarray(y, dtype=float)):
+        return "both groups are constant: Welch's df divides by zero"
+    return ""
 
 
 @dataclass(frozen=True)
@@ -178,20 +268,37 @@ class KruskalResult:
     h: float
     p: float
     df: int
+    reason: str = ""  # why H is undefined; "" when it is defined
+
+    @property
+    def defined(self) -> bool:
+        return not self.reason
 
 
 def kruskal_wallis(groups: Sequence[Sequence[float] | np.ndarray]) -> KruskalResult:
-    """Kruskal-Wallis H test over groups (non-finite values dropped)."""
+    """Kruskal-Wallis H test over groups (non-finite values dropped).
+
+    Undefined (NaN, with the reason) when every value ties (H is 0 / 0) or each group
+    holds one value: the ranks are then 1..k in some order and H = k - 1 whatever the data.
+
+    >>> kruskal_wallis([[1.0], [5.0], [2.0]]).reason
+    'one value per group: H is always k - 1, whatever the data'
+    """
     clean = [g for g in (_clean(x) for x in groups) if g.size > 0]
-    if len(clean) < 2:
-        return KruskalResult(float("nan"), float("nan"), max(len(clean) - 1, 0))
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")  # all values identical: scipy warns, gives NaN
-            res = stats.kruskal(*clean)
-    except ValueError:  # older scipy raises on all-identical values
-        return KruskalResult(float("nan"), float("nan"), len(clean) - 1)
-    return KruskalResult(float(res.statistic), float(res.pvalue), len(clean) - 1)
+    k = len(clean)
+    nan = float("nan")
+    if k < 2:
+        return KruskalResult(nan, nan, max(k - 1, 0), f"{k} group(s) with data: needs 2")
+    if _constant(np.concatenate(clean)):
+        return KruskalResult(nan, nan, k - 1, "every value ties: H is 0 / 0")
+    if all(g.size == 1 for g in clean):
+        return KruskalResult(
+            nan, nan, k - 1, "one value per group: H is always k - 1, whatever the data"
+        )
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        res = stats.kruskal(*clean)
+    return KruskalResult(float(res.statistic), float(res.pvalue), k - 1)
 
 
 @dataclass(frozen=True)
@@ -201,6 +308,11 @@ class MannWhitneyResult:
     u: float
     p: float
     alternative: str
+    reason: str = ""  # why p is undefined; "" when it is defined
+
+    @property
+    def defined(self) -> bool:
+        return not self.reason
 
 
 def mann_whitney(
@@ -208,10 +320,21 @@ def mann_whitney(
     y: Sequence[float] | np.ndarray,
     alternative: Alternative = "two-sided",
 ) -> MannWhitneyResult:
-    """Mann-Whitney U test; ``alternative="less"`` tests "x is less than y"."""
+    """Mann-Whitney U test; ``alternative="less"`` tests "x is less than y".
+
+    Undefined (NaN, with the reason) for an empty sample, or when every value of both
+    samples ties: the ranks then carry no order (scipy would report p = 1).
+
+    >>> mann_whitney([2.0, 2.0], [2.0, 2.0]).reason
+    'every value ties: the ranks carry no order'
+    """
     a, b = _clean(x), _clean(y)
+    nan = float("nan")
     if a.size == 0 or b.size == 0:
-        return MannWhitneyResult(float("nan"), float("nan"), alternative)
+        return MannWhitneyResult(nan, nan, alternative, "a sample is empty")
+    if _constant(np.concatenate([a, b])):
+        why = "every value ties: the ranks carry no order"
+        return MannWhitneyResult(nan, nan, alternative, why)
     res = stats.mannwhitneyu(a, b, alternative=alternative)
     return MannWhitneyResult(float(res.statistic), float(res.pvalue), alternative)
 
