@@ -11,6 +11,7 @@ from collections.abc import Sequence
 import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
 
 from latentim.analysis.ch8_tables import SHORT, LPCube
 from latentim.analysis.smoothing import THESIS_WINDOW, SmoothingMode, moving_average
@@ -31,6 +32,9 @@ METHOD_NAMES = {
     "random": "RandomIM",
 }
 STRATEGY_NAMES = {"ime": "IME", "fc": "FC", "sgs": "SGS", "random": "random"}
+# The report's column is about 1020 px wide; at the default 110 dpi a figure of at most this
+# many inches is shown at its own size, so its legends keep their point size.
+MAX_WIDTH_IN = 9.2
 REGION_COLOURS = (
     "#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd",
     "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22", "#17becf",
@@ -53,11 +57,14 @@ def error_over_steps(
     order: Sequence[str] | None = None,
     ylabel: str = "weighted MSE (scaled effect space)",
     title: str = "",
+    thesis_end: dict[str, float] | None = None,
+    thesis_end_label: str = "thesis, last step",
 ) -> Figure:
     """Mean ± std band of an error per probe step, one line per ``by`` level.
 
     Figure 8.2(a) with ``by="method"`` (bootstrapping excluded: steps >= 0 only), the
     Section 8.4.3 figure with ``by="strategy"``. ``summary`` is ``summary_over_steps``'s.
+    ``thesis_end`` (level -> value) marks the thesis's number for a curve's last step.
     """
     colours = METHOD_COLOURS if by == "method" else STRATEGY_COLOURS
     names = METHOD_NAMES if by == "method" else STRATEGY_NAMES
@@ -81,18 +88,32 @@ def error_over_steps(
         ax.fill_between(
             sub["step"], sub["mean"] - std, sub["mean"] + std, color=colour, alpha=0.18, lw=0
         )
+    marked = False
+    last = summary.loc[summary["step"] >= 0, "step"].max() if len(summary) else 0
+    for level, value in (thesis_end or {}).items():
+        if level in levels and (summary[by] == level).any():
+            ax.plot([last], [value], ls="none", marker="D", ms=7, mfc="white",
+                    mec=colours.get(level, "black"), mew=1.8, zorder=5)  # fmt: skip
+            marked = True
     _style(ax, "exploration step", ylabel, title)
-    ax.legend(frameon=False, fontsize=9)
+    handles, _ = ax.get_legend_handles_labels()
+    if marked:
+        handles.append(Line2D([], [], ls="none", marker="D", ms=7, mfc="white", mec="black",
+                              mew=1.5, label=thesis_end_label))  # fmt: skip
+    ax.legend(handles=handles, frameon=False, fontsize=9)
     return fig
 
 
-def fig8_2a(summary: pd.DataFrame) -> Figure:
-    """Figure 8.2(a): weighted MSE vs exploration step, mean and std band, per method."""
+def fig8_2a(summary: pd.DataFrame, thesis_end: dict[str, float] | None = None) -> Figure:
+    """Figure 8.2(a): weighted MSE vs exploration step, mean and std band, per method;
+    ``thesis_end`` marks the thesis's last-step means (``thesis_values.FIG8_2A_END``)."""
     return error_over_steps(
         summary,
         "method",
         [m for m in METHOD_COLOURS if m in set(summary["method"])],
         title="Weighted MSE through exploration (shaded: ± 1 std over runs)",
+        thesis_end=thesis_end,
+        thesis_end_label="thesis, last step (Table 8.2, 5 clusters)",
     )
 
 
@@ -164,16 +185,17 @@ def lp_single_runs(
     """One LP panel per (title, cube, run index): each region's LP in one run, smoothed.
 
     Figure 8.3 (LatentIM, EffectIM, RandomIM) and Figure 8.5 (one panel per epsilon).
+    Two panels a row at most, so that the figure fits the report's column unscaled.
     """
     n = len(panels)
-    cols = min(n, 3)
+    cols = min(n, 2) or 1
     rows = int(np.ceil(n / cols)) if n else 1
-    fig = Figure(figsize=(4.6 * cols, 3.6 * rows), layout="constrained")
+    fig = Figure(figsize=(MAX_WIDTH_IN / 2 * cols, 3.4 * rows), layout="constrained")
     for i, (title, cube, run_index) in enumerate(panels):
         ax = fig.add_subplot(rows, cols, i + 1)
         run_id = int(cube.run_ids[run_index])
         _lp_axes(ax, cube, run_index, window, mode, f"{title} (run {run_id})")
-        ax.legend(frameon=False, fontsize=7.5)
+        ax.legend(frameon=False, fontsize=8)
     if suptitle:
         fig.suptitle(suptitle, fontsize=12)
     return fig

@@ -90,32 +90,58 @@ def plot_region_tree(result: RunResult, path: Path, title: str | None = None) ->
     return path
 
 
-def plot_frequency_choice(results: list[RunResult], window: int, path: Path) -> Path:
-    """Fig. 5.3: the sound frequency f of the chosen SM vectors, smoothed over time."""
-    fig, axes = plt.subplots(len(results), 1, figsize=(7, 2.2 * len(results)), sharex=True)
+def plot_frequency_choice(
+    results: list[RunResult],
+    window: int,
+    path: Path,
+    bands: tuple[float, float] = (0.33, 0.66),
+) -> Path:
+    """Write :func:`frequency_choice_figure` to ``path``."""
+    fig = frequency_choice_figure(results, window, bands)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def frequency_choice_figure(
+    results: list[RunResult], window: int, bands: tuple[float, float] = (0.33, 0.66)
+):
+    """Fig. 5.3: the sound frequency f of the chosen SM vectors, smoothed over time.
+
+    The dashed lines are the borders of f's three effects (Section 5.3; ``bands`` =
+    ``PlaygroundConfig.reverse_below``, ``keep_from``), each band named at the right.
+    """
+    lo, hi = bands
+    names = (
+        (lo / 2, f"f1 < {lo:g}: command reversed"),
+        ((lo + hi) / 2, "f2: command cancelled"),
+        ((hi + 1) / 2, f"f3 ≥ {hi:g}: as commanded"),
+    )
+    fig, axes = plt.subplots(len(results), 1, figsize=(8, 2.4 * len(results)), sharex=True)
     axes = np.atleast_1d(axes)
     for ax, r in zip(axes, results, strict=True):
         f = r.sm[:, 2]
         t = np.arange(1, f.size + 1)
         ax.plot(t, f, ",", color="0.75")
         ax.plot(t, moving_average(f, window, mode="trailing"), color=METHOD_COLOUR.get(r.method))
-        for b in (0.33, 0.66):
-            ax.axhline(b, color="0.5", lw=0.5, ls="--")
+        for b in bands:
+            ax.axhline(b, color="0.35", lw=0.7, ls="--")
+        for y, name in names:
+            ax.text(1.01, y, name, transform=ax.get_yaxis_transform(), va="center", fontsize=7,
+                    color="0.3")  # fmt: skip
         for reg in r.regions:
             if reg["split_at"] is not None:
                 ax.axvline(reg["split_at"], color="0.85", lw=0.5)
         ax.set_ylim(0, 1)
-        ax.set_ylabel("f")
+        ax.set_ylabel("sound frequency f\nof the chosen exemplar", fontsize=8)
         ax.set_title(
-            f"{METHOD_LABEL.get(r.method, r.method)}, seed {r.seed} "
-            f"(trailing mean of {window}; grey lines: splits)",
+            f"{METHOD_LABEL.get(r.method, r.method)}, seed {r.seed} (line: trailing mean of "
+            f"{window}; dots: each exemplar; dashed: f's effect bands; grey: splits)",
             fontsize=8,
         )
     axes[-1].set_xlabel("exemplars collected")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return fig
 
 
 def plot_region_errors(results: list[RunResult], window: int, path: Path) -> Path:
@@ -185,7 +211,10 @@ def write_figures(
             out[name] = plot_region_tree(r, fig_dir / f"{name}.png")
     first = [results[0] for results in runs.values() if results]
     out["fig5_3_frequency"] = plot_frequency_choice(
-        first, config.frequency_smoothing_window, fig_dir / "fig5_3_frequency.png"
+        first,
+        config.frequency_smoothing_window,
+        fig_dir / "fig5_3_frequency.png",
+        (config.playground.reverse_below, config.playground.keep_from),
     )
     out["fig5_4_region_errors"] = plot_region_errors(
         first, config.error_smoothing_window, fig_dir / "fig5_4_region_errors.png"

@@ -25,16 +25,33 @@ METHOD_TITLES = {
 }
 
 
-def plot_elbow(elbow: pd.DataFrame, found: dict, path: Path) -> Path:
-    """Per-sample average log-likelihood against the number of Gaussians, elbow marked."""
+def plot_elbow(elbow: pd.DataFrame, found: dict, path: Path, used: int | None = None) -> Path:
+    """Write :func:`elbow_figure` to ``path``."""
+    fig = elbow_figure(elbow, found, used)
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
+
+
+def elbow_figure(elbow: pd.DataFrame, found: dict, used: int | None = None):
+    """Per-sample average log-likelihood against the number of Gaussians, elbow marked.
+
+    ``used`` is the region count the exploration uses (``regions.n_regions``; the thesis's
+    5 whatever the elbow); where it differs from the elbow it is marked too, and the title
+    says that the elbow is reported, not used.
+    """
     methods = list(dict.fromkeys(elbow["method"]))
-    fig, axes = plt.subplots(1, len(methods), figsize=(3.2 * len(methods), 3.0), squeeze=False)
+    fig, axes = plt.subplots(1, len(methods), figsize=(3.2 * len(methods), 3.2), squeeze=False)
     for ax, method in zip(axes[0], methods, strict=True):
         d = elbow[elbow["method"] == method].sort_values("n_components")
         ks, scores = d["n_components"].to_numpy(), d["score"].to_numpy()
         ax.plot(ks, scores, "o-", ms=3, color="C0")
         ax.plot([ks[0], ks[-1]], [scores[0], scores[-1]], ":", color="grey", lw=1)
         k_elbow = found.get(method)
+        if used is not None and used in ks:
+            ax.axvline(used, color="C2", lw=0.9, ls="--")
+            ax.text(used, 0.04, f" used k={used}", transform=ax.get_xaxis_transform(),
+                    color="C2", fontsize=8)  # fmt: skip
         if k_elbow is not None:
             i = int(np.flatnonzero(ks == k_elbow)[0])
             ax.plot(ks[i], scores[i], "o", ms=9, mfc="none", color="C3")
@@ -56,10 +73,14 @@ def plot_elbow(elbow: pd.DataFrame, found: dict, path: Path) -> Path:
         ax.set_title(METHOD_TITLES.get(method, method), fontsize=9)
         ax.tick_params(labelsize=7)
     axes[0][0].set_ylabel("avg log-likelihood per sample", fontsize=8)
+    if used is not None:
+        fig.suptitle(
+            f"red: the elbow (max distance to the dotted chord), reported only; green: the "
+            f"k = {used} regions the exploration uses (regions.n_regions; the thesis uses 5)",
+            fontsize=8,
+        )
     fig.tight_layout()
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-    return path
+    return fig
 
 
 def plot_latent_scatter(
@@ -105,7 +126,16 @@ def plot_latent_scatter(
 def plot_reconstructions(
     originals: np.ndarray, reconstructions: np.ndarray, path: Path, zoom: int = 64
 ) -> Path:
-    """Originals (top row) above their autoencoder reconstructions (bottom row), depth in m.
+    """Write :func:`reconstructions_figure` to ``path``."""
+    fig = reconstructions_figure(originals, reconstructions, zoom)
+    fig.savefig(path, dpi=80, bbox_inches="tight")  # keeps the colour bar's label
+    plt.close(fig)
+    return path
+
+
+def reconstructions_figure(originals: np.ndarray, reconstructions: np.ndarray, zoom: int = 64):
+    """Originals (top row) above their autoencoder reconstructions (bottom row), depth in m,
+    one colour scale for all with its colour bar.
 
     The object sits at the table centre, so only the central ``zoom`` x ``zoom`` pixels
     are drawn (0 = the whole image).
@@ -118,21 +148,24 @@ def plot_reconstructions(
     n = len(originals)
     lo = float(min(originals.min(), reconstructions.min()))
     hi = float(max(originals.max(), reconstructions.max()))
-    fig, axes = plt.subplots(2, n, figsize=(1.4 * n, 3.0), squeeze=False)
+    fig, axes = plt.subplots(2, n, figsize=(1.4 * n + 0.9, 3.0), squeeze=False)
+    image = None
     for i in range(n):
         for row, img in enumerate((originals[i], reconstructions[i])):
             ax = axes[row][i]
-            ax.imshow(img, cmap="viridis", vmin=lo, vmax=hi)
+            image = ax.imshow(img, cmap="viridis", vmin=lo, vmax=hi)
             ax.set_xticks([])
             ax.set_yticks([])
     axes[0][0].set_ylabel("depth", fontsize=8)
     axes[1][0].set_ylabel("reconstruction", fontsize=8)
     shown = f"centre {originals.shape[-1]}x{originals.shape[-1]} of {side}x{side} px"
-    fig.suptitle(f"depth autoencoder ({shown}; colour range {lo:.2f}-{hi:.2f} m)", fontsize=8)
+    fig.suptitle(f"depth autoencoder ({shown}; one colour scale for all)", fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=80)
-    plt.close(fig)
-    return path
+    if image is not None:  # after the layout, so the colour bar takes its own column
+        bar = fig.colorbar(image, ax=axes.ravel().tolist(), fraction=0.04, pad=0.02)
+        bar.set_label("depth (m)", fontsize=7)
+        bar.ax.tick_params(labelsize=6)
+    return fig
 
 
 def purity_table_markdown(regions: pd.DataFrame, method: str, n_regions: int) -> str:

@@ -47,6 +47,14 @@ FIG8_2B_ALPHA = 0.001
 # "EffectIM and StateIM perform similarly", so only latent first and random last are claims.
 FIG8_2A_BEST = "latent"
 FIG8_2A_WORST = "random"
+# Where Figure 8.2(a)'s curves end: the thesis gives no number in Section 8.2, but Table 8.2's
+# 5-cluster row is the same setting ("the given hyper-parameters except for the number of
+# clusters", 5 by default; 30 runs instead of 40), last exploration step.
+FIG8_2A_END: dict[str, float] = {
+    "latent": TABLE8_2[5][0],
+    "effect": TABLE8_2[5][2],
+    "random": TABLE8_2[5][4],
+}
 
 # Section 8.3 / Figure 8.4: the developmental order, and Kruskal-Wallis on t in [0, 139].
 DEVELOPMENTAL_ORDER: tuple[str, ...] = ("l_pinch", "l_power", "n_pinch", "n_push", "n_power")

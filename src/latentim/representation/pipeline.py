@@ -677,7 +677,7 @@ def _write_figures(
     rep = config.representation
     k = rep.regions.n_regions
     if not elbow_df.empty:
-        figs.plot_elbow(elbow_df, elbow_found, fig_dir / "elbow.png")
+        figs.plot_elbow(elbow_df, elbow_found, fig_dir / "elbow.png", used=k)
     if "latent" in rep.regions.methods:
         figs.plot_latent_scatter(
             latent,
