@@ -191,7 +191,8 @@ def strategy_tests(
     """Section 8.4.3: at the last step, Mann-Whitney U on the dy error (cm) and dphi_z error
     (degrees) between strategies: "the error of a is less than that of b" (one-sided) and
     the two-sided p beside it. SGS runs of every selected region are pooled. ``reason``
-    says why the test is undefined ("" where it is defined)."""
+    says why the test is undefined ("" where it is defined), ``min_p_less`` is the
+    smallest one-sided p that samples of these sizes can give."""
     final = last_step(wmse)
     rows = []
     for channel, col in STRATEGY_CHANNELS.items():
@@ -208,7 +209,7 @@ def strategy_tests(
                         mean_a=float(np.mean(xa)) if xa.size else float("nan"),
                         mean_b=float(np.mean(xb)) if xb.size else float("nan"),
                         U=less.u, p_less=less.p, stars=stars(less.p), p_two_sided=two.p,
-                        reason=less.reason,
+                        reason=less.reason, min_p_less=less.min_p,
                     )
                 )  # fmt: skip
     return pd.DataFrame(rows)

@@ -18,6 +18,7 @@ Pure functions on arrays / DataFrames (scipy and pingouin do the arithmetic).
 
 from __future__ import annotations
 
+import math
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -309,10 +310,30 @@ class MannWhitneyResult:
     p: float
     alternative: str
     reason: str = ""  # why p is undefined; "" when it is defined
+    min_p: float = float("nan")  # the smallest p these sample sizes can give (exact test)
 
     @property
     def defined(self) -> bool:
         return not self.reason
+
+    def can_reach(self, alpha: float) -> bool:
+        """Whether some data of these sizes could give p < ``alpha`` (False: no power at all)."""
+        return bool(self.min_p < alpha)
+
+
+def smallest_mann_whitney_p(n_x: int, n_y: int, alternative: Alternative = "two-sided") -> float:
+    """The smallest p of the exact Mann-Whitney test for samples of n_x and n_y values.
+
+    It is that of complete separation, one ordering among C(n_x + n_y, n_x); two-sided
+    doubles it. With 2 runs each, p >= 1/6 one-sided: no data can give p < 0.05.
+
+    >>> smallest_mann_whitney_p(2, 2, "less"), smallest_mann_whitney_p(3, 3)
+    (0.16666666666666666, 0.1)
+    """
+    if n_x < 1 or n_y < 1:
+        return float("nan")
+    one_sided = 1.0 / math.comb(n_x + n_y, n_x)
+    return one_sided if alternative != "two-sided" else min(1.0, 2.0 * one_sided)
 
 
 def mann_whitney(
@@ -336,7 +357,8 @@ def mann_whitney(
         why = "every value ties: the ranks carry no order"
         return MannWhitneyResult(nan, nan, alternative, why)
     res = stats.mannwhitneyu(a, b, alternative=alternative)
-    return MannWhitneyResult(float(res.statistic), float(res.pvalue), alternative)
+    floor = smallest_mann_whitney_p(a.size, b.size, alternative)
+    return MannWhitneyResult(float(res.statistic), float(res.pvalue), alternative, "", floor)
 
 
 def kendalls_w(ranks: np.ndarray) -> tuple[float, float]:
