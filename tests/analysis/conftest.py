@@ -204,3 +204,14 @@ def all_grids(tmp_path_factory: pytest.TempPathFactory) -> list[Path]:
         write_experiment(root, g, seed=i)
         for i, g in enumerate(("fig8_2", "table8_1", "table8_2", "strategies"))
     ]
+
+
+@pytest.fixture(scope="session")
+def demo_report(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The report on demo-sized folders (``demo`` config sizes and headers), built once."""
+    from latentim.analysis.report import build_report
+
+    from .demo_sized import write_demo_sized
+
+    root = tmp_path_factory.mktemp("demo_sized")
+    return build_report(write_demo_sized(root / "exp"), root / "report")

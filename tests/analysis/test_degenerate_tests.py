@@ -186,3 +186,27 @@ def test_report_at_two_runs_shows_levene_undefined_with_the_reason(make_experime
     t81 = pd.read_csv(tmp_path / "r" / "tables" / "table8_1.csv")
     assert t81["levene_p"].isna().all()
     assert t81["levene_reason"].str.startswith("2 values per group").all()
+
+
+def test_mann_whitney_knows_the_smallest_p_its_sample_sizes_allow():
+    # complete separation is the most extreme outcome: 1 / C(n_x + n_y, n_x)
+    res = mann_whitney([1.0, 2.0], [3.0, 4.0], "less")
+    assert res.p == pytest.approx(1 / 6) and res.min_p == pytest.approx(1 / 6)
+    assert not res.can_reach(0.05)
+    assert mann_whitney([1.0, 2.0, 3.0], [4.0, 5.0, 6.0]).min_p == pytest.approx(0.1)
+    assert mann_whitney(np.arange(30.0), np.arange(30.0) + 0.5, "less").can_reach(1e-3)
+
+
+def test_strategy_claims_with_two_runs_are_untestable_not_differs(make_experiment):
+    from latentim.analysis.records import load_experiment
+    from latentim.analysis.report import compute_report
+
+    rep = compute_report(load_experiment(make_experiment("strategies", n_runs=2, steps=31)))
+    pairs = [c for c in rep.claims if c.where == "Sec. 8.4.3" and "is less than" in c.claim]
+    assert len(pairs) == 6
+    assert {c.verdict for c in pairs} == {"untestable"}
+    assert all("2 and 2 runs give p ≥ 0.17 whatever the data" in c.ours for c in pairs)
+    # with enough runs the same planted data is tested, and IME < SGS holds
+    rep8 = compute_report(load_experiment(make_experiment("strategies", n_runs=8, steps=31)))
+    dy = next(c for c in rep8.claims if c.claim == "Δy error of IME is less than SGS's")
+    assert dy.verdict == "reproduced"

@@ -57,6 +57,22 @@ details summary { cursor:pointer; color:var(--accent); margin:6px 0; }
 span.th { color:#8a93a3; font-size:12px; }
 code { background:#f0f3f8; padding:1px 5px; border-radius:4px; font-size:13px; }
 footer { color:var(--muted); font-size:12.5px; padding:10px 0 40px; }
+p, li, dd, figcaption, footer { overflow-wrap:anywhere; }
+dl.prov { margin:14px 0 0; font-size:13px; }
+dl.prov div { display:flex; gap:10px; padding:1px 0; }
+dl.prov dt { flex:0 0 74px; opacity:.75; }
+dl.prov dd { margin:0; min-width:0; }
+dl.prov code { background:rgba(255,255,255,.16); color:#fff; }
+.warn { margin:12px 0 0; padding:8px 14px; border-radius:8px; background:#fff4d6;
+        color:#4d3b00; border-left:5px solid #e0a800; font-size:13.5px; }
+.warn ul { margin:4px 0 0; padding-left:20px; }
+.undef { color:#6b5a00; font-style:italic; white-space:nowrap; }
+ol.undef-notes { color:var(--muted); font-size:12.5px; margin:0 0 12px; padding-left:22px; }
+@media (max-width: 640px) {
+  .wrap { padding:0 12px; }
+  section { padding:12px 12px 14px; }
+  header h1 { font-size:21px; }
+}
 """
 
 
@@ -144,6 +160,35 @@ def table_html(
     )
 
 
+class UndefinedNotes:
+    """Numbered reasons for the undefined tests of one table, listed below it.
+
+    >>> notes = UndefinedNotes()
+    >>> notes.cell("0.03", ""), notes.cell("<1e-16", "2 values per group", "Levene")
+    ('0.03', "<span class='undef'>undefined<sup>1</sup></span>")
+    >>> notes.html()
+    "<ol class='undef-notes'><li>Levene undefined: 2 values per group</li></ol>"
+    """
+
+    def __init__(self) -> None:
+        self.reasons: list[str] = []
+
+    def cell(self, defined: str, reason: object, test: str = "") -> str:
+        """``defined`` (already-escaped HTML) when ``reason`` is empty, else "undefined" + note."""
+        if not isinstance(reason, str) or not reason:
+            return defined
+        note = f"{test} undefined: {reason}" if test else f"undefined: {reason}"
+        if note not in self.reasons:
+            self.reasons.append(note)
+        return f"<span class='undef'>undefined<sup>{self.reasons.index(note) + 1}</sup></span>"
+
+    def html(self) -> str:
+        if not self.reasons:
+            return ""
+        items = "".join(f"<li>{esc(r)}</li>" for r in self.reasons)
+        return f"<ol class='undef-notes'>{items}</ol>"
+
+
 def badge(verdict: str) -> str:
     """A coloured verdict label: reproduced / differs / missing."""
     return f'<span class="badge {esc(verdict)}">{esc(verdict)}</span>'
@@ -154,14 +199,22 @@ def section(anchor: str, title: str, inner: str) -> str:
     return f'<section id="{esc(anchor)}"><h2>{esc(title)}</h2>{inner}</section>'
 
 
-def page(title: str, subtitle: str, nav: Sequence[tuple[str, str]], body: str, footer: str) -> str:
-    """The whole document."""
+def page(
+    title: str,
+    subtitle: str,
+    nav: Sequence[tuple[str, str]],
+    body: str,
+    footer: str,
+    header_extra: str = "",
+) -> str:
+    """The whole document; ``header_extra`` (HTML, e.g. the provenance) goes in the header."""
     links = "".join(f'<a href="#{esc(a)}">{esc(t)}</a>' for a, t in nav)
     return (
         "<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>"
         "<meta name='viewport' content='width=device-width, initial-scale=1'>"
         f"<title>{esc(title)}</title><style>{CSS}</style></head><body>"
-        f"<header><div class='wrap'><h1>{esc(title)}</h1><p>{esc(subtitle)}</p></div></header>"
+        f"<header><div class='wrap'><h1>{esc(title)}</h1><p>{esc(subtitle)}</p>"
+        f"{header_extra}</div></header>"
         f"<nav><div class='wrap'>{links}</div></nav>"
         f"<main class='wrap'>{body}</main>"
         f"<footer class='wrap'>{footer}</footer></body></html>"

@@ -10,6 +10,7 @@ Usage (writes ``report/index.html``)::
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import tempfile
@@ -28,6 +29,7 @@ from latentim.analysis import ch8_figures as F
 from latentim.analysis import ch8_tables as T
 from latentim.analysis import thesis_values as TV
 from latentim.analysis.html import (
+    UndefinedNotes,
     badge,
     esc,
     figure_html,
@@ -42,6 +44,11 @@ from latentim.analysis.records import (
     load_experiments,
     weighted_probe_errors,
     with_run_info,
+)
+from latentim.analysis.report_provenance import (
+    ReportProvenance,
+    provenance_html,
+    report_provenance,
 )
 from latentim.analysis.smoothing import SmoothingMode
 from latentim.analysis.statistics import kruskal_wallis, one_way_anova
@@ -92,6 +99,7 @@ class Report:
     sections: list[tuple[str, str, Callable[[dict[str, bytes]], str]]] = field(default_factory=list)
     missing: list[str] = field(default_factory=list)
     overview: pd.DataFrame = field(default_factory=pd.DataFrame)
+    provenance: ReportProvenance | None = None
 
 
 def _verdict(ok: bool, *p_values: float) -> str:
@@ -151,7 +159,7 @@ def _fig8_2(rep: Report, exp: Experiment, wmse: pd.DataFrame, s: ReportSettings)
     w = wmse[wmse["grid"] == "fig8_2"]
     summary = T.summary_over_steps(w)
     rep.tables["fig8_2a_wmse_over_steps"] = summary
-    rep.figures["fig8_2a"] = F.fig8_2a(summary)
+    rep.figures["fig8_2a"] = F.fig8_2a(summary, TV.FIG8_2A_END)
     final = T.last_step(w)
     last = (
         final.groupby("method")["wmse"]
@@ -240,12 +248,15 @@ def _fig8_2(rep: Report, exp: Experiment, wmse: pd.DataFrame, s: ReportSettings)
         rep.tables["fig8_4_kruskal"] = kw_summary.assign(
             H=h, df=df, p=p, interval=f"[{lo}, {hi_eff}]"
         )
+        kw_reason = str(kw_summary["reason"].iloc[0]) if len(kw_summary) else ""
         rep.claims.append(
             Claim(
                 "Sec. 8.3",
                 f"Kruskal-Wallis over the regions' LP on t = [{lo}, {hi}]",
                 f"H(4), p < {TV.KRUSKAL_P:g}",
-                f"H({df}) = {h:.2f}, p = {fmt_p(p)} on [{lo}, {hi_eff}]",
+                f"H({df}) undefined: {kw_reason}"
+                if kw_reason
+                else f"H({df}) = {h:.2f}, p = {fmt_p(p)} on [{lo}, {hi_eff}]",
                 _verdict(bool(p < TV.KRUSKAL_P), p),
             )
         )
@@ -285,7 +296,11 @@ def _fig8_2(rep: Report, exp: Experiment, wmse: pd.DataFrame, s: ReportSettings)
         ]
         if "fig8_2a" in png:
             out.append(
-                figure_html(png["fig8_2a"], "Figure 8.2(a): weighted MSE, mean ± std over runs.")
+                figure_html(
+                    png["fig8_2a"],
+                    "Figure 8.2(a): weighted MSE, mean ± std over runs. Diamonds: the thesis's "
+                    "last-step means (Table 8.2, 5 clusters, the same setting).",
+                )
             )
         out.append("<h3>Last probe step</h3>")
         out.append(
@@ -315,14 +330,21 @@ def _fig8_2(rep: Report, exp: Experiment, wmse: pd.DataFrame, s: ReportSettings)
                     for c in sig.columns
                     if c == "step" or c == "test" or c.startswith("p_") or c == "F"
                 ]
-            ]
+            ].copy()
+            notes = UndefinedNotes()
+            p_cols = [c for c in show.columns if c.startswith("p_")]
+            for c in p_cols:
+                test, why = (
+                    ("ANOVA", "anova_reason") if c == "p_anova" else ("post-hoc", "posthoc_reason")
+                )
+                reasons = sig[why] if why in sig else pd.Series("", index=sig.index)
+                show[c] = [
+                    notes.cell(fmt_p(v), r, test) for v, r in zip(sig[c], reasons, strict=True)
+                ]
             out.append(
                 "<details><summary>p-values at every probe step</summary>"
-                + table_html(
-                    show,
-                    formats={c: fmt_p for c in show.columns if c.startswith("p_")},
-                    left=["test"],
-                )
+                + table_html(show, left=["test"], raw=p_cols)
+                + notes.html()
                 + "</details>"
             )
         return "".join(out)
@@ -350,9 +372,15 @@ def _fig8_2(rep: Report, exp: Experiment, wmse: pd.DataFrame, s: ReportSettings)
             )
             kw = rep.tables["fig8_4_kruskal"]
             out.append("<h3>Kruskal-Wallis over the regions' LP</h3>")
+            why = str(kw["reason"].iloc[0])
+            result = (
+                f"H({int(kw['df'].iloc[0])}) = {kw['H'].iloc[0]:.2f}, "
+                f"p = {fmt_p(float(kw['p'].iloc[0]))}"
+                if not why
+                else f"H({int(kw['df'].iloc[0])}) <span class='undef'>undefined</span> ({esc(why)})"
+            )
             out.append(
-                f"<p>H({int(kw['df'].iloc[0])}) = {kw['H'].iloc[0]:.2f}, "
-                f"p = {fmt_p(float(kw['p'].iloc[0]))} on steps {esc(kw['interval'].iloc[0])}; "
+                f"<p>{result} on steps {esc(kw['interval'].iloc[0])}; "
                 "one sample per run and region: the run's mean LP over the interval. "
                 "Thesis: H(4), p &lt; 0.01.</p>"
             )
@@ -416,17 +444,38 @@ def _fig8_2(rep: Report, exp: Experiment, wmse: pd.DataFrame, s: ReportSettings)
 # ------------------------------------------------------------------ Tables 8.1 and 8.2
 
 
-def _pair_cells(row: pd.Series) -> dict[str, str]:
-    return {
-        f"{k}": f"{row.get(f'diff_{k}', float('nan')):+.5f}{row.get(f'stars_{k}', '')}"
-        for k in ("L_E", "L_R", "E_R")
-    }
+def _pair_cells(row: pd.Series, notes: UndefinedNotes | None = None) -> dict[str, str]:
+    """μ(a) − μ(b) with the pair's stars, or "undefined" (with a note) where p is."""
+    out = {}
+    for k in ("L_E", "L_R", "E_R"):
+        diff = f"{row.get(f'diff_{k}', float('nan')):+.5f}"
+        why = row.get(f"reason_{k}", "")
+        test = (
+            str(row.get("posthoc", ""))
+            .replace("tukey", "Tukey HSD")
+            .replace("games-howell", "Games-Howell")
+        )
+        if notes is not None and isinstance(why, str) and why:
+            out[k] = f"{diff} {notes.cell('', why, test)}"
+        else:
+            out[k] = f"{diff}{row.get(f'stars_{k}', '')}"
+    return out
+
+
+def _f_text(row: pd.Series) -> str:
+    """'F(2, 87) = 12.34', or 'F(2, 3) undefined (why)' for a degenerate ANOVA."""
+    head = f"F({row['df_between']}, {row['df_within']})"
+    why = row.get("anova_reason", "")
+    if isinstance(why, str) and why:
+        return f"{head} undefined ({why})"
+    return f"{head} = {row['F']:.2f}"
 
 
 def _table8_1(rep: Report, exp: Experiment, wmse: pd.DataFrame, s: ReportSettings) -> None:
     w = wmse[wmse["grid"] == "table8_1"]
     t81 = T.table8_1(w)
     rep.tables["table8_1"] = t81
+    notes = UndefinedNotes()
     view = []
     for _, row in t81.iterrows():
         eps = float(row["epsilon"])
@@ -440,7 +489,7 @@ def _table8_1(rep: Report, exp: Experiment, wmse: pd.DataFrame, s: ReportSetting
                 f"Table 8.1, ε = {eps:g}",
                 "LatentIM < EffectIM < RandomIM, every Tukey pair p < 0.001",
                 f"every pair ***; F(2, 87) = {th[0]:.2f}" if th else "ε not in the thesis",
-                f"{order}; F({row['df_between']}, {row['df_within']}) = {row['F']:.2f}; pairs "
+                f"{order}; {_f_text(row)}; pairs "
                 + " ".join(
                     f"{k.replace('_', '-')} {row.get(f'stars_{k}', '')}"
                     for k in ("L_E", "L_R", "E_R")
@@ -448,12 +497,15 @@ def _table8_1(rep: Report, exp: Experiment, wmse: pd.DataFrame, s: ReportSetting
                 _verdict(bool(ok), *(row.get(f"p_{k}", np.nan) for k in ("L_E", "L_R", "E_R"))),
             )
         )
-        cells = _pair_cells(row)
+        cells = _pair_cells(row, notes)
         star = TV.TABLE8_1_PAIR_STARS
         view.append(
             {
                 "ε": f"{eps:g}",
-                "F": _vs(f"{row['F']:.2f}", f"{th[0]:.2f}" if th else None),
+                "F": _vs(
+                    notes.cell(f"{row['F']:.2f}", row.get("anova_reason", ""), "ANOVA"),
+                    f"{th[0]:.2f}" if th else None,
+                ),
                 "μ(L)": _vs(_mse(row["mu_latent"]), _mse(th[1]) if th else None),
                 "μ(E)": _vs(_mse(row["mu_effect"]), _mse(th[2]) if th else None),
                 "μ(R)": _vs(_mse(row["mu_random"]), _mse(th[3]) if th else None),
@@ -461,7 +513,9 @@ def _table8_1(rep: Report, exp: Experiment, wmse: pd.DataFrame, s: ReportSetting
                 "L−R": _vs(cells["L_R"], star if th else None),
                 "E−R": _vs(cells["E_R"], star if th else None),
                 "N / method": _vs(str(row["n_latent"]), "30"),
-                "Levene p": fmt_p(row["levene_p"]),
+                "Levene p": notes.cell(
+                    fmt_p(row["levene_p"]), row.get("levene_reason", ""), "Levene's test"
+                ),
             }
         )
     view_df = pd.DataFrame(view)
@@ -476,7 +530,9 @@ def _table8_1(rep: Report, exp: Experiment, wmse: pd.DataFrame, s: ReportSetting
                 "Sec. 8.4.1",
                 "LatentIM's last-step MSE does not change significantly across ε > 0",
                 "not significant",
-                f"ANOVA F({a.df_between}, {a.df_within}) = {a.f:.2f}, p = {fmt_p(a.p)}",
+                f"ANOVA F({a.df_between}, {a.df_within}) undefined: {a.reason}"
+                if a.reason
+                else f"ANOVA F({a.df_between}, {a.df_within}) = {a.f:.2f}, p = {fmt_p(a.p)}",
                 _verdict(bool(a.p >= 0.05), a.p),
             )
         )
@@ -498,6 +554,7 @@ def _table8_1(rep: Report, exp: Experiment, wmse: pd.DataFrame, s: ReportSetting
             "assumption holds. Differences are μ(a) − μ(b) with stars. "
             "<span class='th'>Grey: the thesis's value.</span></p>",
             table_html(view_df, raw=list(view_df.columns)),
+            notes.html(),
         ]
         if "fig8_5" in png:
             out.append(
@@ -515,12 +572,13 @@ def _table8_1(rep: Report, exp: Experiment, wmse: pd.DataFrame, s: ReportSetting
 def _table8_2(rep: Report, exp: Experiment, wmse: pd.DataFrame, s: ReportSettings) -> None:
     t82 = T.table8_2(wmse[wmse["grid"] == "table8_2"])
     rep.tables["table8_2"] = t82
+    notes = UndefinedNotes()
     view = []
     for _, row in t82.iterrows():
         k = int(row["n_regions"])
         th = TV.TABLE8_2.get(k)
         lowest = row["lowest_significant"]
-        cells = _pair_cells(row)
+        cells = _pair_cells(row, notes)
         entry: dict[str, str] = {"clusters": str(k)}
         for i, m in enumerate(T.TRIO):
             mu = _mse(row[f"mu_{m}"])
@@ -555,6 +613,7 @@ def _table8_2(rep: Report, exp: Experiment, wmse: pd.DataFrame, s: ReportSetting
             "HSD pairs. <i>Italic</i>: the lowest mean that differs significantly (p &lt; 0.05) "
             "from both others. <span class='th'>Grey: the thesis's value.</span></p>"
             + table_html(view_df, raw=list(view_df.columns))
+            + notes.html()
         )
 
     rep.sections.append(("table8_2", "Table 8.2 — number of clusters", body))
@@ -594,6 +653,14 @@ def _strategies(rep: Report, exp: Experiment, wmse: pd.DataFrame, s: ReportSetti
             if bound is None:
                 continue
             name = "Δy" if channel == "dy_cm" else "Δφz"
+            # too few runs for the bound: no data could reach it, so the claim is not tested
+            powerless = not rec.reason and not rec.min_p_less < bound
+            p_text = f"p undefined: {rec.reason}" if rec.reason else f"p = {fmt_p(rec.p_less)}"
+            if powerless:
+                p_text += (
+                    f" (untestable: {rec.n_a} and {rec.n_b} runs give p ≥ "
+                    f"{fmt_p(rec.min_p_less)} whatever the data)"
+                )
             rep.claims.append(
                 Claim(
                     "Sec. 8.4.3",
@@ -601,9 +668,8 @@ def _strategies(rep: Report, exp: Experiment, wmse: pd.DataFrame, s: ReportSetti
                     f"{thesis_means[channel][str(rec.a)]:g} vs "
                     f"{thesis_means[channel][str(rec.b)]:g} "
                     f"{unit[channel]}, p < {bound:g}",
-                    f"{rec.mean_a:.3f} vs {rec.mean_b:.3f} {unit[channel]}, "
-                    f"p = {fmt_p(rec.p_less)}",
-                    _verdict(bool(rec.p_less < bound), rec.p_less),
+                    f"{rec.mean_a:.3f} vs {rec.mean_b:.3f} {unit[channel]}, {p_text}",
+                    _verdict(bool(rec.p_less < bound), np.nan if powerless else rec.p_less),
                 )
             )
     means_df = pd.DataFrame(means_rows)
@@ -615,13 +681,27 @@ def _strategies(rep: Report, exp: Experiment, wmse: pd.DataFrame, s: ReportSetti
             "Sec. 8.4.3",
             "At the first step the strategies do not differ (weighted MSE, Kruskal-Wallis)",
             "not significant",
-            f"H({kw0.df}) = {kw0.h:.2f}, p = {fmt_p(kw0.p)}",
+            f"H({kw0.df}) undefined: {kw0.reason}"
+            if kw0.reason
+            else f"H({kw0.df}) = {kw0.h:.2f}, p = {fmt_p(kw0.p)}",
             _verdict(bool(not kw0.p < 0.05), kw0.p),
         )
     )
 
     def body(png: dict[str, bytes]) -> str:
-        view = tests.assign(a=tests["a"].str.upper(), b=tests["b"].str.upper())
+        notes = UndefinedNotes()
+        view = tests.assign(
+            a=tests["a"].str.upper(),
+            b=tests["b"].str.upper(),
+            p_less=[
+                notes.cell(esc(fmt_p(p)), r, "Mann-Whitney U")
+                for p, r in zip(tests["p_less"], tests["reason"], strict=True)
+            ],
+            p_two_sided=[
+                notes.cell(esc(fmt_p(p)), r, "Mann-Whitney U")
+                for p, r in zip(tests["p_two_sided"], tests["reason"], strict=True)
+            ],
+        )
         return (
             figure_html(
                 png["strategies"],
@@ -651,9 +731,10 @@ def _strategies(rep: Report, exp: Experiment, wmse: pd.DataFrame, s: ReportSetti
                         "p_two_sided",
                     ]
                 ],
-                formats={"p_less": fmt_p, "p_two_sided": fmt_p},
+                raw=["p_less", "p_two_sided"],
                 left=["channel", "a", "b"],
             )
+            + notes.html()
         )
 
     rep.sections.append(("sec8_4_3", "Section 8.4.3 — exploration strategies", body))
@@ -713,6 +794,7 @@ def compute_report(exp: Experiment, settings: ReportSettings | None = None) -> R
     if wmse.empty:
         raise DataError("the experiment folders hold no probe records; nothing to report")
     rep.overview = _overview(exp)
+    rep.provenance = report_provenance(exp)
     present = exp.grids
     builders = {
         "fig8_2": _fig8_2,
@@ -801,17 +883,26 @@ def render_html(rep: Report, png: dict[str, bytes], sources: list[str]) -> str:
         body.append(section(anchor, title, make(png)))
         nav.append((anchor, title.split(" — ")[0]))
     stamp = datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")
+    prov = rep.provenance
+    made_by = "<code>latentim report</code>"
+    if prov is not None:
+        commit = f", commit <code>{esc(prov.git_commit)}</code>" if prov.git_commit else ""
+        made_by = f"<code>latentim report</code> {esc(prov.package_version)}{commit}"
     footer = (
-        f"Generated by <code>latentim report</code> on {stamp} from "
+        f"Generated by {made_by} on {stamp} from "
         + ", ".join(f"<code>{esc(s)}</code>" for s in sources)
-        + ". Tables as CSV in <code>tables/</code>, figures as PNG in <code>figures/</code>."
+        + ". Tables as CSV in <code>tables/</code>, figures as PNG in <code>figures/</code>, "
+        "provenance in <code>provenance.json</code>."
     )
+    # The title says what the page is; whether the claims hold is the verdict cards' to say.
     return page(
-        "LatentIM — Chapter 8 reproduced",
-        "Figures, tables and statistical tests of Sener's thesis, Chapter 8, from our runs",
+        "LatentIM — Chapter 8, rerun",
+        "Sener's thesis, Chapter 8: its figures, tables and statistical tests recomputed from "
+        "our runs, each claim set beside our measurement",
         nav,
         "".join(body),
         footer,
+        provenance_html(prov) if prov is not None else "",
     )
 
 
@@ -820,9 +911,10 @@ def build_report(
 ) -> Path:
     """Load the experiment folders, compute everything, write the report; return the HTML path.
 
-    Writes ``out_dir/index.html``, ``out_dir/tables/*.csv`` (including ``claims.csv``) and
-    ``out_dir/figures/*.png``. Files are first written to a temporary folder beside
-    ``out_dir`` and moved in at the end, so a failure leaves an earlier report intact.
+    Writes ``out_dir/index.html``, ``out_dir/tables/*.csv`` (including ``claims.csv``),
+    ``out_dir/figures/*.png`` and ``out_dir/provenance.json`` (what made the report). Files
+    are first written to a temporary folder beside ``out_dir`` and moved in at the end, so a
+    failure leaves an earlier report intact.
     """
     s = settings or ReportSettings()
     out_dir = Path(out_dir)
@@ -844,12 +936,18 @@ def build_report(
         )
         for name, data in png.items():
             (tmp / "figures" / f"{name}.png").write_bytes(data)
+        if rep.provenance is not None:
+            (tmp / "provenance.json").write_text(
+                json.dumps(rep.provenance.to_dict(), indent=2) + "\n", encoding="utf-8"
+            )
         (tmp / "index.html").write_text(html_text, encoding="utf-8")
         out_dir.mkdir(exist_ok=True)
         for sub in ("tables", "figures"):
             if (out_dir / sub).exists():
                 shutil.rmtree(out_dir / sub)
             os.replace(tmp / sub, out_dir / sub)
+        if (tmp / "provenance.json").exists():
+            os.replace(tmp / "provenance.json", out_dir / "provenance.json")
         os.replace(tmp / "index.html", out_dir / "index.html")
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
