@@ -6,6 +6,8 @@ so that a test of ours fails if the guard goes and the library's answer leaks th
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pandas as pd
 import pingouin as pg
@@ -210,3 +212,17 @@ def test_strategy_claims_with_two_runs_are_untestable_not_differs(make_experimen
     rep8 = compute_report(load_experiment(make_experiment("strategies", n_runs=8, steps=31)))
     dy = next(c for c in rep8.claims if c.claim == "Δy error of IME is less than SGS's")
     assert dy.verdict == "reproduced"
+
+
+@pytest.mark.parametrize(("n_runs", "powerless"), [(3, True), (8, False)])
+def test_point_orderings_say_when_no_ordering_can_be_significant(
+    make_experiment, n_runs, powerless
+):
+    from latentim.analysis.records import load_experiment
+    from latentim.analysis.report import compute_report
+
+    rep = compute_report(load_experiment(make_experiment("fig8_2", n_runs=n_runs, steps=61)))
+    body = next(make for anchor, _, make in rep.sections if anchor == "sec8_3")({})
+    tests = rep.tables["fig8_4_point_tests"]
+    assert np.allclose(tests["min_p"], 2 / math.comb(2 * n_runs, n_runs))
+    assert (f"With {n_runs} runs no ordering can be significant" in body) is powerless

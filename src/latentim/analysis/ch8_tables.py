@@ -374,7 +374,7 @@ def point_tests(
 
     Samples: each run's LP smoothed with the same window, at the point's step. Rows:
     point, step, a, b (a has the higher mean), mean_a, mean_b, U, p, stars, reason (why p
-    is undefined, "" where it is defined).
+    is undefined, "" where it is defined), min_p (the smallest p these run counts allow).
     """
     smoothed = moving_average(cube.lp, window, mode)  # [run, region, step]
     rows = []
@@ -393,6 +393,7 @@ def point_tests(
                         label_b=cube.labels.get(b, f"R{b + 1}"),
                         mean_a=float(means[a]), mean_b=float(means[b]),
                         U=res.u, p=res.p, stars=stars(res.p), reason=res.reason,
+                        min_p=res.min_p,
                     )
                 )  # fmt: skip
     return pd.DataFrame(rows)

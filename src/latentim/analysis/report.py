@@ -316,7 +316,8 @@ def _fig8_2(rep: Report, exp: Experiment, wmse: pd.DataFrame, s: ReportSettings)
                     png["fig8_2b"],
                     "Figure 8.2(b): one-way ANOVA over LatentIM, EffectIM, RandomIM at each "
                     "probe step, "
-                    "then Tukey HSD (Levene p ≥ 0.05) or Games-Howell (Levene p < 0.05).",
+                    "then Tukey HSD (Levene p ≥ 0.05, or Levene undefined) or Games-Howell "
+                    "(Levene p < 0.05).",
                 )
             )
             tested = "from step " + str(first) if first is not None else "at no step to the end"
@@ -394,6 +395,14 @@ def _fig8_2(rep: Report, exp: Experiment, wmse: pd.DataFrame, s: ReportSettings)
                 "between the runs' smoothed LP of each pair of regions at that step; "
                 f"'&gt;' = significant at {s.point_alpha:g}, '~' = not.</p>"
             )
+            tests = rep.tables.get("fig8_4_point_tests")
+            floor = float(tests["min_p"].min()) if tests is not None and len(tests) else 0.0
+            if not floor < s.point_alpha:
+                out.append(
+                    f"<p class='note'><b>With {len(cube.run_ids) if cube else 0} runs no "
+                    f"ordering can be significant</b>: the smallest two-sided p is "
+                    f"{fmt_p(floor)} ≥ {s.point_alpha:g}, whatever the data.</p>"
+                )
             merged = orderings.merge(points[["point", "start", "end"]], on="point")
             merged["thesis"] = [
                 esc(TV.POINTS[p][1]) if p in TV.POINTS else "—" for p in merged["point"]
@@ -728,13 +737,19 @@ def _strategies(rep: Report, exp: Experiment, wmse: pd.DataFrame, s: ReportSetti
                         "U",
                         "p_less",
                         "stars",
+                        "min_p_less",
                         "p_two_sided",
                     ]
                 ],
                 raw=["p_less", "p_two_sided"],
+                formats={"min_p_less": fmt_p},
+                headers={"min_p_less": "smallest possible p_less"},
                 left=["channel", "a", "b"],
             )
             + notes.html()
+            + "<p class='note'>Smallest possible p: that of complete separation, "
+            "1 / C(n_a + n_b, n_a). A claim whose bound is below it cannot be tested with "
+            "these runs (untestable).</p>"
         )
 
     rep.sections.append(("sec8_4_3", "Section 8.4.3 — exploration strategies", body))
