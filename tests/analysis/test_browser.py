@@ -74,15 +74,25 @@ def _shot_dir(request: pytest.FixtureRequest, tmp_path: Path) -> Path:
     return Path(cache.mkdir("latentim-browser")) if cache is not None else tmp_path
 
 
-def test_demo_report_in_a_real_browser(
-    demo_report: Path, tmp_path: Path, capsys, request: pytest.FixtureRequest
-) -> None:
+@pytest.fixture(scope="session")
+def chromium(pytestconfig: pytest.Config) -> str:
+    """The browser, looked up before the report is built (a skip then costs nothing)."""
     exe = find_browser()
     if exe is None:
         reason = NO_BROWSER.format(names=", ".join(BROWSERS))
-        with capsys.disabled():
-            print(f"\n{'!' * 78}\n{reason}\n{'!' * 78}")
+        capture = pytestconfig.pluginmanager.get_plugin("capturemanager")
+        banner = f"\n{'!' * 78}\n{reason}\n{'!' * 78}"
+        if capture is not None:  # past the output capture, as capsys.disabled() does
+            with capture.global_and_fixture_disabled():
+                print(banner, flush=True)
         pytest.skip(reason)
+    return exe
+
+
+def test_demo_report_in_a_real_browser(
+    chromium: str, demo_report: Path, tmp_path: Path, capsys, request: pytest.FixtureRequest
+) -> None:
+    exe = chromium
     try:
         from playwright.sync_api import sync_playwright
     except ImportError:

@@ -25,6 +25,8 @@ from latentim.analysis.statistics import (
 )
 
 ORDER = ["latent", "effect", "random"]
+# scipy and pingouin warn on the degenerate inputs these tests feed them on purpose
+pytestmark = pytest.mark.filterwarnings("ignore::RuntimeWarning")
 
 
 def _frame(groups: dict[str, list[float]]) -> pd.DataFrame:
