@@ -1157,7 +1157,7 @@ def _write_figures(
     rep = config.representation
     k = rep.regions.n_regions
     if not elbow.table.empty:
-        figs.plot_elbow(elbow.table, elbow.found, fig_dir / "elbow.png")
+        figs.plot_elbow(elbow.table, elbow.found, fig_dir / "elbow.png", used=k)
     if labels_key("latent", k) in inputs:
         figs.plot_latent_scatter(
             latent,
