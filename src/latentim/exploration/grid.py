@@ -1,17 +1,21 @@
 """The experiment runner (the edge): a grid of runs -> lockstep shards -> an experiment folder.
 
 ``run_grid`` expands a :class:`Grid` into runs, cuts them into shards of
-``exploration.shard_runs`` runs, advances each shard's runs in lockstep (``n_jobs``
-processes over shards), writes each finished shard at once, and merges the shards into
-``runs.parquet``, ``steps.parquet`` and ``probes.parquet``. Rerunning the same command
-skips the finished shards, so an interrupted experiment resumes where it stopped.
+``exploration.shard_runs`` runs, advances each shard's runs in lockstep (in this
+process, ``n_jobs`` local processes, or the workers of a Dask cluster), writes each
+finished shard here as it arrives, and merges the shards into ``runs.parquet``,
+``steps.parquet`` and ``probes.parquet``. Rerunning the same command skips the finished
+shards, so an interrupted experiment resumes where it stopped. Workers read and write no
+file (exploration/shards.py): the records are the same bytes whichever backend ran them.
 """
 
 from __future__ import annotations
 
+import logging
 import shutil
 import time
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Generator, Sequence
+from contextlib import closing
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -24,15 +28,17 @@ from latentim.config.base import ConfigError
 from latentim.errors import DataError
 from latentim.exploration.inputs import file_sha256, inputs_file, load_inputs
 from latentim.exploration.records import merge_shards, shard_done, write_shard
-from latentim.exploration.spec import RunSpec
-from latentim.exploration.strategies import (
-    BUILTIN_STRATEGIES,
-    STRATEGIES,
-    StrategyFactory,
-    register_strategy,
+from latentim.exploration.shards import (
+    GridProgress,
+    ShardJob,
+    ShardOutcome,
+    needed_inputs,
+    run_shard,
 )
+from latentim.exploration.spec import ExplorationData, RunSpec
+from latentim.exploration.strategies import BUILTIN_STRATEGIES, STRATEGIES
 from latentim.exploration.streams import run_seed, stream
-from latentim.parallel import parallel_imap
+from latentim.parallel import DaskPool, Pool, open_pool
 
 METHODS = ("latent", "effect", "state", "action", "random")
 
@@ -138,33 +144,6 @@ def shards_of(specs: Sequence[RunSpec], shard_runs: int) -> list[list[RunSpec]]:
     return [list(specs[i : i + shard_runs]) for i in range(0, len(specs), shard_runs)]
 
 
-def _run_shard(
-    job: tuple[dict[str, Any], str, list[RunSpec], str, dict[str, StrategyFactory]],
-    on_step: Callable[[int], None] | None = None,
-) -> str:
-    """Run one shard in this process and write it (top level so that loky can pickle it)."""
-    import torch
-
-    from latentim.config import load_config_dict
-    from latentim.exploration.engine import LockstepEngine
-
-    config_dict, inputs_path, specs, folder, user_strategies = job
-    # A worker process starts with the built-in strategies only: the user's, registered
-    # in the parent (even in a script's __main__), travel with the job (cloudpickle).
-    for name, factory in user_strategies.items():
-        register_strategy(name, factory)
-    config = load_config_dict(config_dict)
-    threads = torch.get_num_threads()
-    torch.set_num_threads(config.exploration.torch_threads)
-    try:
-        data = load_inputs(Path(inputs_path))
-        results = LockstepEngine(data, specs, config.exploration).run(on_step=on_step)
-        write_shard(results, Path(folder))
-    finally:
-        torch.set_num_threads(threads)
-    return folder
-
-
 def _experiment_header(
     config: LatentIMConfig, inputs: Path, grid: Grid, n_runs: int
 ) -> dict[str, Any]:
@@ -210,7 +189,12 @@ def _copy_regions(inputs: Path, out_dir: Path, specs: Sequence[RunSpec]) -> None
 
 def check_labels(inputs: Path, specs: Sequence[RunSpec]) -> dict[str, list[Any]]:
     """The region points of every label array the runs need; DataError naming the file."""
-    data = load_inputs(inputs)
+    return _region_points(inputs, load_inputs(inputs), specs)
+
+
+def _region_points(
+    inputs: Path, data: ExplorationData, specs: Sequence[RunSpec]
+) -> dict[str, list[Any]]:
     out = {}
     for key, k in sorted({(s.labels_key, s.n_regions) for s in specs}):
         try:
@@ -250,13 +234,22 @@ class _NoBar:
 def _progress_bar(show: bool) -> Any:
     if not show:
         return _NoBar()
-    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+    from rich.progress import (
+        BarColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
 
     return Progress(
         TextColumn("{task.description}"),
         BarColumn(),
         TextColumn("{task.percentage:>3.0f}%"),
+        TextColumn("{task.fields[runs]}"),
         TimeElapsedColumn(),
+        TextColumn("left"),
+        TimeRemainingColumn(),
         transient=False,
     )
 
@@ -269,50 +262,108 @@ def run_grid(
     n_jobs: int = 1,
     progress: bool = True,
     on_shard: Callable[[int, int, float], None] | None = None,
+    backend: str = "loky",
+    scheduler: str | None = None,
+    log: Callable[[str], None] | None = None,
 ) -> Path:
     """Run ``grid`` on ``inputs`` (MODELS folder or its npz) into ``out_dir``; returns it.
 
-    ``on_shard(done, total, seconds)`` is called after each shard (the CLI's progress).
-    Finished shards of an earlier, interrupted call with the same grid, config and
-    inputs are kept and skipped.
+    ``n_jobs`` local processes over shards (``<= 0``: all cores), or with
+    ``backend='dask'`` the workers of the cluster at ``scheduler``: each shard is a task,
+    the inputs go to every worker once, and the shards' records come back here to be
+    written, so that the files are the same bytes whichever backend ran them.
+    ``on_shard(done, total, seconds)`` is called after each shard is written. Finished
+    shards of an earlier, interrupted call with the same grid, config and inputs are
+    kept and skipped. ``log`` gets one line per worker naming its training kernel
+    (Dask; default: the ``latentim`` logger).
     """
     inputs = inputs_file(Path(inputs))
     out_dir = Path(out_dir)
+    say = log if log is not None else logging.getLogger("latentim").info
     specs = grid.expand(config)
-    check_labels(inputs, specs)  # fail early, with one line, on unusable inputs
-    _check_or_write_header(out_dir, _experiment_header(config, inputs, grid, len(specs)))
+    data = load_inputs(inputs)
+    _region_points(inputs, data, specs)  # fail early, with one line, on unusable inputs
     shards = shards_of(specs, config.exploration.shard_runs)
-    folders = [out_dir / "shards" / f"shard_{i:04d}" for i in range(len(shards))]
-    todo = [i for i, f in enumerate(folders) if not shard_done(f)]
-    for i in todo:  # a shard interrupted while writing is started again
-        if folders[i].exists():
-            shutil.rmtree(folders[i])
+    # Connected (or refused) before anything is written.
+    with open_pool(backend, n_jobs, scheduler) as pool:
+        _check_or_write_header(out_dir, _experiment_header(config, inputs, grid, len(specs)))
+        folders = [out_dir / "shards" / f"shard_{i:04d}" for i in range(len(shards))]
+        todo = [i for i, f in enumerate(folders) if not shard_done(f)]
+        for i in todo:  # a shard interrupted while writing is started again
+            if folders[i].exists():
+                shutil.rmtree(folders[i])
+        if todo:
+            _run_shards(config, grid, data, shards, folders, todo, pool, progress, on_shard, say)
+    merge_shards(folders, out_dir)
+    _copy_regions(inputs, out_dir, specs)
+    return out_dir
+
+
+def _run_shards(
+    config: LatentIMConfig,
+    grid: Grid,
+    data: ExplorationData,
+    shards: Sequence[list[RunSpec]],
+    folders: Sequence[Path],
+    todo: Sequence[int],
+    pool: Pool,
+    progress: bool,
+    on_shard: Callable[[int, int, float], None] | None,
+    say: Callable[[str], None],
+) -> None:
+    """Hand the shards ``todo`` to ``pool`` and write each outcome here as it arrives."""
+    specs = [s for shard in shards for s in shard]
+    if isinstance(pool, DaskPool):
+        say(pool.describe())
     config_dict = config.model_dump(mode="json")
     user_strategies = {
         name: STRATEGIES[name]
         for name in sorted({s.strategy for s in specs})
         if name not in BUILTIN_STRATEGIES
     }
-    jobs = [(config_dict, str(inputs), shards[i], str(folders[i]), user_strategies) for i in todo]
-    start = time.perf_counter()
-    done = len(shards) - len(todo)
+    jobs = [ShardJob(i, config_dict, shards[i], user_strategies) for i in todo]
     steps_per_shard = config.exploration.K // config.exploration.kappa + config.exploration.steps
+    start = time.perf_counter()
+    waiting = list(todo)  # in the order the pool hands them out
+    seen: dict[str, str] = {}
     with _progress_bar(progress and on_shard is None) as bar:
-        task = bar.add_task(f"{grid.name}: {len(specs)} runs", total=len(shards) * steps_per_shard)
-        bar.update(task, completed=done * steps_per_shard)
-        if n_jobs == 1:
-            for job in jobs:
-                _run_shard(job, on_step=lambda _s: bar.advance(task))
-                done += 1
+        task = bar.add_task(
+            f"{grid.name}: {len(specs)} runs", total=len(shards) * steps_per_shard, runs=""
+        )
+        tracker = GridProgress(bar, task, [len(s) for s in shards], steps_per_shard)
+        tracker.finished_before([i for i in range(len(shards)) if i not in set(todo)])
+        if not pool.reports:
+            tracker.handed_out(waiting[: pool.slots])
+        outcomes: Generator[ShardOutcome, None, None] = pool.imap(
+            run_shard,
+            jobs,
+            shared=needed_inputs(data, specs),
+            ordered=False,
+            on_message=tracker.on_message,
+        )
+        with closing(outcomes):  # stopped early: the pool cancels what is left, now
+            for outcome in outcomes:
+                _write_outcome(outcome, folders, tracker, waiting, pool, seen, say)
                 if on_shard is not None:
-                    on_shard(done, len(shards), time.perf_counter() - start)
-        else:
-            results: Iterator[str] = parallel_imap(_run_shard, jobs, n_jobs=n_jobs, ordered=False)
-            for _ in results:
-                done += 1
-                bar.update(task, completed=done * steps_per_shard)
-                if on_shard is not None:
-                    on_shard(done, len(shards), time.perf_counter() - start)
-    merge_shards(folders, out_dir)
-    _copy_regions(inputs, out_dir, specs)
-    return out_dir
+                    on_shard(len(tracker.done), len(shards), time.perf_counter() - start)
+
+
+def _write_outcome(
+    outcome: ShardOutcome,
+    folders: Sequence[Path],
+    tracker: GridProgress,
+    waiting: list[int],
+    pool: Pool,
+    seen: dict[str, str],
+    say: Callable[[str], None],
+) -> None:
+    """Write one shard here, count it, and say a worker's kernel the first time."""
+    write_shard(outcome.results, folders[outcome.index], kernel=outcome.kernel)
+    tracker.finished(outcome.index)
+    waiting.remove(outcome.index)
+    if not pool.reports:
+        tracker.handed_out(waiting[: pool.slots])
+    if pool.remote and seen.get(outcome.worker) != outcome.kernel:
+        seen[outcome.worker] = outcome.kernel
+        why = f" ({outcome.why_torch})" if outcome.why_torch else ""
+        say(f"worker {outcome.worker} ({outcome.host}): {outcome.kernel}{why}")

@@ -24,7 +24,8 @@ STEP_COLUMNS = ["run_id", "step", "phase", "region", "chosen", "error", "lp", "n
 PROBE_COLUMNS = ["run_id", "step", "region", "n_points", *PROBE_METRICS]
 
 
-def runs_frame(results: Sequence[RunResult]) -> pd.DataFrame:
+def runs_frame(results: Sequence[RunResult], kernel: str | None = None) -> pd.DataFrame:
+    """One row per run; ``kernel`` (the training kernel that made them) as a last column."""
     rows = []
     for r in results:
         row = {k: v for k, v in asdict(r.spec).items() if k in RUN_COLUMNS}
@@ -32,7 +33,10 @@ def runs_frame(results: Sequence[RunResult]) -> pd.DataFrame:
         row["min_region_points"] = int(r.n_points.min())
         rows.append(row)
     frame = pd.DataFrame(rows, columns=[*RUN_COLUMNS, "n_exhausted_regions", "min_region_points"])
-    return frame.astype({"run_id": "int64", "seed": "int64", "epsilon": "float64"})
+    frame = frame.astype({"run_id": "int64", "seed": "int64", "epsilon": "float64"})
+    if kernel is not None:
+        frame["kernel"] = kernel
+    return frame
 
 
 def steps_frame(results: Sequence[RunResult]) -> pd.DataFrame:
@@ -80,10 +84,13 @@ def probes_frame(results: Sequence[RunResult]) -> pd.DataFrame:
     return pd.concat(parts, ignore_index=True) if parts else pd.DataFrame(columns=PROBE_COLUMNS)
 
 
-def write_shard(results: Sequence[RunResult], folder: Path) -> None:
-    """Write one shard's three tables; the ``done`` marker is written last, atomically."""
+def write_shard(results: Sequence[RunResult], folder: Path, kernel: str | None = None) -> None:
+    """Write one shard's three tables; the ``done`` marker is written last, atomically.
+
+    ``kernel`` names the training kernel that made the results (runs.parquet's ``kernel``).
+    """
     folder.mkdir(parents=True, exist_ok=True)
-    runs_frame(results).to_parquet(folder / "runs.parquet", index=False)
+    runs_frame(results, kernel).to_parquet(folder / "runs.parquet", index=False)
     steps_frame(results).to_parquet(folder / "steps.parquet", index=False)
     probes_frame(results).to_parquet(folder / "probes.parquet", index=False)
     tmp = folder / "done.tmp"
