@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Iterator
+from contextlib import closing
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -22,7 +23,7 @@ from latentim.config import LatentIMConfig
 from latentim.config.tabletop import TableTopConfig
 from latentim.data.store import Chunk, InteractionStore
 from latentim.errors import DataError
-from latentim.parallel import Backend, parallel_imap
+from latentim.parallel import check_backend, open_pool
 from latentim.provenance import PROVENANCE_KEY, check_same_mujoco
 
 
@@ -117,21 +118,26 @@ def collect_iter(
     config: LatentIMConfig,
     out: Path,
     n_jobs: int,
-    backend: Backend = "loky",
+    backend: str = "loky",
     scheduler: str | None = None,
     allow_version_mismatch: bool = False,
 ) -> Iterator[tuple[int, int, int]]:
-    """Collect, yielding (interactions done, total, interactions just written) per chunk."""
-    store = open_or_create(config, Path(out), allow_version_mismatch=allow_version_mismatch)
-    jobs = pending_jobs(store, config)
-    finished = store.n - sum(j.stop - j.start for j in jobs)
-    yield finished, store.n, 0
-    for chunk in parallel_imap(
-        run_chunk, jobs, n_jobs=n_jobs, backend=backend, scheduler=scheduler, ordered=False
-    ):
-        store.write_chunk(chunk)
-        finished += len(chunk.index)
-        yield finished, store.n, len(chunk.index)
+    """Collect, yielding (interactions done, total, interactions just written) per chunk.
+
+    Workers (local processes or a Dask cluster's) only simulate: each returns its chunk
+    and this process writes it into the store, so no worker needs the store's path. A
+    Dask scheduler is connected (or refused) before the store is created.
+    """
+    with open_pool(backend, n_jobs, scheduler) as pool:
+        store = open_or_create(config, Path(out), allow_version_mismatch=allow_version_mismatch)
+        jobs = pending_jobs(store, config)
+        finished = store.n - sum(j.stop - j.start for j in jobs)
+        yield finished, store.n, 0
+        with closing(pool.imap(run_chunk, jobs, ordered=False)) as chunks:
+            for chunk in chunks:
+                store.write_chunk(chunk)
+                finished += len(chunk.index)
+                yield finished, store.n, len(chunk.index)
     if store.complete and "content_hash" not in store.attrs:
         store.set_attr("content_hash", store.content_hash())
 
@@ -150,14 +156,13 @@ def collect(
     ``n_jobs <= 0`` uses every core; ``backend='dask'`` with ``scheduler`` runs the
     chunks on an existing Dask cluster. A progress bar shows rate and time left.
     """
-    if backend not in ("loky", "dask", "sequential"):
-        raise DataError(f"backend = {backend!r}: choose loky, dask or sequential")
+    check_backend(backend, scheduler)
     out = Path(out)
     steps = collect_iter(
         config,
         out,
         n_jobs,
-        backend,  # type: ignore[arg-type]
+        backend,
         scheduler,
         allow_version_mismatch=allow_version_mismatch,
     )
