@@ -7,7 +7,9 @@
     report -> OUT/report/       Chapter 8: every figure, table and test, as HTML
 
 Each stage is resumable: it skips work whose output is complete, so rerunning the same
-command after an interruption continues where it stopped.
+command after an interruption continues where it stopped. With ``backend='dask'`` the
+collection and the exploration grids run on the cluster at ``scheduler`` (docs/cluster.md);
+IAC, the fit and the report run here.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ from pathlib import Path
 
 from latentim.config import LatentIMConfig
 from latentim.errors import LatentIMError
+from latentim.parallel import check_backend, check_scheduler
 
 STAGES: tuple[str, ...] = ("iac", "collect", "fit", "explore", "report")
 THESIS_GRIDS: tuple[str, ...] = ("fig8_2", "table8_1", "table8_2", "strategies")
@@ -35,8 +38,11 @@ class PipelinePlan:
     iac_seeds: int | None = None
     progress: bool = True
     log: Callable[[str], None] = field(default=print)
+    backend: str = "loky"
+    scheduler: str | None = None
 
     def __post_init__(self) -> None:
+        check_backend(self.backend, self.scheduler)
         unknown = [s for s in self.stages if s not in STAGES]
         if unknown:
             raise LatentIMError(
@@ -47,6 +53,9 @@ class PipelinePlan:
 def run_pipeline(config: LatentIMConfig, plan: PipelinePlan) -> dict[str, Path]:
     """Run the planned stages in order; return the main output of each stage."""
     out = plan.out
+    if plan.backend == "dask":  # one line and nothing written if it cannot be reached
+        assert plan.scheduler is not None
+        check_scheduler(plan.scheduler)
     out.mkdir(parents=True, exist_ok=True)
     (out / "config.yaml").write_text(_dump(config))
     products: dict[str, Path] = {}
@@ -66,7 +75,14 @@ def run_pipeline(config: LatentIMConfig, plan: PipelinePlan) -> dict[str, Path]:
         from latentim.data.collect import collect
 
         plan.log("[2/5] Chapter 7: collecting table-top interactions")
-        products["collect"] = collect(config, data_path, n_jobs=plan.n_jobs, progress=plan.progress)
+        products["collect"] = collect(
+            config,
+            data_path,
+            n_jobs=plan.n_jobs,
+            backend=plan.backend,
+            scheduler=plan.scheduler,
+            progress=plan.progress,
+        )
     if "fit" in plan.stages:
         from latentim.data.store import open_interactions
         from latentim.representation.pipeline import fit_all
@@ -88,6 +104,9 @@ def run_pipeline(config: LatentIMConfig, plan: PipelinePlan) -> dict[str, Path]:
                 named_grid(config, grid_name),
                 n_jobs=plan.n_jobs,
                 progress=plan.progress,
+                backend=plan.backend,
+                scheduler=plan.scheduler,
+                log=plan.log,
             )
     if "report" in plan.stages:
         from latentim.analysis.report import build_report

@@ -1,13 +1,28 @@
-"""What every command shares: config loading with overrides, and one-line failures."""
+"""What every command shares: config loading with overrides, the options of where the
+heavy stages run, and one-line failures."""
 
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
+import typer
 import yaml
 
 from latentim.config import ConfigError, LatentIMConfig, load_config, load_config_dict
+from latentim.parallel import check_backend
+
+BackendOpt = Annotated[
+    str, typer.Option("--backend", help="loky (local cores), dask (a cluster) or sequential")
+]
+SchedulerOpt = Annotated[
+    str | None, typer.Option("--scheduler", help="Dask scheduler address, e.g. tcp://host:8786")
+]
+
+
+def check_backend_options(backend: str, scheduler: str | None) -> None:
+    """``--backend`` / ``--scheduler``: ConfigError (one line, exit 2) unless usable."""
+    check_backend(backend, scheduler)
 
 
 def parse_overrides(pairs: list[str] | None) -> dict[str, Any]:

@@ -9,7 +9,7 @@ from typing import Annotated
 
 import typer
 
-from latentim.cli.common import resolve_config
+from latentim.cli.common import BackendOpt, SchedulerOpt, check_backend_options, resolve_config
 from latentim.config import ConfigError, load_config_dict
 
 # MuJoCo picks its GL backend at import; EGL renders headless (falls back to depth if absent)
@@ -40,12 +40,8 @@ def collect_cmd(
             help="worker processes (<= 0: all cores; default tabletop.collection.n_jobs)",
         ),
     ] = None,
-    backend: Annotated[
-        str, typer.Option("--backend", help="loky (local cores), dask (a cluster) or sequential")
-    ] = "loky",
-    scheduler: Annotated[
-        str | None, typer.Option("--scheduler", help="Dask scheduler address, e.g. tcp://host:8786")
-    ] = None,
+    backend: BackendOpt = "loky",
+    scheduler: SchedulerOpt = None,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="no progress bar")] = False,
     allow_version_mismatch: Annotated[
         bool,
@@ -56,10 +52,7 @@ def collect_cmd(
     ] = False,
 ) -> None:
     """Collect the interaction data set (Section 7.2); rerun the same command to resume."""
-    if backend not in ("loky", "dask", "sequential"):
-        raise ConfigError(f"--backend = {backend!r}: choose loky, dask or sequential")
-    if backend == "dask" and not scheduler:
-        raise ConfigError("--backend dask needs --scheduler ADDRESS (e.g. tcp://host:8786)")
+    check_backend_options(backend, scheduler)
     cfg = resolve_config(config, set_)
     from latentim.data.collect import collect
 

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from latentim.cli.common import resolve_config
+from latentim.cli.common import BackendOpt, SchedulerOpt, check_backend_options, resolve_config
 from latentim.config import ConfigError
 
 ALL_METHODS = "latent,effect,state,action,random"
@@ -39,6 +39,8 @@ def explore(
     region_counts: str = typer.Option(None, "--region-counts", help="comma list, e.g. 2,3,5"),
     n_jobs: int = typer.Option(1, "--n-jobs", "-j", help="processes over shards (0: all cores)"),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="no progress bar"),
+    backend: BackendOpt = "loky",
+    scheduler: SchedulerOpt = None,
 ) -> None:
     """Explore: bootstrapping, LP-driven steps and probes for every run of a grid."""
     import time
@@ -47,6 +49,7 @@ def explore(
 
     from latentim.exploration.grid import Grid, run_grid, small_regions
 
+    check_backend_options(backend, scheduler)
     cfg = resolve_config(config, overrides)
     base = Grid.named(cfg, grid_name or "fig8_2", runs=runs)
     custom = {
@@ -68,18 +71,32 @@ def explore(
         runs=base.runs,
     )
     specs = grid.expand(cfg)
-    # Built here, once, before the workers start: they find it in the cache, and
-    # engine_kernel=native fails before any run does.
-    from latentim.exploration.engine import kernel_label, select_kernel
-
-    kernel = select_kernel(cfg.exploration.engine_kernel, cfg.exploration.hidden_units)
     from latentim.exploration.inputs import inputs_file
 
+    kernel_line = None  # on Dask each worker builds it or falls back: run_grid says which
+    if backend != "dask":
+        # Built here, once, before the workers start: they find it in the cache, and
+        # engine_kernel=native fails before any run does.
+        from latentim.exploration.engine import kernel_label, select_kernel
+
+        kernel = select_kernel(cfg.exploration.engine_kernel, cfg.exploration.hidden_units)
+        kernel_line = f"training kernel: {kernel_label(kernel)}"
     for note in small_regions(cfg, inputs_file(inputs), specs):
         typer.echo(f"note: {note}; its FM takes every point, then starts a new pass", err=True)
-    typer.echo(f"training kernel: {kernel_label(kernel)}", err=True)
+    if kernel_line is not None:
+        typer.echo(kernel_line, err=True)
     start = time.perf_counter()
-    exp = run_grid(cfg, inputs, out, grid, n_jobs=n_jobs, progress=not quiet)
+    exp = run_grid(
+        cfg,
+        inputs,
+        out,
+        grid,
+        n_jobs=n_jobs,
+        progress=not quiet,
+        backend=backend,
+        scheduler=scheduler,
+        log=lambda line: typer.echo(line, err=True),
+    )
     seconds = time.perf_counter() - start
     probes = pd.read_parquet(exp / "probes.parquet")
     runs_df = pd.read_parquet(exp / "runs.parquet")

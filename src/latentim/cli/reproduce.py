@@ -7,7 +7,7 @@ from typing import Annotated
 
 import typer
 
-from latentim.cli.common import resolve_config
+from latentim.cli.common import BackendOpt, SchedulerOpt, check_backend_options, resolve_config
 from latentim.pipeline import STAGES, THESIS_GRIDS, PipelinePlan, run_pipeline
 
 
@@ -18,7 +18,11 @@ def reproduce(
     data: Annotated[
         Path | None, typer.Option(help="use an existing data set instead of collecting")
     ] = None,
-    n_jobs: Annotated[int, typer.Option(help="worker processes (0 = all cores)")] = 0,
+    n_jobs: Annotated[
+        int, typer.Option("--n-jobs", "-j", help="worker processes (0 = all cores)")
+    ] = 0,
+    backend: BackendOpt = "loky",
+    scheduler: SchedulerOpt = None,
     stages: Annotated[str, typer.Option(help=f"comma list of {','.join(STAGES)}")] = ",".join(
         STAGES
     ),
@@ -27,6 +31,7 @@ def reproduce(
     ),
 ) -> None:
     """Run the thesis's experiments; rerun the same command to resume after an interruption."""
+    check_backend_options(backend, scheduler)
     cfg = resolve_config(config, set_)
     plan = PipelinePlan(
         out=out,
@@ -35,6 +40,8 @@ def reproduce(
         data=data,
         n_jobs=n_jobs,
         log=typer.echo,
+        backend=backend,
+        scheduler=scheduler,
     )
     for stage, path in run_pipeline(cfg, plan).items():
         typer.echo(f"  {stage:<16} {path}")
