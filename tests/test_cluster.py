@@ -30,6 +30,7 @@ from latentim.cli.common import resolve_config
 from latentim.config import LatentIMConfig, load_config_dict
 from latentim.data.collect import collect
 from latentim.data.store import InteractionStore
+from latentim.errors import LatentIMError
 from latentim.exploration import grid as grid_module
 from latentim.exploration import native
 from latentim.exploration.grid import Grid, run_grid
@@ -361,6 +362,40 @@ def test_a_collection_on_the_cluster_has_the_local_content_hash(
     assert a.attrs["content_hash"] == b.attrs["content_hash"] == b.content_hash()
     for folder in cluster.folders.values():  # the workers only simulated
         assert not list(folder.rglob("*.zarr")) and not list(folder.rglob("zarr.json"))
+
+
+def test_demo_runs_its_grids_on_the_cluster(
+    cluster: Cluster, tmp_path: Path, capsys: pytest.CaptureFixture
+) -> None:
+    out = tmp_path / "demo"
+    inputs = out / "models" / "exploration_inputs.npz"
+    write_synthetic_inputs(inputs, n=600, region_counts=[2, 3, 4, 5])
+    sets = [f"--set=exploration.{k}" for k in ("hidden_units=16", "K=32", "steps=8")]
+    args = ["demo", "--out", str(out), "--stages", "explore", *sets, "-j", "1"]
+    with pytest.raises(SystemExit) as exit_info:
+        main([*args, "--backend", "dask", "--scheduler", cluster.address])
+    stdout = capsys.readouterr().out
+    assert exit_info.value.code in (0, None), stdout
+    assert f"Dask at {cluster.address}" in stdout and "worker tcp://127.0.0.1:" in stdout
+    for grid in ("fig8_2", "table8_1", "table8_2", "strategies"):
+        runs = pd.read_parquet(out / "experiments" / grid / "runs.parquet")
+        assert runs["run_id"].is_unique and runs["kernel"].notna().all()
+
+
+def test_workers_with_other_library_versions_are_refused(
+    cluster: Cluster, models: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from latentim import provenance
+
+    real = provenance.library_versions()
+    # This client pretends to another torch; the workers report their real one.
+    monkeypatch.setattr(provenance, "library_versions", lambda: {**real, "torch": "0.0"})
+    with pytest.raises(LatentIMError) as err:
+        run_grid(config(), models, tmp_path / "exp", GRID, backend="dask",
+                 scheduler=cluster.address)  # fmt: skip
+    assert "\n" not in str(err.value)
+    assert f"has torch {real['torch']}, this machine 0.0" in str(err.value)
+    assert not (tmp_path / "exp").exists()
 
 
 # ------------------------------------------------------------------ scatter once per worker
