@@ -24,6 +24,7 @@ arrive in this process from the sequential and Dask backends, and are dropped by
 from __future__ import annotations
 
 import os
+import sys
 import threading
 import uuid
 from collections.abc import Callable, Generator, Iterable, Iterator
@@ -71,12 +72,14 @@ def report(message: Message) -> None:
 
 def worker_name() -> str:
     """The Dask worker running the current job (its address), or this process's id."""
-    try:
+    if "distributed" in sys.modules:  # never imported just to ask (a loky process)
         from distributed import get_worker
 
-        return str(get_worker().address)
-    except (ImportError, ValueError):
-        return f"local process {os.getpid()}"
+        try:
+            return str(get_worker().address)
+        except ValueError:  # not in a Dask task
+            pass
+    return f"local process {os.getpid()}"
 
 
 # ------------------------------------------------------------------ pools
