@@ -20,6 +20,7 @@ import yaml
 
 from latentim.config import ConfigError, LatentIMConfig, load_config, load_config_dict
 from latentim.errors import LatentIMError
+from latentim.parallel import BACKENDS, check_backend
 
 LOG = logging.getLogger("latentim")
 LOG.addHandler(logging.NullHandler())  # before start_logging: no "last resort" echo on stderr
@@ -110,6 +111,21 @@ class Choice:
             help=help,
             **kwargs,
         )
+
+
+# ------------------------------------------------------------- where heavy stages run
+BACKEND = Choice("--backend", BACKENDS)
+BackendOpt = Annotated[
+    str, BACKEND.option("--backend", help="loky (local cores), dask (a cluster) or sequential")
+]
+SchedulerOpt = Annotated[
+    str | None, typer.Option("--scheduler", help="Dask scheduler address, e.g. tcp://host:8786")
+]
+
+
+def check_backend_options(backend: str, scheduler: str | None) -> None:
+    """``--backend`` / ``--scheduler``: ConfigError (one line, exit 2) unless usable."""
+    check_backend(backend, scheduler)
 
 
 # ------------------------------------------------------------------------- configs

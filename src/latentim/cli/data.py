@@ -11,14 +11,16 @@ import typer
 
 from latentim.cli.common import (
     DEFAULT_JOBS,
-    Choice,
+    BackendOpt,
     ConfigOpt,
     JobsOpt,
     LogFileOpt,
     QuietOpt,
+    SchedulerOpt,
     SeedOpt,
     SetOpt,
     VerboseOpt,
+    check_backend_options,
     out_option,
     resolve_config,
     result,
@@ -29,8 +31,6 @@ from latentim.config import ConfigError, load_config_dict
 # MuJoCo picks its GL backend at import; EGL renders headless (falls back to depth if absent)
 if platform.system() == "Linux":
     os.environ.setdefault("MUJOCO_GL", "egl")
-
-BACKEND = Choice("--backend", ("loky", "dask", "sequential"))
 
 
 def _store_log(store: Path) -> Path:
@@ -49,13 +49,8 @@ def collect_cmd(
     set_: SetOpt = None,
     seed: SeedOpt = None,
     n_jobs: JobsOpt = DEFAULT_JOBS,
-    backend: Annotated[
-        str,
-        BACKEND.option("--backend", help="loky (local cores), dask (a cluster) or sequential"),
-    ] = "loky",
-    scheduler: Annotated[
-        str | None, typer.Option("--scheduler", help="Dask scheduler address, e.g. tcp://host:8786")
-    ] = None,
+    backend: BackendOpt = "loky",
+    scheduler: SchedulerOpt = None,
     allow_version_mismatch: Annotated[
         bool,
         typer.Option(
@@ -69,8 +64,7 @@ def collect_cmd(
 ) -> None:
     """Collect the interaction data set (Section 7.2); rerun the same command to resume."""
     start_logging(verbose, quiet, log_file, _store_log(out), ready=lambda _: out.is_dir())
-    if backend == "dask" and not scheduler:
-        raise ConfigError("--backend dask needs --scheduler ADDRESS (e.g. tcp://host:8786)")
+    check_backend_options(backend, scheduler)
     cfg = resolve_config(config, set_, seed)
     from latentim.data.collect import collect
 

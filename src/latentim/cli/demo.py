@@ -11,14 +11,17 @@ from latentim.cli.common import (
     DEFAULT_JOBS,
     LOG,
     LOG_NAME,
+    BackendOpt,
     Choice,
     ConfigOpt,
     JobsOpt,
     LogFileOpt,
     QuietOpt,
+    SchedulerOpt,
     SeedOpt,
     SetOpt,
     VerboseOpt,
+    check_backend_options,
     out_option,
     resolve_config,
     result,
@@ -38,16 +41,25 @@ def demo(
     set_: SetOpt = None,
     seed: SeedOpt = None,
     n_jobs: JobsOpt = DEFAULT_JOBS,
+    backend: BackendOpt = "loky",
+    scheduler: SchedulerOpt = None,
     stages: StagesOpt = ",".join(STAGES),
     quiet: QuietOpt = False,
     verbose: VerboseOpt = 0,
     log_file: LogFileOpt = None,
 ) -> None:
     """Run every stage on the bundled demo config: IAC, collect, fit, explore, report."""
+    check_backend_options(backend, scheduler)
     start_logging(verbose, quiet, log_file, out / LOG_NAME)
     cfg = resolve_config(config, set_, seed)
     plan = PipelinePlan(
-        out=out, stages=list(stages), n_jobs=n_jobs, progress=not quiet, log=LOG.info
+        out=out,
+        stages=list(stages),
+        n_jobs=n_jobs,
+        progress=not quiet,
+        log=LOG.info,
+        backend=backend,
+        scheduler=scheduler,
     )
     products = run_pipeline(cfg, plan)
     LOG.info("Done. Outputs:")

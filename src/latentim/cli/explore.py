@@ -12,14 +12,17 @@ from latentim.cli.common import (
     DEFAULT_JOBS,
     LOG,
     LOG_NAME,
+    BackendOpt,
     Choice,
     ConfigOpt,
     JobsOpt,
     LogFileOpt,
     QuietOpt,
+    SchedulerOpt,
     SeedOpt,
     SetOpt,
     VerboseOpt,
+    check_backend_options,
     out_option,
     resolve_config,
     result,
@@ -69,6 +72,8 @@ def explore(
         str | None, typer.Option("--region-counts", help="comma list, e.g. 2,3,5")
     ] = None,
     n_jobs: JobsOpt = DEFAULT_JOBS,
+    backend: BackendOpt = "loky",
+    scheduler: SchedulerOpt = None,
     quiet: QuietOpt = False,
     verbose: VerboseOpt = 0,
     log_file: LogFileOpt = None,
@@ -80,6 +85,7 @@ def explore(
 
     from latentim.exploration.grid import Grid, run_grid, small_regions
 
+    check_backend_options(backend, scheduler)
     start_logging(verbose, quiet, log_file, out / LOG_NAME)
     cfg = resolve_config(config, set_, seed)
     base = Grid.named(cfg, grid_name or "fig8_2", runs=runs)
@@ -102,22 +108,34 @@ def explore(
         runs=base.runs,
     )
     specs = grid.expand(cfg)
-    # Built here, once, before the workers start: they find it in the cache, and
-    # engine_kernel=native fails before any run does.
-    from latentim.exploration.engine import kernel_label, select_kernel
-
-    kernel = select_kernel(cfg.exploration.engine_kernel, cfg.exploration.hidden_units)
     from latentim.exploration.inputs import inputs_file
 
+    kernel_line = None  # on Dask each worker builds it or falls back: run_grid says which
+    if backend != "dask":
+        # Built here, once, before the workers start: they find it in the cache, and
+        # engine_kernel=native fails before any run does.
+        from latentim.exploration.engine import kernel_label, select_kernel
+
+        kernel = select_kernel(cfg.exploration.engine_kernel, cfg.exploration.hidden_units)
+        kernel_line = f"training kernel: {kernel_label(kernel)}"
     for note in small_regions(cfg, inputs_file(inputs), specs):
         LOG.info(f"note: {note}; its FM takes every point, then starts a new pass")
-    # the torch fallback of `auto` is 2.5x slower: worth a line even with -q
-    fell_back = kernel is None and cfg.exploration.engine_kernel != "torch"
-    LOG.log(
-        logging.WARNING if fell_back else logging.INFO, f"training kernel: {kernel_label(kernel)}"
-    )
+    if kernel_line is not None:
+        # the torch fallback of `auto` is 2.5x slower: worth a line even with -q
+        fell_back = kernel is None and cfg.exploration.engine_kernel != "torch"
+        LOG.log(logging.WARNING if fell_back else logging.INFO, kernel_line)
     start = time.perf_counter()
-    exp = run_grid(cfg, inputs, out, grid, n_jobs=n_jobs, progress=not quiet)
+    exp = run_grid(
+        cfg,
+        inputs,
+        out,
+        grid,
+        n_jobs=n_jobs,
+        progress=not quiet,
+        backend=backend,
+        scheduler=scheduler,
+        log=LOG.info,
+    )
     seconds = time.perf_counter() - start
     probes = pd.read_parquet(exp / "probes.parquet")
     runs_df = pd.read_parquet(exp / "runs.parquet")

@@ -11,14 +11,17 @@ from latentim.cli.common import (
     DEFAULT_JOBS,
     LOG,
     LOG_NAME,
+    BackendOpt,
     Choice,
     ConfigOpt,
     JobsOpt,
     LogFileOpt,
     QuietOpt,
+    SchedulerOpt,
     SeedOpt,
     SetOpt,
     VerboseOpt,
+    check_backend_options,
     out_option,
     resolve_config,
     result,
@@ -41,6 +44,8 @@ def reproduce(
         Path | None, typer.Option(help="use an existing data set instead of collecting")
     ] = None,
     n_jobs: JobsOpt = DEFAULT_JOBS,
+    backend: BackendOpt = "loky",
+    scheduler: SchedulerOpt = None,
     stages: StagesOpt = ",".join(STAGES),
     grids: Annotated[
         Any,
@@ -53,6 +58,7 @@ def reproduce(
     log_file: LogFileOpt = None,
 ) -> None:
     """Run the thesis's experiments; rerun the same command to resume after an interruption."""
+    check_backend_options(backend, scheduler)
     start_logging(verbose, quiet, log_file, out / LOG_NAME)
     cfg = resolve_config(config, set_, seed)
     plan = PipelinePlan(
@@ -63,6 +69,8 @@ def reproduce(
         n_jobs=n_jobs,
         progress=not quiet,
         log=LOG.info,
+        backend=backend,
+        scheduler=scheduler,
     )
     for stage, path in run_pipeline(cfg, plan).items():
         result(f"  {stage:<16} {path}")
