@@ -17,6 +17,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
@@ -47,6 +48,9 @@ from latentim.analysis.smoothing import SmoothingMode
 from latentim.analysis.statistics import kruskal_wallis, one_way_anova
 from latentim.config.base import StrictModel
 from latentim.errors import DataError
+
+if TYPE_CHECKING:
+    from latentim.analysis.sensitivity import SensitivityResult
 
 REPRODUCED, DIFFERS, MISSING = "reproduced", "differs", "missing"
 UNTESTABLE = "untestable"  # too few runs / steps for the test (p undefined), or no labels
@@ -816,7 +820,10 @@ def render_html(rep: Report, png: dict[str, bytes], sources: list[str]) -> str:
 
 
 def build_report(
-    experiment_dirs: list[Path], out_dir: Path, settings: ReportSettings | None = None
+    experiment_dirs: list[Path],
+    out_dir: Path,
+    settings: ReportSettings | None = None,
+    sensitivity: SensitivityResult | None = None,
 ) -> Path:
     """Load the experiment folders, compute everything, write the report; return the HTML path.
 
@@ -830,6 +837,10 @@ def build_report(
         raise DataError(f"--out {str(out_dir)!r} is a file; give a folder for the report")
     exp = load_experiments([Path(p) for p in experiment_dirs])
     rep = compute_report(exp, s)
+    if sensitivity is not None:  # "How robust is each claim?" (analysis/sensitivity.py)
+        from latentim.analysis.sensitivity import add_to_report
+
+        add_to_report(rep, sensitivity)
     png = {name: figure_png(fig, s.dpi) for name, fig in rep.figures.items()}
     html_text = render_html(rep, png, [str(p) for p in experiment_dirs])
     out_dir.parent.mkdir(parents=True, exist_ok=True)

@@ -25,7 +25,7 @@ def _register_commands() -> None:
 
     for module in (config_commands, iac, demo):
         module.register(app)
-    for name in ("data", "fit", "explore", "report", "reproduce"):
+    for name in ("data", "fit", "explore", "report", "reproduce", "sensitivity"):
         try:
             module = __import__(f"latentim.cli.{name}", fromlist=["register"])
         except ModuleNotFoundError as err:

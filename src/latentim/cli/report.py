@@ -25,6 +25,10 @@ def report(
     kruskal_from: Annotated[int, typer.Option(help="first step of the Kruskal-Wallis test")] = 0,
     kruskal_to: Annotated[int, typer.Option(help="last step of the Kruskal-Wallis test")] = 139,
     dpi: Annotated[int, typer.Option(help="resolution of the PNG figures")] = 110,
+    variants: Annotated[
+        Path | None,
+        typer.Option(help="variants file (YAML): add the section 'How robust is each claim?'"),
+    ] = None,
 ) -> None:
     """Write OUT/index.html (figures embedded), OUT/tables/*.csv and OUT/figures/*.png.
 
@@ -42,7 +46,12 @@ def report(
         )
     except ValidationError as err:
         raise ConfigError(f"report options: {format_validation_error(err)}") from None
-    path = build_report(list(experiments), out, settings)
+    sensitivity = None
+    if variants is not None:  # computed first: a bad variant leaves no half-written report
+        from latentim.analysis.sensitivity import compute_sensitivity, load_variants
+
+        sensitivity = compute_sensitivity(load_variants(variants), settings)
+    path = build_report(list(experiments), out, settings, sensitivity)
     typer.echo(f"report written to {path}")
 
 
