@@ -32,7 +32,7 @@ def test_first_pe_split_of_a_thesis_run_matches_brute_force() -> None:
                 if m.any():
                     p = KNNExpert(k=cfg.knn_k, scale=scale).fit(x[m], y[m]).predict(x[i : i + 1])
                     errors[i] = ((y[i] - p[0]) ** 2).sum()
-            pe = potential_errors(errors[None], left[None])[0]
+            pe = potential_errors(errors[None], left[None], cfg.pe_aggregate)[0]
             if pe < best[0]:
                 best = (pe, dim, cut)
     assert split is not None

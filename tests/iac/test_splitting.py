@@ -72,7 +72,7 @@ def test_potential_errors_literal_formula() -> None:
     e = np.array([[np.nan, 1.0, 2.0, np.nan, 4.0, 8.0]])
     left = np.array([[True, True, True, False, False, False]])
     # min(sum_L / n, sum_R / n) with n = 6 (the region being split); NaN adds nothing
-    assert potential_errors(e, left)[0] == pytest.approx(min(3 / 6, 12 / 6))
+    assert potential_errors(e, left, "min_child")[0] == pytest.approx(min(3 / 6, 12 / 6))
     assert potential_errors(e, left, "sum_children")[0] == pytest.approx(15 / 6)
 
 

@@ -95,6 +95,9 @@ def summarise(config: IACConfig, runs: dict[str, list[RunResult]]) -> dict[str, 
         )
         near = np.minimum(abs(f_cuts - pg.reverse_below), abs(f_cuts - pg.keep_from)) <= 0.05
         trees[m] = {
+            "per_seed": [_per_seed_tree(config, r, tail) for r in rs],
+            "a3_leaf_recent_errors": a3_in,
+            "other_leaf_recent_errors": a3_out,
             "f_cut_values": sorted(f_cuts.tolist()),
             "share_of_f_cuts_near_a_threshold": float(near.mean()) if f_cuts.size else None,
             "exemplar_share_by_area": {f"A{a}": float(np.mean(areas == a)) for a in (1, 2, 3)},
@@ -110,7 +113,47 @@ def summarise(config: IACConfig, runs: dict[str, list[RunResult]]) -> dict[str, 
             "final_test_mse_by_area": by_area,
         }
     out["trees"] = trees
+    out["config"] = config.model_dump(mode="json")
     return out
+
+
+def _cut(region: dict[str, Any] | None) -> dict[str, Any] | None:
+    if region is None or region["cut_dim"] is None:
+        return None
+    return {"dim": SM_DIM_NAMES[region["cut_dim"]], "value": float(region["cut_value"])}
+
+
+def _per_seed_tree(config: IACConfig, r: RunResult, tail: int) -> dict[str, Any]:
+    """One run's tree facts that the Chapter 5 claims test over seeds (docs/iac.md)."""
+    pg = config.playground
+    by_id = {g["id"]: g for g in r.regions}
+    root = by_id.get(0)
+    children = (
+        [_cut(by_id.get(root[side])) for side in ("left", "right")]
+        if root is not None and root["cut_dim"] is not None
+        else []
+    )
+    f = r.sm[-tail:, 2]
+    bands = {
+        "reverse": float(np.mean(f < pg.reverse_below)),
+        "cancel": float(np.mean((f >= pg.reverse_below) & (f < pg.keep_from))),
+        "keep": float(np.mean(f >= pg.keep_from)),
+    }
+    leaves = [g for g in r.regions if g["is_leaf"]]
+    a3_total = sum(g["n_exemplars"] * g["a3_share"] for g in leaves)
+    a3_mixed = sum(
+        g["n_exemplars"] * g["a3_share"] for g in leaves if g["a3_share"] < config.a3_leaf_share
+    )
+    return {
+        "seed": r.seed,
+        "splits": len(r.cuts_on),
+        "cuts_on_f": "f" in r.cuts_on,
+        "root_cut": _cut(root),
+        "root_children_cuts": children,
+        "f_band_share_last_fifth": bands,
+        "a3_leaves": sum(g["a3_share"] >= config.a3_leaf_share for g in leaves),
+        "share_of_a3_exemplars_in_mixed_leaves": a3_mixed / a3_total if a3_total else None,
+    }
 
 
 def _fmt(x: float | None, digits: int = 3) -> str:
@@ -231,3 +274,93 @@ def write_report(
     path = out_dir / "summary.md"
     path.write_text(render_markdown(config, summary, figures, out_dir))
     return path
+
+
+# ------------------------------------------------------------------ the three PE readings
+
+READING_LABEL = {
+    "min_child_mean": "min of the children's mean errors",
+    "min_child": "min of the children's error sums / parent size",
+    "sum_children": "sum of both children's errors / parent size",
+}
+
+
+def f_cut_places(values: list[float], reverse_below: float, keep_from: float) -> dict[str, int]:
+    """Where f cuts fall: within 0.05 of a frequency threshold, between them, or outside."""
+    v = np.asarray(values, dtype=np.float64)
+    near_low = np.abs(v - reverse_below) <= 0.05
+    near_high = np.abs(v - keep_from) <= 0.05
+    rest = ~(near_low | near_high)
+    return {
+        f"below {reverse_below - 0.05:.2f}": int(np.sum(rest & (v < reverse_below))),
+        f"near {reverse_below}": int(np.sum(near_low)),
+        "between": int(np.sum(rest & (v > reverse_below) & (v < keep_from))),
+        f"near {keep_from}": int(np.sum(near_high)),
+        f"above {keep_from + 0.05:.2f}": int(np.sum(rest & (v > keep_from))),
+    }
+
+
+def readings_table(summaries: dict[str, dict[str, Any]]) -> dict[str, Any]:
+    """Side by side, one entry per reading: PE-IAC's trees, f cuts and test errors vs V-IAC."""
+    rows = []
+    for reading, summary in summaries.items():
+        pg = summary["config"]["playground"]
+        pe, v = summary["trees"]["pe"], summary["trees"]["v"]
+        rows.append(
+            {
+                "reading": reading,
+                "n_seeds": summary["n_seeds"],
+                "splits_per_tree": {"pe": pe["splits_per_tree"], "v": v["splits_per_tree"]},
+                "share_of_trees_cutting_on_f": pe["share_of_trees_cutting_on_f"],
+                "f_cuts": len(pe["f_cut_values"]),
+                "f_cut_places": f_cut_places(
+                    pe["f_cut_values"], pg["reverse_below"], pg["keep_from"]
+                ),
+                "f_cut_values": pe["f_cut_values"],
+                "first_cut": pe["first_cut"],
+                "test_error": summary["test_error"],
+            }
+        )
+    return {"readings": rows}
+
+
+def render_readings_markdown(table: dict[str, Any], command: str) -> str:
+    """The readings table as Markdown (the one in docs/iac.md)."""
+    rows = table["readings"]
+    lines = [
+        "# PE-IAC: the three readings of pe_{j,i} (5.2.2)",
+        "",
+        f"Command: `{command}`. Each reading is a full comparison in its own folder.",
+        "",
+        "| reading (`iac.pe_aggregate`) | splits per tree PE / V | PE trees cutting on f "
+        "| PE f cuts | where the f cuts fall | PE first cut (h, v, f, x, y) |",
+        "|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        sp = r["splits_per_tree"]
+        places = ", ".join(f"{k}: {n}" for k, n in r["f_cut_places"].items())
+        lines.append(
+            f"| `{r['reading']}` ({READING_LABEL.get(r['reading'], '')}) "
+            f"| {sp['pe']['mean']:.1f} ± {sp['pe']['sd']:.1f} / "
+            f"{sp['v']['mean']:.1f} ± {sp['v']['sd']:.1f} "
+            f"| {r['share_of_trees_cutting_on_f']:.2f} | {r['f_cuts']} | {places} "
+            f"| {', '.join(str(r['first_cut'][d]) for d in SM_DIM_NAMES)} |"
+        )
+    lines += [
+        "",
+        "Test MSE (mean ± sd over seeds; Mann-Whitney U over seeds, PE-IAC against V-IAC):",
+        "",
+        "| reading | training size | PE-IAC | V-IAC | U | p (two-sided) | p (PE < V) |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        for row in r["test_error"]:
+            mw = row.get("mann_whitney", {})
+            lines.append(
+                f"| `{r['reading']}` | {row['training_size']} "
+                f"| {_fmt(row['pe']['mean'], 4)} ± {_fmt(row['pe']['sd'], 2)} "
+                f"| {_fmt(row['v']['mean'], 4)} ± {_fmt(row['v']['sd'], 2)} "
+                f"| {_fmt(mw.get('U'), 4)} | {_fmt(mw.get('p_two_sided'), 2)} "
+                f"| {_fmt(mw.get('p_pe_less'), 2)} |"
+            )
+    return "\n".join(lines) + "\n"

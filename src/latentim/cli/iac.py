@@ -77,7 +77,39 @@ def iac_compare(
     typer.echo(str(summary))
 
 
+def iac_readings(
+    out: Annotated[Path, typer.Option("--out", "-o", help="output folder")],
+    readings: Annotated[
+        str,
+        typer.Option(
+            "--readings", help="comma-separated pe_aggregate readings (default: all three)"
+        ),
+    ] = "min_child_mean,min_child,sum_children",
+    seeds: SeedsOpt = None,
+    config: ConfigOpt = "thesis",
+    set_: SetOpt = None,
+    n_jobs: JobsOpt = 1,
+    quiet: QuietOpt = False,
+) -> None:
+    """Compare PE-IAC and V-IAC once per reading of PE-IAC's split rule; write the table."""
+    cfg = resolve_config(config, set_)
+    from latentim.iac.experiment import compare_readings
+
+    n = _seeds(seeds, cfg.iac.n_seeds)
+    path = compare_readings(
+        cfg,
+        n,
+        out,
+        readings=[r.strip() for r in readings.split(",") if r.strip()],
+        n_jobs=n_jobs,
+        progress=not quiet,
+        command=f"latentim iac-readings --seeds {n} --config {config} --out {out}",
+    )
+    typer.echo(str(path))
+
+
 def register(app: typer.Typer) -> None:
     """Add the Chapter 5 commands to the app."""
     app.command("iac")(iac)
     app.command("iac-compare")(iac_compare)
+    app.command("iac-readings")(iac_readings)

@@ -123,10 +123,12 @@ class IACConfig(StrictModel):
         description="order in which a hypothetical child's expert sees its exemplars: "
         "the order they were collected, or sorted along the cut dimension",
     )
-    pe_aggregate: Literal["min_child", "sum_children"] = Field(
-        "min_child",
-        description="pe_{j,i}: min over the two children of (child's error sum / |parent|) "
-        "as 5.2.2 writes it, or the sum of both ('total potential error')",
+    pe_aggregate: Literal["min_child_mean", "min_child", "sum_children"] = Field(
+        "min_child_mean",
+        description="pe_{j,i} of 5.2.2: min over the two children of the child's mean "
+        "error (its error sum / its own size), or of its error sum / |parent| "
+        "('min_child'), or the sum of both children's errors / |parent| ('sum_children', "
+        "'total potential error'); why the default, in docs/iac.md",
     )
     pe_child_errors: Literal["online", "empty"] = Field(
         "online",

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from latentim.config import LatentIMConfig
+from latentim.config import ConfigError, LatentIMConfig
 from latentim.errors import DataError
 from latentim.iac.agent import Method
 from latentim.iac.evaluation import RunResult, run_with_evaluation
@@ -176,3 +176,52 @@ def compare_methods(
     methods: list[Method] = ["pe", "v"]
     runs = run_methods(config, methods, n_seeds, out_dir, n_jobs=n_jobs, progress=progress)
     return write_outputs(config, runs, out_dir)
+
+
+READINGS_FORMAT = "latentim.iac.readings/1"
+
+
+def compare_readings(
+    config: LatentIMConfig,
+    n_seeds: int,
+    out_dir: Path,
+    readings: Sequence[str] | None = None,
+    n_jobs: int = 1,
+    progress: bool = True,
+    command: str = "latentim iac-readings",
+) -> Path:
+    """The comparison once per reading of PE-IAC's pe_{j,i} (docs/iac.md), side by side.
+
+    Each reading's runs, figures and summary go to ``out_dir/<reading>/`` (resumable,
+    like :func:`compare_methods`); ``out_dir/readings.json`` and ``readings.md`` hold
+    the side-by-side table. Returns the path of ``readings.md``.
+    """
+    from latentim.analysis.iac_report import readings_table, render_readings_markdown
+    from latentim.iac.splitting import PE_AGGREGATES
+
+    chosen = list(PE_AGGREGATES if readings is None else readings)
+    unknown = [r for r in chosen if r not in PE_AGGREGATES]
+    if unknown or not chosen:
+        raise ConfigError(
+            f"--readings = {','.join(chosen)!r}: expected some of {', '.join(PE_AGGREGATES)}"
+        )
+    out_dir = Path(out_dir)
+    summaries = {}
+    for reading in chosen:
+        cfg = config.model_copy(
+            update={"iac": config.iac.model_copy(update={"pe_aggregate": reading})}
+        )
+        compare_methods(cfg, n_seeds, out_dir / reading, n_jobs=n_jobs, progress=progress)
+        summaries[reading] = json.loads((out_dir / reading / "summary.json").read_text())
+    table = readings_table(summaries)
+    payload = {
+        "format": READINGS_FORMAT,
+        "default": type(config.iac)().pe_aggregate,
+        "configured": config.iac.pe_aggregate,
+        "command": command,
+        **table,
+    }
+    _write_json(out_dir / "readings.json", _clean_nans(payload))
+    path = out_dir / "readings.md"
+    path.write_text(render_readings_markdown(table, command))
+    return path

@@ -22,6 +22,10 @@ from latentim.iac.experts import knn_online_errors
 
 FloatArray = NDArray[np.float64]
 
+#: The three readings of 5.2.2's pe_{j,i} (see :func:`potential_errors`, docs/iac.md).
+PEAggregate = Literal["min_child", "sum_children", "min_child_mean"]
+PE_AGGREGATES: tuple[str, ...] = ("min_child", "sum_children", "min_child_mean")
+
 
 @dataclass(frozen=True)
 class Split:
@@ -91,18 +95,34 @@ def weighted_variance_scores(y: FloatArray, left: NDArray[np.bool_]) -> FloatArr
 def potential_errors(
     online_errors: FloatArray,
     left: NDArray[np.bool_],
-    aggregate: Literal["min_child", "sum_children"] = "min_child",
+    aggregate: PEAggregate = "min_child_mean",
 ) -> FloatArray:
-    """PE-IAC's ``pe_{j,i}`` for each cut (5.2.2).
+    """PE-IAC's ``pe_{j,i}`` for each cut (5.2.2), in one of its three readings.
 
     "The sum of the errors of each child region is divided into the length of the
-    exemplar set, and the minimum of these two values is taken": with ``n`` the
-    size of the region being split, ``pe = min(sum_L e / n, sum_R e / n)``
-    (``aggregate='min_child'``); ``'sum_children'`` gives ``(sum_L e + sum_R e) / n``.
-    A child's first exemplar (no prediction, NaN) adds nothing.
+    exemplar set, and the minimum of these two values is taken"; "the pair with the
+    lowest total potential error is selected". With ``n`` the size of the region being
+    split and ``|L|``, ``|R|`` its children's sizes:
+
+    * ``'min_child'``: ``min(sum_L e / n, sum_R e / n)`` (the set = the parent's);
+    * ``'sum_children'``: ``(sum_L e + sum_R e) / n`` (the pair's total);
+    * ``'min_child_mean'``: ``min(sum_L e / |L|, sum_R e / |R|)`` (the set = the
+      child's own: each child's mean error; an empty child counts as +inf).
+
+    A child's first exemplar (no prediction, NaN) adds 0 to its sum and 1 to its size.
     """
     e = np.nan_to_num(online_errors, nan=0.0)
     n = e.shape[1]
+    if aggregate == "min_child_mean":
+        n_l = left.sum(axis=1)
+        n_r = n - n_l
+        sum_l, sum_r = (e * left).sum(axis=1), (e * ~left).sum(axis=1)
+        mean_l = np.where(n_l > 0, sum_l / np.maximum(n_l, 1), np.inf)
+        mean_r = np.where(n_r > 0, sum_r / np.maximum(n_r, 1), np.inf)
+        return np.minimum(mean_l, mean_r)
+    if aggregate not in ("min_child", "sum_children"):
+        raise ValueError(f"aggregate must be one of {PE_AGGREGATES}, got {aggregate!r}")
+    # these two expressions are kept as first written: stored runs stay bit for bit
     sum_l = (e * left).sum(axis=1) / n
     sum_r = (e * ~left).sum(axis=1) / n
     return np.minimum(sum_l, sum_r) if aggregate == "min_child" else sum_l + sum_r
@@ -144,7 +164,7 @@ class PotentialErrorSplit:
     n_cut_values: int = 10
     placement: Literal["quantile", "uniform"] = "quantile"
     online_order: Literal["time", "sorted"] = "time"
-    aggregate: Literal["min_child", "sum_children"] = "min_child"
+    aggregate: PEAggregate = "min_child_mean"
     max_columns: int = 64
 
     def find_split(self, x: FloatArray, y: FloatArray, order: NDArray[np.integer]) -> Split | None:
