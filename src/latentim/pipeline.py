@@ -94,7 +94,8 @@ def run_pipeline(config: LatentIMConfig, plan: PipelinePlan) -> dict[str, Path]:
 
         plan.log("[5/5] Chapter 8: figures, tables, statistics -> HTML report")
         present = [d for d in experiments if d.exists()]
-        products["report"] = build_report(present, out / "report")
+        iac_dir = out / "iac" if (out / "iac" / "summary.json").is_file() else None
+        products["report"] = build_report(present, out / "report", iac_dir=iac_dir)
     return products
 
 

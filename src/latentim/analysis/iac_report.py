@@ -358,8 +358,8 @@ def render_readings_markdown(table: dict[str, Any], command: str) -> str:
             mw = row.get("mann_whitney", {})
             lines.append(
                 f"| `{r['reading']}` | {row['training_size']} "
-                f"| {_fmt(row['pe']['mean'], 4)} ± {_fmt(row['pe']['sd'], 2)} "
-                f"| {_fmt(row['v']['mean'], 4)} ± {_fmt(row['v']['sd'], 2)} "
+                f"| {row['pe']['mean']:.3f} ± {row['pe']['sd']:.3f} "
+                f"| {row['v']['mean']:.3f} ± {row['v']['sd']:.3f} "
                 f"| {_fmt(mw.get('U'), 4)} | {_fmt(mw.get('p_two_sided'), 2)} "
                 f"| {_fmt(mw.get('p_pe_less'), 2)} |"
             )

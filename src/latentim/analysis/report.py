@@ -816,13 +816,17 @@ def render_html(rep: Report, png: dict[str, bytes], sources: list[str]) -> str:
 
 
 def build_report(
-    experiment_dirs: list[Path], out_dir: Path, settings: ReportSettings | None = None
+    experiment_dirs: list[Path],
+    out_dir: Path,
+    settings: ReportSettings | None = None,
+    iac_dir: Path | None = None,
 ) -> Path:
     """Load the experiment folders, compute everything, write the report; return the HTML path.
 
     Writes ``out_dir/index.html``, ``out_dir/tables/*.csv`` (including ``claims.csv``) and
     ``out_dir/figures/*.png``. Files are first written to a temporary folder beside
     ``out_dir`` and moved in at the end, so a failure leaves an earlier report intact.
+    ``iac_dir`` (a folder of ``latentim iac-compare`` or ``iac-readings``) adds Chapter 5.
     """
     s = settings or ReportSettings()
     out_dir = Path(out_dir)
@@ -830,6 +834,10 @@ def build_report(
         raise DataError(f"--out {str(out_dir)!r} is a file; give a folder for the report")
     exp = load_experiments([Path(p) for p in experiment_dirs])
     rep = compute_report(exp, s)
+    if iac_dir is not None:
+        from latentim.analysis.ch5_section import add_chapter5
+
+        add_chapter5(rep, Path(iac_dir))
     png = {name: figure_png(fig, s.dpi) for name, fig in rep.figures.items()}
     html_text = render_html(rep, png, [str(p) for p in experiment_dirs])
     out_dir.parent.mkdir(parents=True, exist_ok=True)

@@ -25,6 +25,10 @@ def report(
     kruskal_from: Annotated[int, typer.Option(help="first step of the Kruskal-Wallis test")] = 0,
     kruskal_to: Annotated[int, typer.Option(help="last step of the Kruskal-Wallis test")] = 139,
     dpi: Annotated[int, typer.Option(help="resolution of the PNG figures")] = 110,
+    iac: Annotated[
+        Path | None,
+        typer.Option("--iac", help="add Chapter 5 from a `latentim iac-compare` folder"),
+    ] = None,
 ) -> None:
     """Write OUT/index.html (figures embedded), OUT/tables/*.csv and OUT/figures/*.png.
 
@@ -42,7 +46,7 @@ def report(
         )
     except ValidationError as err:
         raise ConfigError(f"report options: {format_validation_error(err)}") from None
-    path = build_report(list(experiments), out, settings)
+    path = build_report(list(experiments), out, settings, iac_dir=iac)
     typer.echo(f"report written to {path}")
 
 

@@ -24,7 +24,7 @@ FloatArray = NDArray[np.float64]
 
 #: The three readings of 5.2.2's pe_{j,i} (see :func:`potential_errors`, docs/iac.md).
 PEAggregate = Literal["min_child", "sum_children", "min_child_mean"]
-PE_AGGREGATES: tuple[str, ...] = ("min_child", "sum_children", "min_child_mean")
+PE_AGGREGATES: tuple[str, ...] = ("min_child_mean", "min_child", "sum_children")
 
 
 @dataclass(frozen=True)
