@@ -88,15 +88,27 @@ def test_verdicts_follow_the_numbers(iac_folder) -> None:
 
 def test_border_claim_needs_a_root_x_cut_then_a_y_cut(iac_folder) -> None:
     s = copy.deepcopy(_summary(iac_folder))
-    seed = s["trees"]["pe"]["per_seed"][0]
-    seed["root_cut"] = {"dim": "x", "value": 0.805}
-    seed["root_children_cuts"] = [None, {"dim": "y", "value": 1.147}]
-    claim = next(c for c in chapter5_claims(s) if c.where == "Sec. 5.4.1, Fig. 5.2(b)")
-    assert claim.verdict == "reproduced"
+
+    def border_claim():
+        return next(c for c in chapter5_claims(s) if c.where == "Sec. 5.4.1, Fig. 5.2(b)")
+
     for other in s["trees"]["pe"]["per_seed"]:
         other["root_cut"] = {"dim": "y", "value": 0.8}
-    claim = next(c for c in chapter5_claims(s) if c.where == "Sec. 5.4.1, Fig. 5.2(b)")
-    assert claim.verdict == "differs" and " in 0 of 4" in claim.ours
+        other["root_children_cuts"] = [None, None]
+    seed = s["trees"]["pe"]["per_seed"][0]
+    seed["root_cut"] = {"dim": "x", "value": 0.805}  # Fig. 5.2(b)
+    seed["root_children_cuts"] = [None, {"dim": "y", "value": 1.147}]
+    claim = border_claim()
+    assert claim.verdict == "reproduced"
+    assert "in 1 of 4" in claim.ours and "y = 1 in 1 " in claim.ours
+    # a y cut in the x-below child (inside A2) is not the A1/A3 border
+    seed["root_children_cuts"] = [{"dim": "y", "value": 1.147}, {"dim": "f", "value": 0.64}]
+    assert border_claim().verdict == "differs"
+    # a root cut on x far from the border does not count (tolerance 8 / 11 / 2 = 0.36)
+    seed["root_cut"] = {"dim": "x", "value": 1.4}
+    seed["root_children_cuts"] = [None, {"dim": "y", "value": 1.147}]
+    claim = border_claim()
+    assert claim.verdict == "differs" and "in 0 of 4" in claim.ours
 
 
 def test_one_method_only_marks_the_comparisons_missing(tmp_path) -> None:

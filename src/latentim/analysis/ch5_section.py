@@ -295,14 +295,15 @@ def _border_claim(per_seed: list[dict[str, Any]], cfg: dict[str, Any], quote: st
         return cut is not None and cut["dim"] == dim and abs(cut["value"] - border) <= tol
 
     root_x = [s for s in per_seed if near(s["root_cut"], "x", x_border)]
-    then_y = [s for s in root_x if any(near(c, "y", y_border) for c in s["root_children_cuts"])]
+    # the child x >= cut (the right one) holds A1 and A3: the thesis's "3rd region"
+    then_y = [s for s in root_x if near(s["root_children_cuts"][1], "y", y_border)]
     (d1, v1), (d2, v2) = TV5.FIG5_2B_CUTS
     return Claim(
         "Sec. 5.4.1, Fig. 5.2(b)",
         f"A PE-IAC tree cuts {d1} near the A1/A2 border first, then {d2} near the A1/A3 border",
         quote,
         f"root cut on x within {tol:.2f} of x = {x_border:g} in {len(root_x)} of "
-        f"{len(per_seed)} PE-IAC trees, followed by a y cut within {tol:.2f} of "
+        f"{len(per_seed)} PE-IAC trees, its x-above child then cut on y within {tol:.2f} of "
         f"y = {y_border:g} in {len(then_y)} (thesis: {d1} = {v1}, {d2} = {v2})",
         _verdict(bool(then_y)),
     )
