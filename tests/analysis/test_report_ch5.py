@@ -58,3 +58,18 @@ def test_cli_report_with_iac(make_experiment, iac_folder, tmp_path, capsys):
     assert ex.value.code == 1
     err = capsys.readouterr().err.strip()
     assert "no summary.json or readings.json" in err and "\n" not in err
+
+
+def test_pipeline_passes_its_iac_folder_to_the_report(tmp_path):
+    from latentim.pipeline import PipelinePlan, run_pipeline
+
+    from .conftest import write_experiment
+
+    out = tmp_path / "demo"
+    write_experiment(out / "experiments", "strategies", n_runs=3, steps=21)
+    plan = PipelinePlan(
+        out, stages=("iac", "report"), grids=("strategies",), iac_seeds=2, progress=False
+    )
+    products = run_pipeline(load_config_dict(TINY), plan)
+    text = products["report"].read_text()
+    assert 'id="ch5"' in text and 'id="sec8_4_3"' in text
