@@ -930,13 +930,15 @@ def build_report(
     out_dir: Path,
     settings: ReportSettings | None = None,
     sensitivity: SensitivityResult | None = None,
+    iac_dir: Path | None = None,
 ) -> Path:
     """Load the experiment folders, compute everything, write the report; return the HTML path.
 
     Writes ``out_dir/index.html``, ``out_dir/tables/*.csv`` (including ``claims.csv``),
     ``out_dir/figures/*.png`` and ``out_dir/provenance.json`` (what made the report). Files
     are first written to a temporary folder beside ``out_dir`` and moved in at the end, so a
-    failure leaves an earlier report intact.
+    failure leaves an earlier report intact. ``iac_dir`` (a folder of ``latentim
+    iac-compare`` or ``iac-readings``) adds Chapter 5.
     """
     s = settings or ReportSettings()
     out_dir = Path(out_dir)
@@ -944,6 +946,10 @@ def build_report(
         raise DataError(f"--out {str(out_dir)!r} is a file; give a folder for the report")
     exp = load_experiments([Path(p) for p in experiment_dirs])
     rep = compute_report(exp, s)
+    if iac_dir is not None:
+        from latentim.analysis.ch5_section import add_chapter5
+
+        add_chapter5(rep, Path(iac_dir))
     if sensitivity is not None:  # "How robust is each claim?" (analysis/sensitivity.py)
         from latentim.analysis.sensitivity import add_to_report
 

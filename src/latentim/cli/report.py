@@ -34,6 +34,10 @@ def report(
     kruskal_from: Annotated[int, typer.Option(help="first step of the Kruskal-Wallis test")] = 0,
     kruskal_to: Annotated[int, typer.Option(help="last step of the Kruskal-Wallis test")] = 139,
     dpi: Annotated[int, typer.Option(help="resolution of the PNG figures")] = 110,
+    iac: Annotated[
+        Path | None,
+        typer.Option("--iac", help="add Chapter 5 from a `latentim iac-compare` folder"),
+    ] = None,
     variants: Annotated[
         Path | None,
         typer.Option(help="variants file (YAML): add the section 'How robust is each claim?'"),
@@ -64,7 +68,7 @@ def report(
         from latentim.analysis.sensitivity import compute_sensitivity, load_variants
 
         sensitivity = compute_sensitivity(load_variants(variants), settings)
-    path = build_report(list(experiments), out, settings, sensitivity)
+    path = build_report(list(experiments), out, settings, sensitivity, iac_dir=iac)
     result(f"report written to {path}")
 
 
