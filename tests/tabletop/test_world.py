@@ -181,8 +181,8 @@ def test_parameters_depend_on_seed_and_index_only() -> None:
 
 
 def test_object_sets_name_the_sizes_and_an_unknown_set_is_refused() -> None:
-    small = load_config_dict({"tabletop": {"object_set": "small"}}).tabletop.object_model
-    cup_sized = load_config_dict({}).tabletop.object_model  # the thesis config's set
+    small = load_config_dict({"tabletop": {"object_set": "small"}}).tabletop.resolved_object_model()
+    cup_sized = load_config_dict({}).tabletop.resolved_object_model()  # the thesis config's
     assert (small.cylinder_radius.low, small.cylinder_radius.high) == (0.025, 0.05)
     assert (cup_sized.sphere_radius.low, cup_sized.sphere_radius.high) == (0.03, 0.075)
     assert cup_sized.sphere_radius.high == cup_sized.cup_radius  # as wide as the cup
@@ -194,8 +194,13 @@ def test_object_sets_name_the_sizes_and_an_unknown_set_is_refused() -> None:
                 "object_model": {"sphere_radius": {"low": 0.04, "high": 0.05}},
             }
         }
-    ).tabletop.object_model
+    ).tabletop.resolved_object_model()
     assert (own.sphere_radius.low, own.cylinder_radius.high) == (0.04, 0.05)
+    # the set named last wins, also over a dumped config (what `--set` merges into)
+    from latentim.cli.common import resolve_config
+
+    via_cli = resolve_config("thesis", ["tabletop.object_set=small"]).tabletop
+    assert via_cli.resolved_object_model().sphere_radius == small.sphere_radius
     with pytest.raises(ConfigError, match=r"tabletop\.object_set = 'box'.*cup_sized"):
         load_config_dict({"tabletop": {"object_set": "box"}})
 
@@ -209,7 +214,9 @@ def test_sampled_parameters_are_uniform_in_their_ranges() -> None:
     radius = np.array([s.object.radius for s in specs])
     assert r.min() >= 0.26 and r.max() <= 0.31
     assert phi.min() >= 0 and phi.max() < 2 * np.pi
-    lo, hi = cfg.object_model.cylinder_radius.low, cfg.object_model.cylinder_radius.high
+    bounds = cfg.resolved_object_model().cylinder_radius
+    assert bounds is not None
+    lo, hi = bounds.low, bounds.high
     assert radius.min() >= lo and radius.max() <= hi
     # uniform: each mean within ~4 standard errors of its range's middle (400 draws)
     assert abs(r.mean() - 0.285) < 0.003

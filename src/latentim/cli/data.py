@@ -186,7 +186,7 @@ def show_cmd(
         if object_ is not None:
             obj = spec.object
             if object_ != obj.name:
-                obj = object_from_unit(object_, (0.5, 0.5), obj.yaw, tt.object_model)
+                obj = object_from_unit(object_, (0.5, 0.5), obj.yaw, tt.resolved_object_model())
             spec = dataclasses.replace(spec, object=obj)
         if yaw is not None:
             spec = dataclasses.replace(spec, object=dataclasses.replace(spec.object, yaw=yaw))

@@ -7,7 +7,7 @@ choice and its reason are in docs/tabletop.md.
 
 from __future__ import annotations
 
-from typing import Any, Literal
+from typing import Literal
 
 from pydantic import Field, field_validator, model_validator
 
@@ -66,17 +66,16 @@ class ObjectsConfig(StrictModel):
         0.10, gt=0, description="vertical length of the handle [m] (thesis: 10 cm)"
     )
     cup_mass: float = Field(0.30, gt=0, description="cup mass [kg] (a ceramic mug)")
-    cylinder_radius: Range = Field(
-        default_factory=lambda: _set_range(THESIS_OBJECT_SET, "cylinder_radius"),
-        description="cylinder radius [m]; default from tabletop.object_set",
+    # None (the default): the size range of tabletop.object_set. Kept None in the dumped
+    # config, so that a later --set tabletop.object_set=NAME still takes effect.
+    cylinder_radius: Range | None = Field(
+        None, description="cylinder radius [m]; default (null): tabletop.object_set's"
     )
-    cylinder_height: Range = Field(
-        default_factory=lambda: _set_range(THESIS_OBJECT_SET, "cylinder_height"),
-        description="cylinder height [m]; default from tabletop.object_set",
+    cylinder_height: Range | None = Field(
+        None, description="cylinder height [m]; default (null): tabletop.object_set's"
     )
-    sphere_radius: Range = Field(
-        default_factory=lambda: _set_range(THESIS_OBJECT_SET, "sphere_radius"),
-        description="sphere radius [m]; default from tabletop.object_set",
+    sphere_radius: Range | None = Field(
+        None, description="sphere radius [m]; default (null): tabletop.object_set's"
     )
     density: float = Field(
         500.0, gt=0, description="cylinder and sphere density [kg/m^3] (hard wood / plastic)"
@@ -142,7 +141,7 @@ class TableTopConfig(StrictModel):
     )
     object_set: str = Field(
         THESIS_OBJECT_SET,
-        description="named cylinder and sphere sizes (OBJECT_SETS); a size given in "
+        description="named cylinder and sphere sizes (OBJECT_SETS); a size range given in "
         "object_model overrides the set's",
     )
     objects: list[str] = Field(default_factory=lambda: list(OBJECTS))
@@ -156,19 +155,6 @@ class TableTopConfig(StrictModel):
     camera: CameraConfig = Field(default_factory=CameraConfig)
     path: PathConfig = Field(default_factory=PathConfig)
     collection: CollectionConfig = Field(default_factory=CollectionConfig)
-
-    @model_validator(mode="before")
-    @classmethod
-    def _sizes_from_object_set(cls, data: Any) -> Any:
-        if not isinstance(data, dict):
-            return data
-        name = data.get("object_set", THESIS_OBJECT_SET)
-        model = data.get("object_model", {})
-        # an unknown name is left to _known_object_set, which names the field
-        if isinstance(model, dict) and isinstance(name, str) and name in OBJECT_SETS:
-            sizes = {k: {"low": lo, "high": hi} for k, (lo, hi) in OBJECT_SETS[name].items()}
-            data = {**data, "object_model": {**sizes, **model}}
-        return data
 
     @field_validator("object_set")
     @classmethod
@@ -199,6 +185,15 @@ class TableTopConfig(StrictModel):
         if r.low <= 0 or r.high > 0.6:
             raise ValueError(f"path.r_path = [{r.low}, {r.high}] m must lie in (0, 0.6] m")
         return self
+
+    def resolved_object_model(self) -> ObjectsConfig:
+        """``object_model`` with every size range given: its own, else the object set's."""
+        sizes = {
+            name: _set_range(self.object_set, name)
+            for name in OBJECT_SETS[self.object_set]
+            if getattr(self.object_model, name) is None
+        }
+        return self.object_model.model_copy(update=sizes)
 
     @property
     def n_combinations(self) -> int:

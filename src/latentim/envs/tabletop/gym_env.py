@@ -94,7 +94,10 @@ class TableTopEnv(gymnasium.Env[np.ndarray, np.ndarray]):
             raise ValueError(f"unknown object {name!r}; choose from {self.cfg.objects}")
         u = self.np_random.random(3)
         self._object = object_from_unit(
-            name, (float(u[0]), float(u[1])), float(2 * np.pi * u[2]), self.cfg.object_model
+            name,
+            (float(u[0]), float(u[1])),
+            float(2 * np.pi * u[2]),
+            self.cfg.resolved_object_model(),
         )
         depth = self._observe(self._object)
         return depth, {"object": name, "object_params": self._object.as_array()}

@@ -93,7 +93,9 @@ def sample_interaction(cfg: TableTopConfig, seed: int, index: int) -> Interactio
     yaw = float(2 * np.pi * u[2])
     return InteractionSpec(
         index=index,
-        object=object_from_unit(obj_name, (float(u[3]), float(u[4])), yaw, cfg.object_model),
+        object=object_from_unit(
+            obj_name, (float(u[3]), float(u[4])), yaw, cfg.resolved_object_model()
+        ),
         aperture=aperture,
         r_path=float(r.low + u[0] * (r.high - r.low)),
         phi_path=float(2 * np.pi * u[1]),

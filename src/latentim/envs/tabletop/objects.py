@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from latentim.config.tabletop import ObjectsConfig
+from latentim.config.tabletop import ObjectsConfig, Range
 from latentim.data.interactions import OBJECT_NAMES
 
 OBJECT_BODY = "object"
@@ -46,6 +46,14 @@ class ObjectParams:
         return OBJECT_NAMES.index(self.name)
 
 
+def _size(r: Range | None) -> Range:
+    if r is None:
+        raise ValueError(
+            "object size range not resolved: pass TableTopConfig.resolved_object_model()"
+        )
+    return r
+
+
 def object_from_unit(
     name: str, u_size: tuple[float, float], yaw: float, cfg: ObjectsConfig
 ) -> ObjectParams:
@@ -53,15 +61,13 @@ def object_from_unit(
     if name == "cup":
         return ObjectParams("cup", cfg.cup_radius, cfg.cup_height, yaw)
     if name == "cylinder":
-        r = cfg.cylinder_radius.low + u_size[0] * (
-            cfg.cylinder_radius.high - cfg.cylinder_radius.low
-        )
-        h = cfg.cylinder_height.low + u_size[1] * (
-            cfg.cylinder_height.high - cfg.cylinder_height.low
-        )
+        radius, height = _size(cfg.cylinder_radius), _size(cfg.cylinder_height)
+        r = radius.low + u_size[0] * (radius.high - radius.low)
+        h = height.low + u_size[1] * (height.high - height.low)
         return ObjectParams("cylinder", r, h, yaw)
     if name == "sphere":
-        r = cfg.sphere_radius.low + u_size[0] * (cfg.sphere_radius.high - cfg.sphere_radius.low)
+        radius = _size(cfg.sphere_radius)
+        r = radius.low + u_size[0] * (radius.high - radius.low)
         return ObjectParams("sphere", r, 2 * r, yaw)
     raise ValueError(f"unknown object {name!r}; choose from {list(OBJECT_NAMES)}")
 

@@ -81,7 +81,7 @@ def build_spec(
         xyaxes=[1, 0, 0, 0, 1, 0],
         fovy=cfg.camera.fov_deg,
     )
-    add_object(spec, obj, cfg.object_model)
+    add_object(spec, obj, cfg.resolved_object_model())
     pos, quat = hand_pose_at(path, 0.0)
     carrier.build(spec, pos, quat)
     return spec
