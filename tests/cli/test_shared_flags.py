@@ -33,11 +33,13 @@ CONFIG = {"--config", "--set", "--seed"}
 EXPECTED = {
     ("iac",): {"--out", "--n-jobs", *CONFIG, *LOGGING},
     ("iac-compare",): {"--out", "--n-jobs", *CONFIG, *LOGGING},
+    ("iac-readings",): {"--out", "--n-jobs", *CONFIG, *LOGGING},
     ("collect",): {"--out", "--n-jobs", *CONFIG, *LOGGING},
     ("show",): {"--out", *CONFIG, *LOGGING},
     ("fit",): {"--out", *CONFIG, *LOGGING},
     ("explore",): {"--out", "--n-jobs", *CONFIG, *LOGGING},
     ("report",): {"--out", *LOGGING},
+    ("sensitivity",): {"--out", *LOGGING},
     ("demo",): {"--out", "--n-jobs", *CONFIG, *LOGGING},
     ("reproduce",): {"--out", "--n-jobs", *CONFIG, *LOGGING},
     ("config", "show"): {*CONFIG, *LOGGING},

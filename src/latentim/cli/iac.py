@@ -93,7 +93,7 @@ def iac_compare(
 
 
 def iac_readings(
-    out: Annotated[Path, typer.Option("--out", "-o", help="output folder")],
+    out: OutOpt,
     readings: Annotated[
         str,
         typer.Option(
@@ -103,11 +103,15 @@ def iac_readings(
     seeds: SeedsOpt = None,
     config: ConfigOpt = "thesis",
     set_: SetOpt = None,
-    n_jobs: JobsOpt = 1,
+    seed: SeedOpt = None,
+    n_jobs: JobsOpt = DEFAULT_JOBS,
     quiet: QuietOpt = False,
+    verbose: VerboseOpt = 0,
+    log_file: LogFileOpt = None,
 ) -> None:
     """Compare PE-IAC and V-IAC once per reading of PE-IAC's split rule; write the table."""
-    cfg = resolve_config(config, set_)
+    start_logging(verbose, quiet, log_file, out / LOG_NAME)
+    cfg = resolve_config(config, set_, seed)
     from latentim.iac.experiment import compare_readings
 
     n = _seeds(seeds, cfg.iac.n_seeds)
@@ -120,7 +124,7 @@ def iac_readings(
         progress=not quiet,
         command=f"latentim iac-readings --seeds {n} --config {config} --out {out}",
     )
-    typer.echo(str(path))
+    result(str(path))
 
 
 def register(app: typer.Typer) -> None:

@@ -8,6 +8,14 @@ from typing import Annotated
 import typer
 from pydantic import ValidationError
 
+from latentim.cli.common import (
+    LOG_NAME,
+    LogFileOpt,
+    QuietOpt,
+    VerboseOpt,
+    out_option,
+    start_logging,
+)
 from latentim.config.base import ConfigError, format_validation_error
 
 
@@ -16,7 +24,7 @@ def sensitivity(
         Path,
         typer.Option(help="variants file (YAML): a list of name, description, models, experiments"),
     ],
-    out: Annotated[Path, typer.Option("--out", "-o", help="folder to write the section to")],
+    out: Annotated[Path, out_option("the section alone (index.html, sensitivity.md, figures)")],
     smoothing_window: Annotated[
         int, typer.Option(help="alpha of the LP moving average (thesis: 16)")
     ] = 16,
@@ -26,12 +34,16 @@ def sensitivity(
     kruskal_from: Annotated[int, typer.Option(help="first step of the Kruskal-Wallis test")] = 0,
     kruskal_to: Annotated[int, typer.Option(help="last step of the Kruskal-Wallis test")] = 139,
     dpi: Annotated[int, typer.Option(help="resolution of the PNG figure")] = 110,
+    quiet: QuietOpt = False,
+    verbose: VerboseOpt = 0,
+    log_file: LogFileOpt = None,
 ) -> None:
     """Write OUT/index.html, OUT/sensitivity.md (for docs), OUT/figures, OUT/tables.
 
     Each variant's Fig. 8.2 grid is analysed as its own report would; the section says which
     claims of Sections 8.1-8.3 hold in every variant and which depend on the variant.
     """
+    start_logging(verbose, quiet, log_file, out / LOG_NAME)
     from latentim.analysis.report import ReportSettings
     from latentim.analysis.sensitivity import build_sensitivity, compute_sensitivity, load_variants
 
@@ -44,9 +56,9 @@ def sensitivity(
         )
     except ValidationError as err:
         raise ConfigError(f"sensitivity options: {format_validation_error(err)}") from None
-    result = compute_sensitivity(load_variants(variants), settings)
-    path = build_sensitivity(result, out)
-    typer.echo(f"section written to {path} (markdown: {out / 'sensitivity.md'})")
+    computed = compute_sensitivity(load_variants(variants), settings)
+    path = build_sensitivity(computed, out)
+    result(f"section written to {path} (markdown: {out / 'sensitivity.md'})")
 
 
 def register(app: typer.Typer) -> None:
