@@ -14,6 +14,7 @@ from latentim.cli.common import (
     QuietOpt,
     VerboseOpt,
     out_option,
+    result,
     start_logging,
 )
 from latentim.config.base import ConfigError, format_validation_error
