@@ -374,9 +374,10 @@ def test_demo_runs_its_grids_on_the_cluster(
     args = ["demo", "--out", str(out), "--stages", "explore", *sets, "-j", "1"]
     with pytest.raises(SystemExit) as exit_info:
         main([*args, "--backend", "dask", "--scheduler", cluster.address])
-    stdout = capsys.readouterr().out
-    assert exit_info.value.code in (0, None), stdout
-    assert f"Dask at {cluster.address}" in stdout and "worker tcp://127.0.0.1:" in stdout
+    captured = capsys.readouterr()
+    assert exit_info.value.code in (0, None), captured.err
+    log = captured.err + (out / "latentim.log").read_text()  # log lines: stderr and the log
+    assert f"Dask at {cluster.address}" in log and "worker tcp://127.0.0.1:" in log
     for grid in ("fig8_2", "table8_1", "table8_2", "strategies"):
         runs = pd.read_parquet(out / "experiments" / grid / "runs.parquet")
         assert runs["run_id"].is_unique and runs["kernel"].notna().all()
