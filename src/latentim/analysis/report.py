@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
-from pydantic import Field
+from pydantic import Field, field_validator
 from scipy.stats import kendalltau
 
 from latentim.analysis import ch8_figures as F
@@ -69,6 +69,13 @@ class ReportSettings(StrictModel):
     min_leader_segment: int = Field(5, ge=1, description="shortest leader run that is a point")
     point_alpha: float = Field(0.05, gt=0, lt=1, description="'>' vs '~' in point orderings")
     dpi: int = Field(110, ge=50, le=300)
+
+    @field_validator("kruskal_interval")
+    @classmethod
+    def _ordered_interval(cls, v: tuple[int, int]) -> tuple[int, int]:
+        if not 0 <= v[0] <= v[1]:
+            raise ValueError(f"kruskal-from {v[0]} must be >= 0 and <= kruskal-to {v[1]}")
+        return v
 
 
 @dataclass

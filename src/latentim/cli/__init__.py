@@ -2,7 +2,18 @@
 
 from __future__ import annotations
 
+import errno
+import functools
+import importlib
+import inspect
+import math
+import os
 import sys
+import warnings
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from types import UnionType
+from typing import Annotated, Any, NoReturn, Union, get_args, get_origin, get_type_hints
 
 import typer
 
@@ -38,18 +49,193 @@ def _register_commands() -> None:
 _register_commands()
 
 
+# Numeric options by name: the same name means the same thing in every command. An option
+# with no range of its own gets this one; ``None`` bounds: any finite value, the command
+# checks it against the config (e.g. --r-path against tabletop.path.r_path).
+NUMERIC_OPTIONS: dict[str, tuple[float | None, float | None]] = {
+    "--n-jobs": (-1024, 1024),  # <= 0: all cores
+    "--seeds": (1, 10_000),
+    "--runs": (1, 1_000_000),
+    "--index": (0, 2**63 - 1),
+    "--dpi": (50, 300),
+    "--smoothing-window": (1, 100_000),
+    "--kruskal-from": (0, 10_000_000),
+    "--kruskal-to": (0, 10_000_000),
+    "--lift-threshold": (0, 1),  # (0, 1] m
+    "--r-path": (None, None),
+    "--phi-path": (None, None),
+    "--yaw": (None, None),
+}
+_OPEN_BELOW = {"--lift-threshold"}
+
+
+@dataclass(frozen=True)
+class NumericOption:
+    """A number-valued option of one command, with the range it is checked against."""
+
+    command: str  # e.g. "latentim data check"
+    param: str  # the callback's parameter name
+    flag: str  # e.g. "--lift-threshold"
+    kind: type  # int or float
+    low: float | None
+    high: float | None
+    low_open: bool
+
+
+def _number_kind(hint: Any) -> type | None:
+    """int / float for ``int``, ``float | None``, ``Annotated[int | None, ...]``; else None."""
+    if get_origin(hint) is Annotated:
+        hint = get_args(hint)[0]
+    if get_origin(hint) in (Union, UnionType):
+        kinds = [a for a in get_args(hint) if a is not type(None)]
+        hint = kinds[0] if len(kinds) == 1 else None
+    return hint if hint in (int, float) else None
+
+
+def _commands(command: Any, path: str) -> Iterator[tuple[str, Any]]:
+    yield path, command
+    for name, sub in sorted((getattr(command, "commands", None) or {}).items()):
+        yield from _commands(sub, f"{path} {name}")
+
+
+def numeric_options(command: Any) -> list[NumericOption]:
+    """Every option of the command tree whose value is a number, with its range."""
+    out = []
+    for path, cmd in _commands(command, "latentim"):
+        callback = getattr(cmd, "callback", None)
+        if callback is None:
+            continue
+        hints = get_type_hints(inspect.unwrap(callback), include_extras=True)
+        for param in cmd.params:
+            kind = _number_kind(hints.get(param.name))
+            if kind is None:
+                continue
+            longs = [o for o in param.opts if o.startswith("--")]
+            flag = longs[0] if longs else f"--{param.name}"
+            low, high = NUMERIC_OPTIONS.get(flag, (None, None))
+            out.append(NumericOption(path, param.name, flag, kind, low, high, flag in _OPEN_BELOW))
+        # the options of the same command share one callback
+    return out
+
+
+def _check_number(opt: NumericOption, value: Any) -> None:
+    if value is None or isinstance(value, bool):
+        return
+    if isinstance(value, float) and not math.isfinite(value):
+        raise ConfigError(f"{opt.flag} = {value}: must be a finite number")
+    low_ok = opt.low is None or (value > opt.low if opt.low_open else value >= opt.low)
+    if not low_ok or (opt.high is not None and value > opt.high):
+        low = "-inf" if opt.low is None else str(opt.low)
+        high = "inf" if opt.high is None else str(opt.high)
+        bracket = "(" if opt.low_open else "["
+        raise ConfigError(f"{opt.flag} = {value}: must lie in {bracket}{low}, {high}]")
+
+
+def _checked(callback: Callable[..., Any], options: list[NumericOption]) -> Callable[..., Any]:
+    @functools.wraps(callback)
+    def run(*args: Any, **kwargs: Any) -> Any:
+        for opt in options:
+            _check_number(opt, kwargs.get(opt.param))
+        return callback(*args, **kwargs)
+
+    return run
+
+
+@functools.cache
+def build_command() -> Any:
+    """The command tree of ``app``; every numeric option is checked (finite, in range)
+    before its command runs, whichever module declared it."""
+    command = typer.main.get_command(app)
+    options = numeric_options(command)
+    for path, cmd in _commands(command, "latentim"):
+        mine = [o for o in options if o.command == path]
+        if mine and cmd.callback is not None:
+            cmd.callback = _checked(cmd.callback, mine)
+    return command
+
+
+def _exception_types(name: str) -> tuple[type[BaseException], ...]:
+    """``name`` from typer and from click: typer >= 0.2x vendors its own click."""
+    found: list[type[BaseException]] = []
+    for module in ("typer._click.exceptions", "typer.exceptions", "click.exceptions"):
+        try:
+            cls = getattr(importlib.import_module(module), name, None)
+        except ImportError:
+            continue
+        if isinstance(cls, type) and cls not in found:
+            found.append(cls)
+    return tuple(found)
+
+
+_EXIT: Any = _exception_types("Exit")
+_USAGE: Any = _exception_types("UsageError")
+_ABORT: Any = _exception_types("Abort")
+
+
+def _one_line_warning(
+    message: Warning | str, category: type[Warning], *args: Any, **kw: Any
+) -> str:
+    return f"warning: {message}\n"
+
+
+def _interrupted() -> NoReturn:
+    typer.echo(
+        "\ninterrupted: everything written so far is kept; rerun the command to resume",
+        err=True,
+    )
+    sys.exit(130)
+
+
 def main(argv: list[str] | None = None) -> None:
-    """Entry point: user errors become one line on stderr and a non-zero exit."""
+    """Entry point: user errors become one line on stderr and a non-zero exit.
+
+    Exit codes: 0 done, 1 a data error (DataError, LatentIMError, an unwritable file),
+    2 a bad value (ConfigError, a bad option), 130 interrupted (Ctrl-C).
+    """
+    args = sys.argv[1:] if argv is None else list(argv)
+    warnings.formatwarning = _one_line_warning
+    command = build_command()
     try:
-        app(args=argv, prog_name="latentim")
+        # Not click's standalone main: it turns Ctrl-C into a silent exit 130 (typer) or
+        # "Aborted!" (click), and usage errors into a box of several lines.
+        with command.make_context("latentim", args) as ctx:
+            command.invoke(ctx)
+    except _EXIT as err:
+        sys.exit(err.exit_code)
+    except _USAGE as err:
+        if type(err).__name__ == "NoArgsIsHelpError":
+            typer.echo(err.format_message(), err=True)
+            sys.exit(2)
+        where = err.ctx.command_path if getattr(err, "ctx", None) is not None else "latentim"
+        message = " ".join(err.format_message().split())
+        typer.echo(f"error: {where}: {message} (see `{where} --help`)", err=True)
+        sys.exit(2)
     except ConfigError as err:
-        typer.echo(f"error: {err}", err=True)
+        typer.echo(f"error: {_one_line(err)}", err=True)
         sys.exit(2)
     except LatentIMError as err:
-        typer.echo(f"error: {err}", err=True)
+        typer.echo(f"error: {_one_line(err)}", err=True)
         sys.exit(1)
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, *_ABORT):
+        _interrupted()
+    except OSError as err:
+        if err.errno == errno.EPIPE:  # `latentim ... | head`: not an error
+            sys.exit(1)
+        where = f"{err.filename}: " if err.filename else ""
+        typer.echo(f"error: {where}{err.strerror or err}", err=True)
+        sys.exit(1)
+    except Exception as err:
+        if os.environ.get("LATENTIM_DEBUG"):
+            raise
+        # A bug, not the user's fault; still one line, and the way to the traceback.
         typer.echo(
-            "interrupted: everything written so far is kept; rerun the command to resume", err=True
+            f"error: internal error {type(err).__name__}: {_one_line(err)} (a bug in latentim; "
+            "rerun with LATENTIM_DEBUG=1 for the traceback)",
+            err=True,
         )
-        sys.exit(130)
+        sys.exit(1)
+    sys.exit(0)
+
+
+def _one_line(err: BaseException) -> str:
+    return " ".join(str(err).split())

@@ -5,9 +5,13 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-import yaml
-
-from latentim.config import ConfigError, LatentIMConfig, load_config, load_config_dict
+from latentim.config import (
+    ConfigError,
+    LatentIMConfig,
+    load_config,
+    load_config_dict,
+    load_yaml_text,
+)
 
 
 def parse_overrides(pairs: list[str] | None) -> dict[str, Any]:
@@ -17,11 +21,19 @@ def parse_overrides(pairs: list[str] | None) -> dict[str, Any]:
         if "=" not in pair:
             raise ConfigError(f"--set {pair!r}: expected KEY=VALUE, e.g. exploration.epsilon=0.5")
         key, raw = pair.split("=", 1)
-        node = out
         parts = key.strip().split(".")
-        for part in parts[:-1]:
-            node = node.setdefault(part, {})
-        node[parts[-1]] = yaml.safe_load(raw)
+        if not all(p.strip() for p in parts):
+            raise ConfigError(f"--set {pair!r}: KEY must be dotted names, e.g. exploration.epsilon")
+        node = out
+        for i, part in enumerate(parts[:-1]):
+            child = node.setdefault(part, {})
+            if not isinstance(child, dict):
+                raise ConfigError(
+                    f"--set {pair!r}: {'.'.join(parts[: i + 1])} was set to a value by an "
+                    "earlier --set, it cannot also hold keys"
+                )
+            node = child
+        node[parts[-1]] = load_yaml_text(raw, f"--set {key.strip()}")
     return out
 
 

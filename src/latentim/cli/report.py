@@ -36,7 +36,7 @@ def report(
     try:
         settings = ReportSettings(
             smoothing_window=smoothing_window,
-            smoothing_mode=smoothing_mode,
+            smoothing_mode=smoothing_mode,  # type: ignore[arg-type]  # validated here
             kruskal_interval=(kruskal_from, kruskal_to),
             dpi=dpi,
         )

@@ -10,6 +10,7 @@ config; ``configs/demo.yaml`` overrides a few sizes to run in minutes.
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 from typing import Any
 
@@ -27,8 +28,12 @@ __all__ = [
     "LatentIMConfig",
     "StrictModel",
     "bundled_config_path",
+    "bundled_names",
+    "is_bundled_name",
     "load_config",
     "load_config_dict",
+    "load_yaml_text",
+    "resolve_config_path",
 ]
 
 CONFIG_DIR = Path(__file__).resolve().parent.parent / "configs"
@@ -37,48 +42,130 @@ CONFIG_DIR = Path(__file__).resolve().parent.parent / "configs"
 class LatentIMConfig(StrictModel):
     """Every parameter of the system; each section is owned by one stage of the pipeline."""
 
-    seed: int = Field(0, ge=0, description="root seed; every random stream derives from it")
+    seed: int = Field(
+        0, ge=0, le=2**63 - 1, description="root seed; every random stream derives from it"
+    )
     iac: IACConfig = Field(default_factory=IACConfig)
     tabletop: TableTopConfig = Field(default_factory=TableTopConfig)
     representation: RepresentationConfig = Field(default_factory=RepresentationConfig)
     exploration: ExplorationConfig = Field(default_factory=ExplorationConfig)
 
 
+# A bare name (letters, digits, '_', '-') always means a bundled config, whatever the
+# working directory holds; anything else (``./demo``, ``demo.yaml``, ``runs/x``) is a path.
+_BUNDLED_NAME = re.compile(r"[A-Za-z0-9_-]+")
+MAX_YAML_BYTES = 1 << 20  # a config is a few kB; more is a mistake (or an attack)
+MAX_YAML_VALUES = 100_000  # after aliases are expanded: "billion laughs" is refused
+
+
+def bundled_names() -> list[str]:
+    """The configs shipped with the package (``demo``, ``thesis``)."""
+    return sorted(p.stem for p in CONFIG_DIR.glob("*.yaml"))
+
+
+def is_bundled_name(text: str) -> bool:
+    """True for a bare name such as ``demo``: the rule between bundled names and paths."""
+    return bool(_BUNDLED_NAME.fullmatch(text))
+
+
 def bundled_config_path(name: str) -> Path:
     """Path of a config shipped with the package (``demo``, ``thesis``)."""
     path = CONFIG_DIR / f"{name}.yaml"
-    if not path.is_file():
-        available = sorted(p.stem for p in CONFIG_DIR.glob("*.yaml"))
-        raise ConfigError(f"config {name!r} not found; bundled configs: {', '.join(available)}")
+    if not is_bundled_name(name) or not path.is_file():
+        raise ConfigError(
+            f"config {name!r} is not a bundled config (bundled: {', '.join(bundled_names())}); "
+            f"a file is named by a path with a '/' or a .yaml suffix, e.g. ./{name}"
+        )
     return path
+
+
+def _count_values(data: Any, source: str) -> None:
+    """Refuse a structure that expands to more than MAX_YAML_VALUES values (or is cyclic)."""
+    stack, seen = [data], 0
+    while stack:
+        node = stack.pop()
+        seen += 1
+        if seen > MAX_YAML_VALUES:
+            raise ConfigError(
+                f"{source}: more than {MAX_YAML_VALUES} values once its YAML aliases are "
+                "expanded (nested or recursive aliases?); refused"
+            )
+        if isinstance(node, dict):
+            stack.extend(node.keys())
+            stack.extend(node.values())
+        elif isinstance(node, list):
+            stack.extend(node)
+
+
+def load_yaml_text(text: str, source: str) -> Any:
+    """``yaml.safe_load`` with limits: one-line ConfigError naming ``source`` on bad YAML."""
+    if len(text) > MAX_YAML_BYTES:
+        raise ConfigError(f"{source}: {len(text)} characters, more than a config can hold")
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as err:
+        mark = getattr(err, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        problem = getattr(err, "problem", None) or err.__class__.__name__
+        raise ConfigError(f"{source}: not valid YAML{where} ({problem})") from None
+    except RecursionError:
+        raise ConfigError(f"{source}: YAML nested too deeply; refused") from None
+    _count_values(data, source)
+    return data
 
 
 def load_config_dict(data: dict[str, Any], source: str = "config") -> LatentIMConfig:
     """Validate a plain dict; raise ConfigError with one line per bad field."""
+    if not isinstance(data, dict):
+        raise ConfigError(
+            f"{source}: top level must be a mapping of sections, got {type(data).__name__}"
+        )
     try:
         return LatentIMConfig.model_validate(data)
     except ValidationError as err:
         raise ConfigError(f"{source}: {format_validation_error(err)}") from None
+    except RecursionError:
+        raise ConfigError(f"{source}: nested too deeply; refused") from None
+
+
+def resolve_config_path(path: str | Path) -> Path:
+    """The file a ``--config`` value names: a bundled name, or a path (see is_bundled_name)."""
+    text = str(path)
+    if isinstance(path, str) and is_bundled_name(text):
+        return bundled_config_path(text)
+    p = Path(path)
+    if p.is_dir():
+        raise ConfigError(f"config file {text!r} is a folder, not a YAML file")
+    if not p.is_file():
+        hint = ""
+        if (
+            is_bundled_name(p.name.removesuffix(".yaml"))
+            and (CONFIG_DIR / f"{p.name.removesuffix('.yaml')}.yaml").is_file()
+        ):
+            hint = f"; for the bundled config write {p.name.removesuffix('.yaml')!r}"
+        raise ConfigError(f"config file {text!r} does not exist{hint}")
+    return p
 
 
 def load_config(path: str | Path | None) -> LatentIMConfig:
     """Load a YAML config file; ``None`` gives the thesis defaults.
 
-    A bare name such as ``demo`` or ``thesis`` picks a bundled config.
+    A bare name such as ``demo`` or ``thesis`` always picks a bundled config, even when a
+    file or folder of that name is in the working directory; a file is named by a path
+    with a ``/`` or a suffix (``./demo``, ``my.yaml``).
     """
     if path is None:
         return LatentIMConfig()
-    p = Path(path)
-    if not p.exists() and p.suffix == "" and "/" not in str(path):
-        p = bundled_config_path(str(path))
-    if not p.is_file():
-        raise ConfigError(f"config file {str(path)!r} does not exist")
+    p = resolve_config_path(path)
     try:
-        data = yaml.safe_load(p.read_text()) or {}
-    except yaml.YAMLError as err:
-        raise ConfigError(f"{p}: not valid YAML ({err.__class__.__name__})") from None
-    if not isinstance(data, dict):
-        raise ConfigError(
-            f"{p}: top level must be a mapping of sections, got {type(data).__name__}"
-        )
-    return load_config_dict(data, source=str(p))
+        raw = p.read_bytes()
+    except OSError as err:
+        raise ConfigError(f"config file {str(p)!r}: cannot be read ({err.strerror})") from None
+    if len(raw) > MAX_YAML_BYTES:
+        raise ConfigError(f"{p}: {len(raw)} bytes, more than a config can hold; refused")
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError:
+        raise ConfigError(f"{p}: not a text file (not UTF-8)") from None
+    data = load_yaml_text(text, str(p))
+    return load_config_dict(data or {}, source=str(p))

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from typing import Literal
 
-from pydantic import Field, model_validator
+from pydantic import Field, field_validator, model_validator
 
 from latentim.config.base import StrictModel
 
@@ -25,17 +25,23 @@ class GridSpec(StrictModel):
     strategies: list[str] = Field(default_factory=lambda: ["ime"], min_length=1)
     epsilons: list[float] | None = Field(None, description="None: exploration.epsilon")
     region_counts: list[int] | None = Field(None, description="None: exploration.n_regions")
-    runs: int = Field(30, ge=1)
+    runs: int = Field(30, ge=1, le=1_000_000)
 
-    @model_validator(mode="after")
-    def _check_lists(self) -> GridSpec:
-        for eps in self.epsilons or []:
+    @field_validator("epsilons")
+    @classmethod
+    def _epsilons_in_unit(cls, v: list[float] | None) -> list[float] | None:
+        for eps in v or []:
             if not 0.0 <= eps <= 1.0:
-                raise ValueError(f"epsilons: {eps} is outside [0, 1]")
-        for k in self.region_counts or []:
-            if k < 1:
-                raise ValueError(f"region_counts: {k} must be >= 1")
-        return self
+                raise ValueError(f"{eps} is outside [0, 1]")
+        return v
+
+    @field_validator("region_counts")
+    @classmethod
+    def _counts_positive(cls, v: list[int] | None) -> list[int] | None:
+        for k in v or []:
+            if not 1 <= k <= 1000:
+                raise ValueError(f"{k} must lie in [1, 1000]")
+        return v
 
 
 def _thesis_grids() -> dict[str, GridSpec]:
@@ -56,22 +62,34 @@ class ExplorationConfig(StrictModel):
     """Forward models, bootstrapping, learning progress, strategies and probes."""
 
     # Forward model (6.5): 13 -> hidden (ReLU) -> 5, MSE, Adam.
-    hidden_units: int = Field(512, ge=1, description="hidden layer of every forward model")
-    epochs: int = Field(5, ge=1, description="epochs on all the FM's data at each step (6.5)")
-    batch_size: int = Field(32, ge=1, description="FM minibatch size (thesis silent; Keras's)")
-    learning_rate: float = Field(1e-3, gt=0, description="Adam lr (thesis silent; Keras's)")
+    hidden_units: int = Field(
+        512, ge=1, le=65_536, description="hidden layer of every forward model"
+    )
+    epochs: int = Field(
+        5, ge=1, le=10_000, description="epochs on all the FM's data at each step (6.5)"
+    )
+    batch_size: int = Field(
+        32, ge=1, le=1_000_000, description="FM minibatch size (thesis silent; Keras's)"
+    )
+    learning_rate: float = Field(1e-3, gt=0, le=10, description="Adam lr (thesis silent; Keras's)")
     adam_beta1: float = Field(0.9, ge=0, lt=1)
     adam_beta2: float = Field(0.999, ge=0, lt=1)
-    adam_eps: float = Field(1e-7, gt=0, description="Keras's default epsilon")
+    adam_eps: float = Field(1e-7, gt=0, le=1, description="Keras's default epsilon")
 
     # Bootstrapping (6.6) and the exploration loop (6.6, 8).
-    K: int = Field(128, ge=1, description="bootstrap samples per forward model")
-    kappa: int = Field(16, ge=1, description="samples per bootstrap batch / exploration step")
-    theta: int = Field(16, ge=1, description="LP window (Eq. 6.1-6.2)")
+    K: int = Field(128, ge=1, le=1_000_000, description="bootstrap samples per forward model")
+    kappa: int = Field(
+        16, ge=1, le=1_000_000, description="samples per bootstrap batch / exploration step"
+    )
+    theta: int = Field(16, ge=1, le=100_000, description="LP window (Eq. 6.1-6.2)")
     epsilon: float = Field(0.3, ge=0.0, le=1.0, description="IME epsilon-greedy")
-    steps: int = Field(400, ge=1, description="exploration steps per run")
-    n_regions: int = Field(5, ge=1, description="regions per run unless a grid says otherwise")
-    probe_every: int = Field(10, ge=1, description="probe all regions every this many steps")
+    steps: int = Field(400, ge=1, le=1_000_000, description="exploration steps per run")
+    n_regions: int = Field(
+        5, ge=1, le=1000, description="regions per run unless a grid says otherwise"
+    )
+    probe_every: int = Field(
+        10, ge=1, le=1_000_000, description="probe all regions every this many steps"
+    )
 
     # Choices where the thesis is silent (docs/exploration.md).
     lp_short_history: Literal["truncate", "unexplored_first"] = Field(
@@ -86,7 +104,7 @@ class ExplorationConfig(StrictModel):
     )
     tie_break: Literal["random", "lowest"] = Field("random", description="ties of the LP argmax")
     sgs_region: int | None = Field(
-        None, ge=0, description="the region SGS explores; None: drawn per run from its seed"
+        None, ge=0, le=999, description="the region SGS explores; None: drawn per run from its seed"
     )
 
     # Engine.
@@ -95,10 +113,13 @@ class ExplorationConfig(StrictModel):
         description="how the engine trains: native (the fused C kernel, compiled on first use), "
         "torch (batched matmuls), auto (native when a C compiler is at hand, else torch)",
     )
-    shard_runs: int = Field(50, ge=1, description="runs per lockstep shard (the unit of resume)")
+    shard_runs: int = Field(
+        50, ge=1, le=1_000_000, description="runs per lockstep shard (the unit of resume)"
+    )
     engine_chunk: int = Field(
         64,
         ge=0,
+        le=1_000_000,
         description="torch kernel: models per batched matmul (fits L2; 0: all active at once)",
     )
     flush_denormals: bool = Field(
@@ -106,7 +127,7 @@ class ExplorationConfig(StrictModel):
         description="flush float denormals to zero while training (Adam moments of dead ReLU "
         "units decay into denormals, which cost ~100x per operation on x86)",
     )
-    torch_threads: int = Field(1, ge=1, description="torch threads per process")
+    torch_threads: int = Field(1, ge=1, le=1024, description="torch threads per process")
 
     grids: dict[str, GridSpec] = Field(default_factory=_thesis_grids)
 
@@ -117,4 +138,14 @@ class ExplorationConfig(StrictModel):
                 f"K = {self.K} is not a multiple of kappa = {self.kappa}: bootstrapping records "
                 "K/kappa errors per forward model; choose K = n * kappa"
             )
+        if self.sgs_region is not None:
+            counts = {self.n_regions}
+            for spec in self.grids.values():
+                if "sgs" in spec.strategies:
+                    counts.update(spec.region_counts or [self.n_regions])
+            if self.sgs_region >= min(counts):
+                raise ValueError(
+                    f"sgs_region = {self.sgs_region} is not a region of every SGS run "
+                    f"(the smallest region count is {min(counts)}; regions are 0..k-1)"
+                )
         return self

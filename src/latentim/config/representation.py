@@ -28,7 +28,7 @@ def _elbow_methods() -> list[RegionMethod]:
 class AutoencoderConfig(StrictModel):
     """Section 6.1: convolutional autoencoder 128x128 depth -> 8D -> 128x128."""
 
-    latent_dim: int = Field(8, ge=1, description="size of the state S (thesis: 8)")
+    latent_dim: int = Field(8, ge=1, le=1024, description="size of the state S (thesis: 8)")
     channels: list[int] = Field(
         default_factory=lambda: [8, 16, 32, 32],
         min_length=1,
@@ -41,26 +41,28 @@ class AutoencoderConfig(StrictModel):
         max_length=6,
         description="stride of each conv layer (kernel = 2 x stride); product must divide 128",
     )
-    epochs: int = Field(5, ge=1, description="passes over the training images")
+    epochs: int = Field(5, ge=1, le=100_000, description="passes over the training images")
     batch_norm: bool = Field(
         True, description="batch normalisation after every hidden conv layer (learns faster)"
     )
-    batch_size: int = Field(128, ge=1)
-    learning_rate: float = Field(1e-3, gt=0)
+    batch_size: int = Field(128, ge=1, le=1_000_000)
+    learning_rate: float = Field(1e-3, gt=0, le=10)
     loss: Literal["bce", "mse"] = Field(
         "bce", description="training loss on the [0, 1]-scaled depth (sigmoid output)"
     )
     max_train_images: int = Field(
         0, ge=0, description="train on at most this many images (random subset); 0 = all"
     )
-    encode_batch_size: int = Field(1024, ge=1, description="images per batch when encoding")
+    encode_batch_size: int = Field(
+        1024, ge=1, le=1_000_000, description="images per batch when encoding"
+    )
     n_figure_images: int = Field(8, ge=1, le=64, description="originals/reconstructions drawn")
 
     @field_validator("channels", "strides")
     @classmethod
     def _positive(cls, v: list[int]) -> list[int]:
-        if any(c < 1 for c in v):
-            raise ValueError(f"every entry must be >= 1, got {v}")
+        if any(not 1 <= c <= 1024 for c in v):
+            raise ValueError(f"every entry must be >= 1 and <= 1024, got {v}")
         return v
 
     @model_validator(mode="after")
@@ -85,18 +87,20 @@ class ScalingConfig(StrictModel):
 class VAEConfig(StrictModel):
     """Section 6.3: 18 -> 9 (ReLU) -> 3 (mu, log sigma), symmetric decoder, sigmoid, BCE + KL."""
 
-    hidden_dim: int = Field(9, ge=1)
-    latent_dim: int = Field(3, ge=1)
+    hidden_dim: int = Field(9, ge=1, le=100_000)
+    latent_dim: int = Field(3, ge=1, le=1024)
     train_fraction: float = Field(0.1, gt=0, le=1, description="share of interactions trained on")
-    batch_size: int = Field(100, ge=1)
-    epochs: int = Field(300, ge=1, description="thesis silent; see docs/representation.md")
-    learning_rate: float = Field(1e-3, gt=0, description="Adam; Keras default")
+    batch_size: int = Field(100, ge=1, le=1_000_000)
+    epochs: int = Field(
+        300, ge=1, le=1_000_000, description="thesis silent; see docs/representation.md"
+    )
+    learning_rate: float = Field(1e-3, gt=0, le=10, description="Adam; Keras default")
 
 
 class RegionsConfig(StrictModel):
     """Section 6.4 and 8: GMM regions (tied covariance), elbow, baselines, characterisation."""
 
-    n_regions: int = Field(5, ge=2, description="regions used by default (thesis: 5)")
+    n_regions: int = Field(5, ge=2, le=1000, description="regions used by default (thesis: 5)")
     region_counts: list[int] = Field(
         default_factory=lambda: [2, 3, 4, 5, 6, 7],
         min_length=1,
@@ -106,12 +110,18 @@ class RegionsConfig(StrictModel):
         default_factory=_all_methods, min_length=1, description="region formers"
     )
     covariance_type: Literal["full", "tied", "diag", "spherical"] = "tied"
-    n_init: int = Field(1, ge=1, description="GMM restarts (scikit-learn default)")
-    max_iter: int = Field(100, ge=1, description="GMM EM iterations (scikit-learn default)")
-    tol: float = Field(1e-3, gt=0)
-    reg_covar: float = Field(1e-6, ge=0, description="added to the covariance diagonal")
-    elbow_min: int = Field(2, ge=1, description="smallest component count of the elbow scan")
-    elbow_max: int = Field(20, ge=2, description="largest component count of the elbow scan")
+    n_init: int = Field(1, ge=1, le=1000, description="GMM restarts (scikit-learn default)")
+    max_iter: int = Field(
+        100, ge=1, le=1_000_000, description="GMM EM iterations (scikit-learn default)"
+    )
+    tol: float = Field(1e-3, gt=0, le=1000)
+    reg_covar: float = Field(1e-6, ge=0, le=1000, description="added to the covariance diagonal")
+    elbow_min: int = Field(
+        2, ge=1, le=1000, description="smallest component count of the elbow scan"
+    )
+    elbow_max: int = Field(
+        20, ge=2, le=1000, description="largest component count of the elbow scan"
+    )
     elbow_methods: list[RegionMethod] = Field(
         default_factory=_elbow_methods,
         description="spaces whose log-likelihood curve is scanned for the elbow",
@@ -119,7 +129,9 @@ class RegionsConfig(StrictModel):
     random_balanced: bool = Field(
         True, description="random regions of equal size (a shuffled round robin) vs iid labels"
     )
-    lifted_threshold_m: float = Field(0.05, gt=0, description="dz above this counts as lifted")
+    lifted_threshold_m: float = Field(
+        0.05, gt=0, le=1, description="dz above this counts as lifted"
+    )
     label_share: float = Field(
         0.6, gt=0.34, le=1, description="share of an aperture needed to name a region after it"
     )
@@ -127,8 +139,8 @@ class RegionsConfig(StrictModel):
     @field_validator("region_counts")
     @classmethod
     def _counts_at_least_two(cls, v: list[int]) -> list[int]:
-        if any(k < 2 for k in v):
-            raise ValueError(f"every region count must be >= 2, got {v}")
+        if any(not 2 <= k <= 1000 for k in v):
+            raise ValueError(f"every region count must be >= 2 and <= 1000, got {v}")
         return v
 
     @model_validator(mode="after")

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from typing import Literal
 
-from pydantic import Field, field_validator, model_validator
+from pydantic import Field, ValidationInfo, field_validator, model_validator
 
 from latentim.config.base import StrictModel
 
@@ -33,37 +33,50 @@ class Range(StrictModel):
 class ObjectsConfig(StrictModel):
     """Section 7.1.1: the cup is the thesis's; cylinder and sphere sizes are our choice."""
 
-    cup_radius: float = Field(0.075, gt=0, description="cup radius [m] (thesis: 7.5 cm)")
-    cup_height: float = Field(0.15, gt=0, description="cup height [m] (thesis: 15 cm)")
+    cup_radius: float = Field(0.075, gt=0, le=0.3, description="cup radius [m] (thesis: 7.5 cm)")
+    cup_height: float = Field(0.15, gt=0, le=0.5, description="cup height [m] (thesis: 15 cm)")
     cup_handle_offset: float = Field(
-        0.125, gt=0, description="handle distance from the cup's axis [m] (thesis: 12.5 cm)"
+        0.125, gt=0, le=0.5, description="handle distance from the cup's axis [m] (thesis: 12.5 cm)"
     )
     cup_handle_length: float = Field(
-        0.10, gt=0, description="vertical length of the handle [m] (thesis: 10 cm)"
+        0.10, gt=0, le=0.5, description="vertical length of the handle [m] (thesis: 10 cm)"
     )
-    cup_mass: float = Field(0.30, gt=0, description="cup mass [kg] (a ceramic mug)")
+    cup_mass: float = Field(0.30, gt=0, le=50, description="cup mass [kg] (a ceramic mug)")
     cylinder_radius: Range = Field(default_factory=lambda: Range(low=0.025, high=0.05))
     cylinder_height: Range = Field(default_factory=lambda: Range(low=0.08, high=0.24))
     sphere_radius: Range = Field(default_factory=lambda: Range(low=0.03, high=0.06))
     density: float = Field(
-        500.0, gt=0, description="cylinder and sphere density [kg/m^3] (hard wood / plastic)"
+        500.0,
+        gt=0,
+        le=25_000,
+        description="cylinder and sphere density [kg/m^3] (hard wood / plastic)",
     )
-    friction: float = Field(0.8, gt=0, description="sliding friction of the objects")
+    friction: float = Field(0.8, gt=0, le=10, description="sliding friction of the objects")
     rolling_friction: float = Field(
-        0.002, ge=0, description="rolling friction of the sphere [m], so a pushed ball stops"
+        0.002, ge=0, le=1, description="rolling friction of the sphere [m], so a pushed ball stops"
     )
+
+    @field_validator("cylinder_radius", "cylinder_height", "sphere_radius")
+    @classmethod
+    def _positive_size(cls, v: Range, info: ValidationInfo) -> Range:
+        top = 0.5 if info.field_name == "cylinder_height" else 0.3
+        if not 0 < v.low <= v.high <= top:
+            raise ValueError(f"[{v.low}, {v.high}] m must lie in (0, {top}] m")
+        return v
 
 
 class CameraConfig(StrictModel):
     """The Kinect-like depth camera above the table (7.2)."""
 
-    height: float = Field(0.85, gt=0.3, description="camera height above the table [m]")
+    height: float = Field(0.85, gt=0.3, le=5, description="camera height above the table [m]")
     fov_deg: float = Field(
         57.0, gt=1, lt=170, description="field of view of the square image [deg] (Kinect: 57)"
     )
-    image_size: int = Field(128, ge=8, description="depth image side [pixels] (thesis: 128)")
+    image_size: int = Field(
+        128, ge=8, le=1024, description="depth image side [pixels] (thesis: 128)"
+    )
     max_depth: float = Field(
-        4.0, gt=0, description="depth written where a ray hits nothing [m] (Kinect range)"
+        4.0, gt=0, le=100, description="depth written where a ray hits nothing [m] (Kinect range)"
     )
 
 
@@ -77,15 +90,22 @@ class PathConfig(StrictModel):
     clearance: float = Field(
         0.045,
         gt=0,
+        le=0.5,
         description="height of the hand's grasp centre above the table at the lowest point [m]",
     )
-    duration: float = Field(2.0, gt=0, description="time to follow the path [s]")
-    settle_time: float = Field(0.1, ge=0, description="time the object settles before [s]")
+    duration: float = Field(2.0, gt=0, le=60, description="time to follow the path [s]")
+    settle_time: float = Field(0.1, ge=0, le=10, description="time the object settles before [s]")
     reflex_pause: float = Field(
-        0.3, ge=0, description="open, half-open: the hand stops this long while the fingers close"
+        0.3,
+        ge=0,
+        le=10,
+        description="open, half-open: the hand stops this long while the fingers close",
     )
     ik_waypoints: int = Field(
-        13, ge=3, description="arm: IK solves along the path; joint targets interpolated between"
+        13,
+        ge=3,
+        le=1000,
+        description="arm: IK solves along the path; joint targets interpolated between",
     )
 
 
@@ -93,10 +113,10 @@ class CollectionConfig(StrictModel):
     """Section 7.2: the data set."""
 
     n_per_combination: int = Field(
-        5184, ge=1, description="interactions per (object, aperture) (thesis: 5184)"
+        5184, ge=1, le=1_000_000, description="interactions per (object, aperture) (thesis: 5184)"
     )
-    chunk_size: int = Field(256, ge=1, description="interactions per Zarr chunk / job")
-    n_jobs: int = Field(1, description="worker processes; <= 0 means all cores")
+    chunk_size: int = Field(256, ge=1, le=100_000, description="interactions per Zarr chunk / job")
+    n_jobs: int = Field(1, ge=-1024, le=1024, description="worker processes; <= 0 means all cores")
 
 
 class TableTopConfig(StrictModel):
@@ -109,9 +129,11 @@ class TableTopConfig(StrictModel):
     objects: list[str] = Field(default_factory=lambda: list(OBJECTS))
     apertures: list[str] = Field(default_factory=lambda: list(APERTURES))
     timestep: float = Field(0.002, gt=0, le=0.01, description="physics timestep [s]")
-    table_half_size: float = Field(0.5, gt=0.2, description="half side of the square table [m]")
+    table_half_size: float = Field(
+        0.5, gt=0.2, le=5, description="half side of the square table [m]"
+    )
     lift_threshold: float = Field(
-        0.05, gt=0, description="dz above which an interaction counts as a lift [m]"
+        0.05, gt=0, le=1, description="dz above which an interaction counts as a lift [m]"
     )
     object_model: ObjectsConfig = Field(default_factory=ObjectsConfig)
     camera: CameraConfig = Field(default_factory=CameraConfig)

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from latentim.config.base import ConfigError
 from latentim.data.interactions import (
     APERTURE_NAMES,
     FLAG_IK_FAILED,
@@ -66,6 +67,8 @@ def check_store(
     cfg = store.attrs["config"].get("tabletop", {})
     if lift_threshold is None:
         lift_threshold = float(cfg.get("lift_threshold", 0.05))
+    if not (np.isfinite(lift_threshold) and 0 < lift_threshold <= 1):
+        raise ConfigError(f"lift threshold = {lift_threshold!r} m: must lie in (0, 1]")
     data = store.interactions()
     n = len(data)
     problems: list[str] = []
@@ -138,6 +141,14 @@ def check_store(
             k = int(((data.object_type == o) & (aperture == a)).sum())
             if per is not None and k != per:
                 problems.append(f"count: {k} interactions of ({oname}, {aname}), expected {per}")
+    if n and not data.valid.any():
+        problems.append(f"flags: all {n} interactions are flagged; nothing to learn from")
+    for oname in objects:
+        for aname in apertures:
+            o, a = OBJECT_NAMES.index(oname), APERTURE_NAMES.index(aname)
+            group = (data.object_type == o) & (aperture == a)
+            if group.any() and not (group & data.valid).any() and data.valid.any():
+                problems.append(f"flags: every interaction of ({oname}, {aname}) is flagged")
     moved = np.linalg.norm(eff[:, :3], axis=1) > MOVED_THRESHOLD
     lifted = eff[:, 2] > lift_threshold
     for o, oname in enumerate(OBJECT_NAMES):

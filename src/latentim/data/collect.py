@@ -11,6 +11,7 @@ chunks whose ``done`` flag is set and redoes only those in flight when it stoppe
 from __future__ import annotations
 
 import time
+import warnings
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -38,12 +39,18 @@ class ChunkJob:
 
 def run_chunk(job: ChunkJob) -> Chunk:
     """Simulate one chunk (runs in a worker process; a top-level function for pickling)."""
-    from latentim.envs.tabletop import TableTopSimulator, sample_interaction
+    from latentim.envs.tabletop import (
+        TableTopSimulator,
+        drain_mujoco_warnings,
+        sample_interaction,
+    )
 
     sim = TableTopSimulator(job.cfg)
+    drain_mujoco_warnings()
     results = [
         sim.run(sample_interaction(job.cfg, job.seed, i)) for i in range(job.start, job.stop)
     ]
+    mujoco_warnings = tuple(drain_mujoco_warnings())
     return Chunk(
         start=job.start,
         depth=np.stack([r.depth for r in results]),
@@ -53,7 +60,19 @@ def run_chunk(job: ChunkJob) -> Chunk:
         effect=np.stack([r.effect for r in results]),
         flags=np.array([r.flags for r in results], dtype=np.uint8),
         index=np.arange(job.start, job.stop, dtype=np.int64),
+        warnings=mujoco_warnings,
     )
+
+
+def report_mujoco_warnings(messages: list[str], what: str) -> None:
+    """One line for all of MuJoCo's warnings (instead of one print each and a log file)."""
+    if messages:
+        warnings.warn(
+            f"MuJoCo warned {len(messages)} time(s) {what} (first: {messages[0]}); "
+            "an interaction whose simulation became unstable is flagged (flag 4)",
+            RuntimeWarning,
+            stacklevel=2,
+        )
 
 
 def _stored_world(config: LatentIMConfig) -> dict[str, Any]:
@@ -126,12 +145,15 @@ def collect_iter(
     jobs = pending_jobs(store, config)
     finished = store.n - sum(j.stop - j.start for j in jobs)
     yield finished, store.n, 0
+    mujoco_warnings: list[str] = []
     for chunk in parallel_imap(
         run_chunk, jobs, n_jobs=n_jobs, backend=backend, scheduler=scheduler, ordered=False
     ):
         store.write_chunk(chunk)
+        mujoco_warnings.extend(chunk.warnings)
         finished += len(chunk.index)
         yield finished, store.n, len(chunk.index)
+    report_mujoco_warnings(mujoco_warnings, f"while collecting {out}")
     if store.complete and "content_hash" not in store.attrs:
         store.set_attr("content_hash", store.content_hash())
 

@@ -73,8 +73,13 @@ def render_interaction(
 
     Returns the interaction's result and the picture mode (``rgb`` or ``depth``).
     """
+    from latentim.data.collect import report_mujoco_warnings
+    from latentim.envs.tabletop import drain_mujoco_warnings
+
     sim = TableTopSimulator(cfg)
+    drain_mujoco_warnings()
     result = sim.run(spec, record_every=frame_period)
+    report_mujoco_warnings(drain_mujoco_warnings(), f"in interaction {spec.index}")
     renderer = FrameRenderer(sim, spec)
     try:
         before = renderer.frame(result.frames[0])

@@ -78,6 +78,8 @@ class Chunk:
     effect: np.ndarray
     flags: np.ndarray
     index: np.ndarray
+    # MuJoCo's warnings while simulating it (not stored: the flags record the outcome)
+    warnings: tuple[str, ...] = ()
 
 
 class DepthArray:

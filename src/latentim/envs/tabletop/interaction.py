@@ -38,6 +38,27 @@ from .scene import build_spec, compile_scene, hand_pose_at
 
 CONTROL_PERIOD = 0.01  # s between updates of the carrier's targets (100 Hz)
 
+# MuJoCo prints each warning to stdout and appends it to MUJOCO_LOG.TXT in the working
+# directory. Its instabilities are already detected (``_unstable``) and flagged, so the
+# messages are kept here instead, for the caller to report in one line.
+_MAX_KEPT_WARNINGS = 1000
+_mujoco_warnings: list[str] = []
+
+
+def _keep_mujoco_warning(message: str) -> None:
+    if len(_mujoco_warnings) < _MAX_KEPT_WARNINGS:
+        _mujoco_warnings.append(" ".join(str(message).split()))
+
+
+def drain_mujoco_warnings() -> list[str]:
+    """The MuJoCo warnings of this process since the last call (and forget them)."""
+    out = list(_mujoco_warnings)
+    _mujoco_warnings.clear()
+    return out
+
+
+mujoco.set_mju_user_warning(_keep_mujoco_warning)
+
 
 @dataclass(frozen=True)
 class InteractionSpec:
@@ -109,6 +130,14 @@ def validate_spec(cfg: TableTopConfig, spec: InteractionSpec) -> None:
         )
     if not np.isfinite(spec.phi_path):
         raise ValueError(f"phi_path = {spec.phi_path!r} must be a finite angle in radians")
+    obj = spec.object
+    for name in ("radius", "height", "yaw"):
+        value = getattr(obj, name)
+        if not np.isfinite(value):
+            unit = "rad" if name == "yaw" else "m"
+            raise ValueError(f"object {name} = {value!r} must be a finite number [{unit}]")
+    if not (obj.radius > 0 and obj.height > 0):
+        raise ValueError(f"object size {obj.radius!r} x {obj.height!r} m must be positive")
     if spec.object.name not in cfg.objects:
         raise ValueError(f"unknown object {spec.object.name!r}; choose from {cfg.objects}")
     if spec.aperture not in cfg.apertures:
