@@ -12,12 +12,13 @@ command after an interruption continues where it stopped.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from latentim.config import LatentIMConfig
-from latentim.errors import LatentIMError
+from latentim.config.base import ConfigError
 
 STAGES: tuple[str, ...] = ("iac", "collect", "fit", "explore", "report")
 THESIS_GRIDS: tuple[str, ...] = ("fig8_2", "table8_1", "table8_2", "strategies")
@@ -39,16 +40,59 @@ class PipelinePlan:
     def __post_init__(self) -> None:
         unknown = [s for s in self.stages if s not in STAGES]
         if unknown:
-            raise LatentIMError(
+            raise ConfigError(
                 f"--stages: unknown stage {', '.join(unknown)}; choose from {', '.join(STAGES)}"
             )
+        if not self.stages:
+            raise ConfigError(f"--stages: empty; choose from {', '.join(STAGES)}")
 
 
 def run_pipeline(config: LatentIMConfig, plan: PipelinePlan) -> dict[str, Path]:
     """Run the planned stages in order; return the main output of each stage."""
-    out = plan.out
+    from latentim.outputs import check_output_path, writer_lock
+
+    if "explore" in plan.stages or "report" in plan.stages:
+        unknown = [g for g in plan.grids if g not in config.exploration.grids]
+        if unknown or not plan.grids:
+            raise ConfigError(
+                f"--grids: unknown grid {', '.join(unknown) or '(none given)'}; the config "
+                f"defines {', '.join(config.exploration.grids)}"
+            )
+    out = check_output_path(plan.out)
+    with writer_lock(out, f"--out {out}"):  # one pipeline per folder; each stage locks its own
+        return _run_stages(config, plan, out)
+
+
+def _write_config(config: LatentIMConfig, out: Path) -> None:
+    """``OUT/config.yaml``: the resolved config, replaced only if the pipeline wrote it."""
+    from latentim.outputs import OwnedFiles
+
+    owned = OwnedFiles(out, "pipeline")
+    path = out / "config.yaml"
+    if path.exists() and not owned.is_ours("config.yaml") and not _is_resolved_config(path):
+        owned.refuse_foreign(["config.yaml"], "overwritten")
     out.mkdir(parents=True, exist_ok=True)
-    (out / "config.yaml").write_text(_dump(config))
+    tmp = out / f".config.yaml.tmp-{os.getpid()}"
+    tmp.write_text(_dump(config))
+    os.replace(tmp, path)
+    owned.write(["config.yaml"])
+
+
+def _is_resolved_config(path: Path) -> bool:
+    """A config.yaml an earlier pipeline wrote (before it recorded its files)."""
+    import yaml
+
+    try:
+        data = yaml.safe_load(path.read_text()) if path.stat().st_size < 1 << 20 else None
+    except (OSError, UnicodeDecodeError, yaml.YAMLError):
+        return False
+    return isinstance(data, dict) and set(data) == set(LatentIMConfig.model_fields)
+
+
+def _run_stages(config: LatentIMConfig, plan: PipelinePlan, out: Path) -> dict[str, Path]:
+    from latentim.outputs import EXPLORE, FIT, IAC, writing_folder
+
+    _write_config(config, out)
     products: dict[str, Path] = {}
     data_path = plan.data or out / "data.zarr"
     models = out / "models"
@@ -59,9 +103,10 @@ def run_pipeline(config: LatentIMConfig, plan: PipelinePlan) -> dict[str, Path]:
 
         plan.log("[1/5] Chapter 5: V-IAC vs PE-IAC in the 2D playground")
         seeds = plan.iac_seeds if plan.iac_seeds is not None else config.iac.n_seeds
-        products["iac"] = compare_methods(
-            config, seeds, out / "iac", n_jobs=plan.n_jobs, progress=plan.progress
-        )
+        with writing_folder(out / "iac", IAC):
+            products["iac"] = compare_methods(
+                config, seeds, out / "iac", n_jobs=plan.n_jobs, progress=plan.progress
+            )
     if "collect" in plan.stages and plan.data is None:
         from latentim.data.collect import collect
 
@@ -72,23 +117,25 @@ def run_pipeline(config: LatentIMConfig, plan: PipelinePlan) -> dict[str, Path]:
         from latentim.representation.pipeline import fit_all
 
         plan.log("[3/5] Chapter 6: depth encoder, VAE latent space, GMM regions")
-        data = open_interactions(data_path, only_valid=True)
-        products["fit"] = fit_all(
-            config, data, models, progress=plan.progress, data_path=str(data_path)
-        )
+        with writing_folder(models, FIT):
+            data = open_interactions(data_path, only_valid=True)
+            products["fit"] = fit_all(
+                config, data, models, progress=plan.progress, data_path=str(data_path)
+            )
     if "explore" in plan.stages:
         from latentim.exploration.grid import named_grid, run_grid
 
         for grid_name, exp_dir in zip(plan.grids, experiments, strict=True):
             plan.log(f"[4/5] Chapter 8: exploration grid {grid_name}")
-            products[f"explore:{grid_name}"] = run_grid(
-                config,
-                models,
-                exp_dir,
-                named_grid(config, grid_name),
-                n_jobs=plan.n_jobs,
-                progress=plan.progress,
-            )
+            with writing_folder(exp_dir, EXPLORE):
+                products[f"explore:{grid_name}"] = run_grid(
+                    config,
+                    models,
+                    exp_dir,
+                    named_grid(config, grid_name),
+                    n_jobs=plan.n_jobs,
+                    progress=plan.progress,
+                )
     if "report" in plan.stages:
         from latentim.analysis.report import build_report
 

@@ -422,7 +422,7 @@ def test_mujoco_warnings_are_one_line_and_no_log_file(tmp_path: Path) -> None:
     assert "WARNING" not in r.stdout and "WARNING" not in r.stderr
     warning_lines = [ln for ln in r.stderr.splitlines() if ln.startswith("warning: MuJoCo")]
     assert len(warning_lines) == 1, r.stderr
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.zarr"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == [".latentim-locks", "s.zarr"]
 
 
 def test_a_store_whose_every_interaction_is_flagged_is_not_ok(

@@ -15,6 +15,7 @@ import numpy as np
 import pandas as pd
 import yaml
 
+from latentim.config.base import ConfigError
 from latentim.errors import DataError
 
 GRIDS: tuple[str, ...] = ("fig8_2", "table8_1", "table8_2", "strategies", "custom")
@@ -178,6 +179,26 @@ def load_experiment(path: str | Path) -> Experiment:
     return Experiment(runs, steps, probes, regions, {str(root): config})
 
 
+RUN_IDENTITY: tuple[str, ...] = ("grid", "method", "strategy", "epsilon", "n_regions", "seed")
+
+
+def _refuse_shared_runs(parts: list[Experiment]) -> None:
+    """Two folders holding the same runs (a copy, or one grid explored twice) would count
+    every run twice, doubling n and shrinking every p-value."""
+    owner: dict[tuple[Any, ...], str] = {}
+    for exp in parts:
+        source = str(exp.runs["source"].iloc[0])
+        cols = [c for c in RUN_IDENTITY if c in exp.runs.columns]
+        for key in exp.runs[cols].itertuples(index=False, name=None):
+            other = owner.setdefault(key, source)
+            if other != source:
+                run = ", ".join(f"{c}={v}" for c, v in zip(cols, key, strict=True))
+                raise ConfigError(
+                    f"{other!r} and {source!r} hold the same run ({run}); a copy of one "
+                    "folder? give each experiment once"
+                )
+
+
 def load_experiments(paths: list[str | Path] | list[Path]) -> Experiment:
     """Load several folders (e.g. one per grid) into one :class:`Experiment`.
 
@@ -187,7 +208,17 @@ def load_experiments(paths: list[str | Path] | list[Path]) -> Experiment:
     """
     if not paths:
         raise DataError("no experiment folder given")
+    seen: dict[Path, str] = {}
+    for p in paths:
+        key = Path(p).resolve()
+        if key in seen:
+            raise ConfigError(
+                f"experiment folder {str(p)!r} is given twice (also as {seen[key]!r}); "
+                "each folder counts once"
+            )
+        seen[key] = str(p)
     parts = [load_experiment(p) for p in paths]
+    _refuse_shared_runs(parts)
     offset = 0
     runs, steps, probes, regions = [], [], [], []
     configs: dict[str, dict[str, Any]] = {}

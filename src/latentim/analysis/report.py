@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import os
 import shutil
-import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
@@ -47,6 +46,13 @@ from latentim.analysis.smoothing import SmoothingMode
 from latentim.analysis.statistics import kruskal_wallis, one_way_anova
 from latentim.config.base import StrictModel
 from latentim.errors import DataError
+from latentim.outputs import (
+    OwnedFiles,
+    check_output_path,
+    refuse_other_outputs,
+    remove_stale_staging,
+    writer_lock,
+)
 
 REPRODUCED, DIFFERS, MISSING = "reproduced", "differs", "missing"
 UNTESTABLE = "untestable"  # too few runs / steps for the test (p undefined), or no labels
@@ -832,32 +838,34 @@ def build_report(
     ``out_dir`` and moved in at the end, so a failure leaves an earlier report intact.
     """
     s = settings or ReportSettings()
-    out_dir = Path(out_dir)
-    if out_dir.exists() and not out_dir.is_dir():
-        raise DataError(f"--out {str(out_dir)!r} is a file; give a folder for the report")
+    out_dir = check_output_path(out_dir)
+    refuse_other_outputs(out_dir, "report")
     exp = load_experiments([Path(p) for p in experiment_dirs])
     rep = compute_report(exp, s)
     png = {name: figure_png(fig, s.dpi) for name, fig in rep.figures.items()}
     html_text = render_html(rep, png, [str(p) for p in experiment_dirs])
     out_dir.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", dir=out_dir.parent))
-    try:
-        (tmp / "tables").mkdir()
-        (tmp / "figures").mkdir()
-        for name, df in rep.tables.items():
-            df.to_csv(tmp / "tables" / f"{name}.csv", index=False)
-        pd.DataFrame([c.__dict__ for c in rep.claims]).to_csv(
-            tmp / "tables" / "claims.csv", index=False
-        )
-        for name, data in png.items():
-            (tmp / "figures" / f"{name}.png").write_bytes(data)
-        (tmp / "index.html").write_text(html_text, encoding="utf-8")
-        out_dir.mkdir(exist_ok=True)
-        for sub in ("tables", "figures"):
-            if (out_dir / sub).exists():
-                shutil.rmtree(out_dir / sub)
-            os.replace(tmp / sub, out_dir / sub)
-        os.replace(tmp / "index.html", out_dir / "index.html")
-    finally:
+    with writer_lock(out_dir, f"--out {out_dir}"):
+        remove_stale_staging(out_dir)
+        owned = OwnedFiles(out_dir, "report")
+        tmp = out_dir.parent / f".{out_dir.name}.partial-{os.getpid()}"
         shutil.rmtree(tmp, ignore_errors=True)
+        tmp.mkdir()
+        try:
+            (tmp / "tables").mkdir()
+            (tmp / "figures").mkdir()
+            for name, df in rep.tables.items():
+                df.to_csv(tmp / "tables" / f"{name}.csv", index=False)
+            pd.DataFrame([c.__dict__ for c in rep.claims]).to_csv(
+                tmp / "tables" / "claims.csv", index=False
+            )
+            for name, data in png.items():
+                (tmp / "figures" / f"{name}.png").write_bytes(data)
+            (tmp / "index.html").write_text(html_text, encoding="utf-8")
+            written = sorted(p.relative_to(tmp).as_posix() for p in tmp.rglob("*") if p.is_file())
+            # only the files this command wrote before are replaced or removed; a user's
+            # file in OUT (or in OUT/figures) stays, and one in the way is refused
+            owned.install(tmp, written)
+        finally:
+            shutil.rmtree(tmp, ignore_errors=True)
     return out_dir / "index.html"

@@ -131,11 +131,40 @@ def _check_number(opt: NumericOption, value: Any) -> None:
         raise ConfigError(f"{opt.flag} = {value}: must lie in {bracket}{low}, {high}]")
 
 
-def _checked(callback: Callable[..., Any], options: list[NumericOption]) -> Callable[..., Any]:
+# Output options: checked (writable, a folder or a file of the right kind) before the
+# command does any work. (command, flag) -> (kind, suffixes); any other --out is a folder.
+OUTPUT_OPTIONS: dict[tuple[str, str], tuple[str, tuple[str, ...]]] = {
+    ("latentim show", "--out"): ("file", (".png",)),
+    ("latentim show", "--gif"): ("file", (".gif",)),
+}
+
+
+def output_options(command: Any) -> list[tuple[str, str, str, str, tuple[str, ...]]]:
+    """(command path, parameter, flag, kind, suffixes) of every output option."""
+    out = []
+    for path, cmd in _commands(command, "latentim"):
+        for param in getattr(cmd, "params", []):
+            for flag in (o for o in param.opts if o.startswith("--")):
+                if flag == "--out" or (path, flag) in OUTPUT_OPTIONS:
+                    kind, suffixes = OUTPUT_OPTIONS.get((path, flag), ("folder", ()))
+                    out.append((path, str(param.name), flag, kind, suffixes))
+    return out
+
+
+def _checked(
+    callback: Callable[..., Any],
+    options: list[NumericOption],
+    outputs: list[tuple[str, str, str, str, tuple[str, ...]]],
+) -> Callable[..., Any]:
     @functools.wraps(callback)
     def run(*args: Any, **kwargs: Any) -> Any:
+        from latentim.outputs import check_output_path
+
         for opt in options:
             _check_number(opt, kwargs.get(opt.param))
+        for _path, param, flag, kind, suffixes in outputs:
+            if kwargs.get(param) is not None:
+                check_output_path(kwargs[param], flag=flag, kind=kind, suffixes=suffixes)
         return callback(*args, **kwargs)
 
     return run
@@ -143,14 +172,17 @@ def _checked(callback: Callable[..., Any], options: list[NumericOption]) -> Call
 
 @functools.cache
 def build_command() -> Any:
-    """The command tree of ``app``; every numeric option is checked (finite, in range)
-    before its command runs, whichever module declared it."""
+    """The command tree of ``app``; every numeric option is checked (finite, in range) and
+    every output option (writable, of the right kind) before its command runs, whichever
+    module declared it."""
     command = typer.main.get_command(app)
     options = numeric_options(command)
+    outputs = output_options(command)
     for path, cmd in _commands(command, "latentim"):
         mine = [o for o in options if o.command == path]
-        if mine and cmd.callback is not None:
-            cmd.callback = _checked(cmd.callback, mine)
+        my_outputs = [o for o in outputs if o[0] == path]
+        if (mine or my_outputs) and cmd.callback is not None:
+            cmd.callback = _checked(cmd.callback, mine, my_outputs)
     return command
 
 

@@ -79,7 +79,10 @@ def explore(
         typer.echo(f"note: {note}; its FM takes every point, then starts a new pass", err=True)
     typer.echo(f"training kernel: {kernel_label(kernel)}", err=True)
     start = time.perf_counter()
-    exp = run_grid(cfg, inputs, out, grid, n_jobs=n_jobs, progress=not quiet)
+    from latentim.outputs import EXPLORE, writing_folder
+
+    with writing_folder(out, EXPLORE):  # lock, never overwrite a file explore did not write
+        exp = run_grid(cfg, inputs, out, grid, n_jobs=n_jobs, progress=not quiet)
     seconds = time.perf_counter() - start
     probes = pd.read_parquet(exp / "probes.parquet")
     runs_df = pd.read_parquet(exp / "runs.parquet")

@@ -25,13 +25,15 @@ def register(app: typer.Typer) -> None:
         ),
     ) -> None:
         """Fit the depth autoencoder, the VAE and every region former; write MODELS."""
+        from latentim.outputs import FIT, writing_folder
         from latentim.representation.pipeline import fit_all, read_interactions
 
         cfg = resolve_config(config, set_)
-        interactions = read_interactions(data, allow_partial=allow_partial)
-        out_dir = fit_all(
-            cfg, interactions, out, progress=progress, data_path=str(data), figures=figures
-        )
+        with writing_folder(out, FIT):  # lock, never delete a file fit did not write
+            interactions = read_interactions(data, allow_partial=allow_partial)
+            out_dir = fit_all(
+                cfg, interactions, out, progress=progress, data_path=str(data), figures=figures
+            )
         _summary(out_dir, cfg.representation.regions.n_regions)
         typer.echo(f"models written to {out_dir}")
 

@@ -47,16 +47,18 @@ def iac(
         raise ConfigError(f"--method = {method!r}: expected 'pe' or 'v'")
     cfg = resolve_config(config, set_)
     from latentim.iac.experiment import run_methods, write_outputs
+    from latentim.outputs import IAC, writing_folder
 
-    runs = run_methods(
-        cfg,
-        [cast("Method", method)],
-        _seeds(seeds, cfg.iac.n_seeds),
-        out,
-        n_jobs=n_jobs,
-        progress=not quiet,
-    )
-    typer.echo(str(write_outputs(cfg, runs, out)))
+    with writing_folder(out, IAC):  # lock, never overwrite a file iac did not write
+        runs = run_methods(
+            cfg,
+            [cast("Method", method)],
+            _seeds(seeds, cfg.iac.n_seeds),
+            out,
+            n_jobs=n_jobs,
+            progress=not quiet,
+        )
+        typer.echo(str(write_outputs(cfg, runs, out)))
 
 
 def iac_compare(
@@ -70,10 +72,12 @@ def iac_compare(
     """Run PE-IAC and V-IAC over seeds; write Figures 5.2-5.5 and the Mann-Whitney summary."""
     cfg = resolve_config(config, set_)
     from latentim.iac.experiment import compare_methods
+    from latentim.outputs import IAC, writing_folder
 
-    summary = compare_methods(
-        cfg, _seeds(seeds, cfg.iac.n_seeds), out, n_jobs=n_jobs, progress=not quiet
-    )
+    with writing_folder(out, IAC):
+        summary = compare_methods(
+            cfg, _seeds(seeds, cfg.iac.n_seeds), out, n_jobs=n_jobs, progress=not quiet
+        )
     typer.echo(str(summary))
 
 

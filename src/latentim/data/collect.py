@@ -23,6 +23,7 @@ from latentim.config import LatentIMConfig
 from latentim.config.tabletop import TableTopConfig
 from latentim.data.store import Chunk, InteractionStore
 from latentim.errors import DataError
+from latentim.outputs import check_output_path, remove_stale_staging, writer_lock
 from latentim.parallel import Backend, parallel_imap
 from latentim.provenance import PROVENANCE_KEY, check_same_mujoco
 
@@ -140,22 +141,29 @@ def collect_iter(
     scheduler: str | None = None,
     allow_version_mismatch: bool = False,
 ) -> Iterator[tuple[int, int, int]]:
-    """Collect, yielding (interactions done, total, interactions just written) per chunk."""
-    store = open_or_create(config, Path(out), allow_version_mismatch=allow_version_mismatch)
-    jobs = pending_jobs(store, config)
-    finished = store.n - sum(j.stop - j.start for j in jobs)
-    yield finished, store.n, 0
-    mujoco_warnings: list[str] = []
-    for chunk in parallel_imap(
-        run_chunk, jobs, n_jobs=n_jobs, backend=backend, scheduler=scheduler, ordered=False
-    ):
-        store.write_chunk(chunk)
-        mujoco_warnings.extend(chunk.warnings)
-        finished += len(chunk.index)
-        yield finished, store.n, len(chunk.index)
-    report_mujoco_warnings(mujoco_warnings, f"while collecting {out}")
-    if store.complete and "content_hash" not in store.attrs:
-        store.set_attr("content_hash", store.content_hash())
+    """Collect, yielding (interactions done, total, interactions just written) per chunk.
+
+    The store is locked while it is written: a second collection into it is refused
+    with one line naming the holder.
+    """
+    out = check_output_path(Path(out))
+    with writer_lock(out, f"store {out}"):
+        remove_stale_staging(out)
+        store = open_or_create(config, out, allow_version_mismatch=allow_version_mismatch)
+        jobs = pending_jobs(store, config)
+        finished = store.n - sum(j.stop - j.start for j in jobs)
+        yield finished, store.n, 0
+        mujoco_warnings: list[str] = []
+        for chunk in parallel_imap(
+            run_chunk, jobs, n_jobs=n_jobs, backend=backend, scheduler=scheduler, ordered=False
+        ):
+            store.write_chunk(chunk)
+            mujoco_warnings.extend(chunk.warnings)
+            finished += len(chunk.index)
+            yield finished, store.n, len(chunk.index)
+        report_mujoco_warnings(mujoco_warnings, f"while collecting {out}")
+        if store.complete and "content_hash" not in store.attrs:
+            store.set_attr("content_hash", store.content_hash())
 
 
 def collect(

@@ -75,7 +75,11 @@ def render_interaction(
     """
     from latentim.data.collect import report_mujoco_warnings
     from latentim.envs.tabletop import drain_mujoco_warnings
+    from latentim.outputs import check_output_path
 
+    check_output_path(png, kind="file", suffixes=(".png",))
+    if gif is not None:
+        check_output_path(gif, flag="--gif", kind="file", suffixes=(".gif",))
     sim = TableTopSimulator(cfg)
     drain_mujoco_warnings()
     result = sim.run(spec, record_every=frame_period)

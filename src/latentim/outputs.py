@@ -1,0 +1,442 @@
+"""What every command that writes a file or folder shares: check it first, never clobber.
+
+Four promises, one place each:
+
+* :func:`check_output_path` refuses, before any work, an output that cannot be written:
+  ``--out`` that is a file (or lies under one), a folder that is not writable, a file
+  with the wrong suffix (``show --out x.txt``).
+* :class:`OwnedFiles` records (in ``OUT/.latentim-outputs.json``) every file a command
+  wrote, with its hash; a command overwrites or deletes only files on that record, so a
+  user's file in ``OUT`` survives, and a file the user changed is never replaced.
+* :func:`writer_lock` is a real lock (``filelock``) beside a store or folder, so a second
+  writer is refused with one line naming the holder (pid, host, command).
+* :func:`remove_stale_staging` removes ``.NAME.partial-PID`` folders whose process died.
+
+>>> import tempfile
+>>> root = Path(tempfile.mkdtemp())
+>>> (root / "notes.txt").write_text("mine")
+4
+>>> owned = OwnedFiles(root, "report")
+>>> owned.foreign(["notes.txt", "index.html"])
+['notes.txt']
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import json
+import os
+import re
+import shutil
+import socket
+import sys
+import time
+from collections.abc import Collection, Iterable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from latentim.config.base import ConfigError
+from latentim.errors import DataError
+
+RECORD_NAME = ".latentim-outputs.json"
+RECORD_FORMAT = "latentim.outputs/1"
+_INTERNAL = {RECORD_NAME}
+
+
+# ----------------------------------------------------------------------------- checks
+
+
+def _nearest_existing(path: Path) -> Path:
+    for candidate in (path, *path.parents):
+        if candidate.exists() or candidate.is_symlink():
+            return candidate
+    return Path(path.anchor or ".")
+
+
+def check_output_path(
+    path: str | Path,
+    *,
+    flag: str = "--out",
+    kind: str = "folder",
+    suffixes: Collection[str] = (),
+) -> Path:
+    """Refuse an output that cannot be written, in one line naming ``flag`` (ConfigError).
+
+    ``kind`` is ``folder`` or ``file``; ``suffixes`` (e.g. ``(".png",)``) are the file
+    suffixes the command can write.
+    """
+    path = Path(path)
+    if kind == "file" and suffixes and path.suffix.lower() not in suffixes:
+        raise ConfigError(
+            f"{flag} {str(path)!r}: the file must end in {' or '.join(sorted(suffixes))}"
+        )
+    existing = _nearest_existing(path)
+    if existing != path and not existing.is_dir():
+        raise ConfigError(f"{flag} {str(path)!r}: {str(existing)!r} is a file, not a folder")
+    if existing == path:
+        if kind == "folder" and not path.is_dir():
+            raise ConfigError(f"{flag} {str(path)!r}: exists and is a file; give a folder")
+        if kind == "file" and path.is_dir():
+            raise ConfigError(f"{flag} {str(path)!r}: is a folder; give a file name")
+    folder = existing if existing.is_dir() else existing.parent
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise ConfigError(f"{flag} {str(path)!r}: cannot write into {str(folder)!r}")
+    return path
+
+
+# ----------------------------------------------------------------------------- ownership
+
+
+def _sha256(path: Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def _files_under(root: Path, names: Iterable[str] | None = None) -> list[str]:
+    """Relative paths of the files under ``root`` (or under its entries ``names``)."""
+    tops = [root / n for n in names] if names is not None else [root]
+    out = []
+    for top in tops:
+        if top.is_file():
+            out.append(top.relative_to(root).as_posix())
+        elif top.is_dir():
+            for p in sorted(top.rglob("*")):
+                if p.is_file() and p.name not in _INTERNAL:
+                    out.append(p.relative_to(root).as_posix())
+    return sorted(set(out))
+
+
+class OwnedFiles:
+    """The files a command (``owner``) wrote into ``root``, with their sha256.
+
+    The record is ``root/.latentim-outputs.json``; a corrupted record is a DataError
+    naming it (never silently taken as "nothing is ours").
+    """
+
+    def __init__(self, root: str | Path, owner: str) -> None:
+        self.root = Path(root)
+        self.owner = owner
+        self.path = self.root / RECORD_NAME
+        self.files: dict[str, str] = {}
+        self.exists = self.path.is_file()
+        if self.exists:
+            self.files = self._read()
+
+    def _read(self) -> dict[str, str]:
+        try:
+            data = json.loads(self.path.read_text())
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+            raise DataError(
+                f"{self.path}: the record of the files latentim wrote here is unreadable "
+                f"({type(err).__name__}); delete it only if nothing here is yours"
+            ) from None
+        files = data.get("files") if isinstance(data, dict) else None
+        if (
+            not isinstance(data, dict)
+            or data.get("format") != RECORD_FORMAT
+            or not isinstance(files, dict)
+            or not all(isinstance(k, str) and isinstance(v, str) for k, v in files.items())
+        ):
+            raise DataError(f"{self.path}: not a latentim output record (format or files)")
+        if data.get("owner") != self.owner:
+            raise DataError(
+                f"{self.root}: holds the output of `latentim {data.get('owner')}`, not of "
+                f"`latentim {self.owner}`; choose another --out"
+            )
+        return dict(files)
+
+    def is_ours(self, rel: str) -> bool:
+        """True if ``rel`` is on the record and unchanged since it was written."""
+        recorded = self.files.get(rel)
+        path = self.root / rel
+        return recorded is not None and path.is_file() and _sha256(path) == recorded
+
+    def foreign(self, rels: Iterable[str]) -> list[str]:
+        """Those of ``rels`` that exist under root and were not written (as they are) by us."""
+        out = []
+        for rel in rels:
+            path = self.root / rel
+            if (path.exists() or path.is_symlink()) and not (path.is_file() and self.is_ours(rel)):
+                out.append(rel)
+        return sorted(out)
+
+    def refuse_foreign(self, rels: Iterable[str], why: str) -> None:
+        bad = self.foreign(rels)
+        if bad:
+            more = f" and {len(bad) - 3} more" if len(bad) > 3 else ""
+            raise DataError(
+                f"{self.root}: {', '.join(bad[:3])}{more} not written by `latentim "
+                f"{self.owner}` (or changed since) would be {why}; move them or choose "
+                "another --out"
+            )
+
+    def write(self, rels: Iterable[str]) -> None:
+        """Record ``rels`` (their current content) as written by us; atomic."""
+        self.files = {rel: _sha256(self.root / rel) for rel in sorted(set(rels))}
+        payload = {"format": RECORD_FORMAT, "owner": self.owner, "files": self.files}
+        tmp = self.path.with_name(f"{RECORD_NAME}.tmp-{os.getpid()}")
+        tmp.write_text(json.dumps(payload, indent=1))
+        os.replace(tmp, self.path)
+        self.exists = True
+
+    def record_tree(self, names: Iterable[str] | None = None) -> None:
+        """Record every file now under root (or under its entries ``names``)."""
+        self.write(_files_under(self.root, names))
+
+    def install(self, staging: Path, rels: list[str]) -> None:
+        """Move ``staging/rel`` to ``root/rel`` for each rel, then delete the files of the
+        previous run that this one did not rewrite; never touches a file not ours.
+
+        Refuses (before moving anything) when a target exists that is not ours.
+        """
+        self.refuse_foreign(rels, "overwritten")
+        stale = [r for r in self.files if r not in set(rels) and self.is_ours(r)]
+        self.root.mkdir(parents=True, exist_ok=True)
+        for rel in rels:
+            target = self.root / rel
+            target.parent.mkdir(parents=True, exist_ok=True)
+            os.replace(staging / rel, target)
+        for rel in stale:
+            (self.root / rel).unlink(missing_ok=True)
+            with contextlib.suppress(OSError):  # only if empty: a user's file may be there
+                (self.root / rel).parent.rmdir()
+        self.write(rels)
+
+
+def guard_folder(
+    root: str | Path,
+    owner: str,
+    *,
+    products: Collection[str] | None,
+    marker: str | None = None,
+    legacy: Collection[str] = (),
+) -> OwnedFiles:
+    """Before a command writes into ``root``: refuse if it would clobber a file not its own.
+
+    ``products is None``: the command replaces the whole folder (``fit``), so every file
+    in it must be on its record, or, in a folder written before records existed (it has
+    ``marker``), among the ``legacy`` names. Otherwise the command writes only the
+    top-level ``products`` and resumes from them (``explore``, ``iac``): a folder with its
+    ``marker`` is its own; in any other folder an existing product is refused.
+    """
+    root = Path(root)
+    owned = OwnedFiles(root, owner)
+    if not root.is_dir():
+        return owned
+    entries = sorted(p.name for p in root.iterdir() if p.name not in _INTERNAL)
+    has_marker = marker is not None and (root / marker).exists()
+    if products is not None:
+        if not has_marker:
+            owned.refuse_foreign([e for e in entries if e in set(products)], "overwritten")
+        return owned
+    if not owned.exists and has_marker:
+        owned.refuse_foreign([e for e in entries if e not in set(legacy)], "deleted")
+        return owned
+    owned.refuse_foreign(_files_under(root) + _odd_entries(root), "deleted")
+    return owned
+
+
+def _odd_entries(root: Path) -> list[str]:
+    """Entries that are neither files nor folders (links, sockets): never ours."""
+    return sorted(
+        p.relative_to(root).as_posix()
+        for p in root.rglob("*")
+        if p.is_symlink() or not (p.is_file() or p.is_dir())
+    )
+
+
+@dataclass(frozen=True)
+class FolderSpec:
+    """What a command writes into its output folder (see :func:`guard_folder`)."""
+
+    owner: str
+    products: tuple[str, ...] | None
+    marker: str | None
+    legacy: tuple[str, ...] = ()
+    record: bool = False  # record every file written, so that a rerun knows them
+
+
+FIT = FolderSpec(
+    "fit",
+    products=None,
+    marker="manifest.json",
+    legacy=(
+        "autoencoder.pt",
+        "config.yaml",
+        "elbow.csv",
+        "exploration_inputs.npz",
+        "figures",
+        "gmms.npz",
+        "manifest.json",
+        "regions.parquet",
+        "scaling.npz",
+        "vae.pt",
+    ),
+    record=True,
+)
+EXPLORE = FolderSpec(
+    "explore",
+    products=(
+        "experiment.yaml",
+        "shards",
+        "runs.parquet",
+        "steps.parquet",
+        "probes.parquet",
+        "regions.parquet",
+    ),
+    marker="experiment.yaml",
+)
+IAC = FolderSpec(
+    "iac",
+    products=("runs", "figures", "summary.md", "summary.json", "test_errors.csv"),
+    marker="runs",
+)
+
+
+# What marks a folder as another command's output (besides an output record).
+OUTPUT_MARKERS: dict[str, str] = {
+    "manifest.json": "fit",
+    "experiment.yaml": "explore",
+    "zarr.json": "collect",
+    "summary.md": "iac",
+    "index.html": "report",
+}
+
+
+def refuse_other_outputs(root: str | Path, owner: str, flag: str = "--out") -> None:
+    """A folder that holds another command's output is not this command's to write into."""
+    root = Path(root)
+    if not root.is_dir():
+        return
+    for name, other in OUTPUT_MARKERS.items():
+        if other != owner and (root / name).is_file():
+            raise ConfigError(
+                f"{flag} {str(root)!r} holds the output of `latentim {other}` ({name}); "
+                "choose another folder"
+            )
+
+
+@contextlib.contextmanager
+def writing_folder(
+    root: str | Path, spec: FolderSpec, *, flag: str = "--out"
+) -> Iterator[OwnedFiles]:
+    """Everything a command does around writing its output folder ``root``:
+
+    check it can be written, take its lock (a second writer is refused), remove what a
+    killed run left of its staging folders, refuse to clobber a file not its own, and,
+    once the command succeeded, record what it wrote.
+    """
+    root = check_output_path(root, flag=flag)
+    refuse_other_outputs(root, spec.owner, flag)
+    with writer_lock(root, f"{flag} {root}"):
+        remove_stale_staging(root)
+        owned = guard_folder(
+            root, spec.owner, products=spec.products, marker=spec.marker, legacy=spec.legacy
+        )
+        yield owned
+        if spec.record and root.is_dir():
+            owned.record_tree()
+
+
+# ----------------------------------------------------------------------------- locks
+
+
+LOCK_DIR = ".latentim-locks"  # beside the outputs: one entry, whatever is locked
+
+
+def lock_path(target: str | Path) -> Path:
+    """The lock file of ``target``: beside it, so it survives the target's atomic rename."""
+    target = Path(target)
+    return target.parent / LOCK_DIR / f"{target.name}.lock"
+
+
+def _holder_text(info: dict[str, Any]) -> str:
+    if not info:
+        return "another process"
+    since = time.strftime("%Y-%m-%d %H:%M:%S", time.localtime(info.get("since", 0)))
+    return (
+        f"pid {info.get('pid')} on {info.get('host')} since {since} (`{info.get('command', '?')}`)"
+    )
+
+
+@contextlib.contextmanager
+def writer_lock(target: str | Path, what: str = "") -> Iterator[None]:
+    """Hold the lock of ``target`` (a store or folder) while writing into it.
+
+    A second writer gets a DataError naming the holder; the lock is a ``filelock`` on
+    ``.latentim-locks/NAME.lock`` beside the target (it survives the target's rename).
+    """
+    from filelock import FileLock, Timeout
+
+    target = Path(target)
+    lock_file = lock_path(target)
+    lock_file.parent.mkdir(parents=True, exist_ok=True)
+    lock = FileLock(str(lock_file), timeout=0)
+    try:
+        lock.acquire()
+    except Timeout:
+        try:
+            info = json.loads(lock_file.read_text() or "{}")
+        except (OSError, ValueError):
+            info = {}
+        raise DataError(
+            f"{what or target} is being written by {_holder_text(info)}; wait for it to "
+            f"finish, or stop it (its lock is {lock_file})"
+        ) from None
+    try:
+        info = {
+            "pid": os.getpid(),
+            "host": socket.gethostname(),
+            "since": time.time(),
+            "command": " ".join(["latentim", *sys.argv[1:]])[:200],
+        }
+        with contextlib.suppress(OSError), open(lock_file, "r+") as f:
+            f.truncate(0)
+            f.write(json.dumps(info))
+        yield
+    finally:
+        with contextlib.suppress(OSError), open(lock_file, "r+") as f:
+            f.truncate(0)
+        lock.release()
+
+
+# ----------------------------------------------------------------------------- staging
+
+_STAGING = re.compile(r"^\.(?P<name>.+)\.(?:partial|old|creating)-(?P<pid>\d+)$")
+
+
+def _alive(pid: int) -> bool:
+    if pid == os.getpid():
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # someone else's live process
+        return True
+    return True
+
+
+def remove_stale_staging(target: str | Path) -> list[Path]:
+    """Delete ``.NAME.partial-PID`` (and ``.old-`` / ``.creating-``) folders beside
+    ``target`` whose process is gone: what a kill -9 left of an atomic write."""
+    target = Path(target)
+    parent = target.parent
+    removed: list[Path] = []
+    if not parent.is_dir():
+        return removed
+    for entry in parent.iterdir():
+        m = _STAGING.match(entry.name)
+        if m is None or m.group("name") != target.name or _alive(int(m.group("pid"))):
+            continue
+        if entry.is_dir() and not entry.is_symlink():
+            shutil.rmtree(entry, ignore_errors=True)
+        else:
+            entry.unlink(missing_ok=True)
+        removed.append(entry)
+    return removed
