@@ -91,6 +91,9 @@ def test_only_valid_drops_flagged_rows(tmp_path: Path, tiny_store: Path) -> None
     flags = np.asarray(g["flags"][:])
     flags[[2, 7]] = 2
     g["flags"][:] = flags
+    with pytest.raises(DataError, match=r"array 'flags' chunk 0 .* differs from the digest"):
+        open_interactions(copy, only_valid=True)  # an edited store no longer matches
+    del g.attrs["chunk_hashes"]  # a store whose digests were never recorded
     valid = open_interactions(copy, only_valid=True)
     assert len(valid) == 16 and 2 not in valid.index and 7 not in valid.index
     whole = open_interactions(copy).depth[:]
@@ -120,6 +123,12 @@ def test_check_summarises_and_finds_nan(tmp_path: Path, tiny_store: Path) -> Non
     shutil.copytree(tiny_store, copy)
     g = zarr.open_group(str(copy), mode="r+")
     g["effect"][4, 1] = np.nan
+    damaged = check_store(copy)
+    assert not damaged.verified and any(
+        "array 'effect' chunk 0" in p and "digest" in p for p in damaged.problems
+    )
+    for key in ("chunk_hashes", "content_hash"):  # as if never recorded: the values speak
+        del g.attrs[key]
     assert any("effect" in p and "NaN" in p for p in check_store(copy).problems)
 
 

@@ -84,6 +84,13 @@ def check_cmd(
             "--lift-threshold", help="dz counted as a lift [m] (default: the store's config)"
         ),
     ] = None,
+    against: Annotated[
+        Path | None,
+        typer.Option(
+            "--against",
+            help="compare with another data set, field by field (exit 1 if any differs)",
+        ),
+    ] = None,
 ) -> None:
     """Verify schema, counts, value ranges, no NaN; print lifted / moved / flagged shares."""
     from rich.console import Console
@@ -91,7 +98,15 @@ def check_cmd(
 
     from latentim.data.check import check_store
 
+    if against is not None:
+        from latentim.data.check import print_comparison
+
+        raise typer.Exit(print_comparison(data, against, lift_threshold))
     report = check_store(data, lift_threshold=lift_threshold)
+    if not report.verified:  # damaged files: name them, nothing to summarise
+        for p in report.problems:
+            typer.echo(f"problem: {p}", err=True)
+        raise typer.Exit(1)
     console = Console()
     table = Table(
         title=f"{data}: {report.n} interactions, {report.n_valid} valid (carrier {report.carrier})"

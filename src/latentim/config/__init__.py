@@ -10,6 +10,7 @@ config; ``configs/demo.yaml`` overrides a few sizes to run in minutes.
 
 from __future__ import annotations
 
+import copy
 import re
 from pathlib import Path
 from typing import Any
@@ -24,11 +25,13 @@ from latentim.config.representation import RepresentationConfig
 from latentim.config.tabletop import TableTopConfig
 
 __all__ = [
+    "PARALLELISM_FIELDS",
     "ConfigError",
     "LatentIMConfig",
     "StrictModel",
     "bundled_config_path",
     "bundled_names",
+    "comparable_config",
     "is_bundled_name",
     "load_config",
     "load_config_dict",
@@ -56,6 +59,26 @@ class LatentIMConfig(StrictModel):
 _BUNDLED_NAME = re.compile(r"[A-Za-z0-9_-]+")
 MAX_YAML_BYTES = 1 << 20  # a config is a few kB; more is a mistake (or an attack)
 MAX_YAML_VALUES = 100_000  # after aliases are expanded: "billion laughs" is refused
+
+
+# Settings that decide how fast, not what: a resume that changes only these gives the same
+# bytes (every chunk and run derives from its seed), so it is accepted.
+PARALLELISM_FIELDS: tuple[str, ...] = ("tabletop.collection.n_jobs", "exploration.shard_runs")
+
+
+def comparable_config(data: Any) -> Any:
+    """A config dict (``model_dump(mode="json")``) without :data:`PARALLELISM_FIELDS`."""
+    if not isinstance(data, dict):
+        return data
+    out = copy.deepcopy(data)
+    for dotted in PARALLELISM_FIELDS:
+        *parents, leaf = dotted.split(".")
+        node: Any = out
+        for part in parents:
+            node = node.get(part) if isinstance(node, dict) else None
+        if isinstance(node, dict):
+            node.pop(leaf, None)
+    return out
 
 
 def bundled_names() -> list[str]:

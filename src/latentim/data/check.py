@@ -7,6 +7,8 @@ gives, per object and aperture, the share lifted (dz above the lift threshold), 
 
 from __future__ import annotations
 
+import hashlib
+import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -20,7 +22,7 @@ from latentim.data.interactions import (
     FLAG_UNSTABLE,
     OBJECT_NAMES,
 )
-from latentim.data.store import DEPTH_SCALE, InteractionStore
+from latentim.data.store import CHUNK_HASHES_KEY, DEPTH_SCALE, FIELDS, SCHEMA, InteractionStore
 from latentim.errors import DataError
 
 MOVED_THRESHOLD = 0.01  # m
@@ -46,6 +48,71 @@ class CheckReport:
     problems: list[str] = field(default_factory=list)
     code_version: str = ""
     carrier: str = ""
+    verified: bool = True  # every chunk decoded, the index and the hashes matched
+
+
+def verify_integrity(store: InteractionStore) -> list[str]:
+    """What can be verified of the files themselves, one line per problem naming the
+    array, the chunk and its file: every chunk decodes, no done chunk's file is missing,
+    the index is 0..N-1 chunk by chunk, and the digests recorded when the collection
+    finished (per chunk, and the content hash) still match."""
+    problems: list[str] = []
+    attrs = store.attrs
+    recorded = attrs.get(CHUNK_HASHES_KEY)
+    if recorded is not None and not (
+        isinstance(recorded, dict)
+        and all(
+            isinstance(recorded.get(name), list) and len(recorded[name]) == store.n_chunks
+            for name in (*FIELDS, "depth")
+        )
+    ):
+        problems.append(f"{store.path / 'zarr.json'}: root attribute {CHUNK_HASHES_KEY!r} is "
+                        "malformed; the store is corrupted")  # fmt: skip
+        recorded = None
+    content = hashlib.sha256()
+    content.update(json.dumps({"schema": SCHEMA, "n": store.n}, sort_keys=True).encode())
+    decodable = True
+    mismatched = 0
+    for name in (*FIELDS, "depth", "done"):
+        if name != "done":
+            content.update(name.encode())
+        for c in range(store.n_chunks):
+            try:
+                chunk = store.read_chunk(name, c)
+            except DataError as err:
+                problems.append(str(err))
+                decodable = False
+                continue
+            if name == "done":
+                continue
+            raw = np.ascontiguousarray(chunk).tobytes()
+            content.update(raw)
+            lo, hi = store.chunk_bounds(c)
+            where = (
+                f"array {name!r} chunk {c} (interactions {lo}..{hi - 1}), file "
+                f"{store.chunk_file(name, c).relative_to(store.path)}"
+            )
+            if name == "index" and not np.array_equal(chunk, np.arange(lo, hi)):
+                problems.append(f"{store.path}: {where}: does not hold {lo}..{hi - 1}")
+            if recorded is not None and hashlib.sha256(raw).hexdigest()[:32] != recorded[name][c]:
+                mismatched += 1
+                problems.append(
+                    f"{store.path}: {where}: content differs from the digest recorded when "
+                    "the collection finished"
+                )
+    problems += [f"{store.path}: {m}" for m in store.missing_chunks()]
+    stored = attrs.get("content_hash")
+    if stored is not None and not isinstance(stored, str):
+        problems.append(f"{store.path / 'zarr.json'}: root attribute 'content_hash' is not a "
+                        "string; the store is corrupted")  # fmt: skip
+    elif isinstance(stored, str) and decodable and not mismatched and content.hexdigest() != stored:
+        problems.append(
+            f"{store.path}: content hash differs from the one recorded when the collection "
+            "finished (this store has no chunk digests to say where)"
+            if recorded is None
+            else f"{store.path}: content hash differs from the recorded one (zarr.json)"
+        )
+    return problems
 
 
 def check_store(
@@ -59,16 +126,34 @@ def check_store(
     """
     store = InteractionStore.open(path)
     done = store.done()
+    store.refuse_lost_done(done)
     if not done.all():
         raise DataError(
             f"{path}: collection incomplete ({int(done.sum())} of {len(done)} chunks done); "
             "rerun the same `latentim collect` command to resume it"
         )
     cfg = store.attrs["config"].get("tabletop", {})
+    if not isinstance(cfg, dict):
+        raise DataError(f"{Path(path) / 'zarr.json'}: config.tabletop is not a mapping")
     if lift_threshold is None:
-        lift_threshold = float(cfg.get("lift_threshold", 0.05))
+        lift_threshold = cfg.get("lift_threshold", 0.05)
+        if isinstance(lift_threshold, bool) or not isinstance(lift_threshold, int | float):
+            raise DataError(f"{Path(path) / 'zarr.json'}: config.tabletop.lift_threshold is "
+                            f"{lift_threshold!r}, not a number")  # fmt: skip
+        lift_threshold = float(lift_threshold)
     if not (np.isfinite(lift_threshold) and 0 < lift_threshold <= 1):
         raise ConfigError(f"lift threshold = {lift_threshold!r} m: must lie in (0, 1]")
+    integrity = verify_integrity(store)
+    if integrity:  # the values of a damaged store are not worth summarising
+        return CheckReport(
+            Path(path),
+            store.n,
+            0,
+            problems=integrity,
+            code_version=str(store.attrs.get("code_version", "")),
+            carrier=str(cfg.get("carrier", "")),
+            verified=False,
+        )
     data = store.interactions()
     n = len(data)
     problems: list[str] = []
@@ -169,3 +254,107 @@ def check_store(
                 )
             )
     return report
+
+
+@dataclass
+class FieldDifference:
+    field: str
+    rows_differing: int
+    max_abs_diff: float  # in the field's unit (metres for depth); NaN if not comparable
+    note: str = ""
+
+
+@dataclass
+class Comparison:
+    """``latentim data check A --against B``: field by field, and both summaries."""
+
+    a: CheckReport
+    b: CheckReport
+    fields: list[FieldDifference] = field(default_factory=list)
+
+    @property
+    def identical(self) -> bool:
+        return all(f.rows_differing == 0 and not f.note for f in self.fields)
+
+
+def compare_stores(
+    path_a: str | Path, path_b: str | Path, lift_threshold: float | None = None
+) -> Comparison:
+    """Compare two data sets interaction by interaction (same indices), field by field.
+
+    Both are checked first (a damaged one is refused); the depth images are compared
+    chunk by chunk, so memory stays at one chunk of each.
+    """
+    a, b = check_store(path_a, lift_threshold), check_store(path_b, lift_threshold)
+    for report in (a, b):
+        if not report.verified:
+            raise DataError(report.problems[0])
+    sa, sb = InteractionStore.open(path_a), InteractionStore.open(path_b)
+    out = Comparison(a, b)
+    if sa.n != sb.n:
+        out.fields.append(
+            FieldDifference("n", abs(sa.n - sb.n), float("nan"), f"{sa.n} vs {sb.n} interactions")
+        )
+    n = min(sa.n, sb.n)
+    for name in (*FIELDS, "depth"):
+        rows, worst, note = 0, 0.0, ""
+        xa_all, xb_all = sa.array(name), sb.array(name)
+        if xa_all.shape[1:] != xb_all.shape[1:]:
+            out.fields.append(FieldDifference(name, n, float("nan"),
+                              f"shapes {xa_all.shape} vs {xb_all.shape}"))  # fmt: skip
+            continue
+        step = sa.chunk_size if name == "depth" else n
+        for lo in range(0, n, max(step, 1)):
+            hi = min(n, lo + step)
+            xa = sa.read(name, lo, hi).astype(np.float64)
+            xb = sb.read(name, lo, hi).astype(np.float64)
+            if name == "depth":
+                xa, xb = xa / DEPTH_SCALE, xb / DEPTH_SCALE
+            diff = np.abs(xa - xb).reshape(hi - lo, -1)
+            rows += int((diff > 0).any(axis=1).sum())
+            worst = max(worst, float(diff.max(initial=0.0)))
+        out.fields.append(FieldDifference(name, rows, worst, note))
+    return out
+
+
+def print_comparison(
+    path_a: str | Path, path_b: str | Path, lift_threshold: float | None = None
+) -> int:
+    """Print the comparison of two data sets; return the exit code (0 identical, 1 not)."""
+    from rich.console import Console
+    from rich.table import Table
+
+    cmp = compare_stores(path_a, path_b, lift_threshold)
+    console = Console(width=max(Console().width, 130))  # two summaries side by side
+    fields = Table(title=f"{path_a} against {path_b}: field by field")
+    for col in ("field", "rows differing", "max |difference|", "note"):
+        fields.add_column(col, justify="left" if col in ("field", "note") else "right")
+    for f in cmp.fields:
+        unit = " m" if f.field == "depth" else ""
+        worst = "—" if not np.isfinite(f.max_abs_diff) else f"{f.max_abs_diff:.6g}{unit}"
+        fields.add_row(f.field, str(f.rows_differing), worst, f.note)
+    console.print(fields)
+    side = Table(title=f"summaries side by side: A = {path_a}, B = {path_b}")
+    columns = [("n", "n", "d"), ("lifted", "lift", ".1%"), ("moved", "moved", ".1%"),
+               ("flagged", "flag", ".1%"), ("mean_dz", "dz", "+.3f")]  # fmt: skip
+    side.add_column("object")
+    side.add_column("aperture")
+    for _attr, short, _fmt in columns:
+        side.add_column(f"{short} A", justify="right")
+        side.add_column(f"{short} B", justify="right")
+    groups_a = {(g.object, g.aperture): g for g in cmp.a.groups}
+    groups_b = {(g.object, g.aperture): g for g in cmp.b.groups}
+    for key in [*groups_a, *(k for k in groups_b if k not in groups_a)]:
+        cells = list(key)
+        for attr, _short, fmt in columns:
+            for groups in (groups_a, groups_b):
+                g = groups.get(key)
+                cells.append(format(getattr(g, attr), fmt) if g else "—")
+        side.add_row(*cells)
+    console.print(side)
+    if cmp.identical:
+        console.print("identical: every field of every interaction is equal")
+        return 0
+    differing = ", ".join(f.field for f in cmp.fields if f.rows_differing or f.note)
+    console.print(f"differ: {differing}")
+    return 1

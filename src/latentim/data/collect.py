@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from latentim.config import LatentIMConfig
+from latentim.config import LatentIMConfig, comparable_config
 from latentim.config.tabletop import TableTopConfig
 from latentim.data.store import Chunk, InteractionStore
 from latentim.errors import DataError
@@ -93,13 +93,16 @@ def open_or_create(
     if out.exists():
         store = InteractionStore.open(out, mode="r+")
         stored = store.attrs["config"]
-        wanted = _stored_world(config)
-        stored_world = {"seed": stored.get("seed"), "tabletop": stored.get("tabletop")}
-        if stored_world != wanted:
+        wanted = comparable_config(_stored_world(config))
+        stored_world = comparable_config(
+            {"seed": stored.get("seed"), "tabletop": stored.get("tabletop")}
+        )
+        if stored_world != wanted:  # n_jobs may differ: the chunks are the same
+            theirs = stored_world.get("tabletop") or {}
             diff = sorted(
                 k
-                for k in set(wanted["tabletop"]) | set(stored.get("tabletop") or {})
-                if (stored.get("tabletop") or {}).get(k) != wanted["tabletop"].get(k)
+                for k in set(wanted["tabletop"]) | set(theirs)
+                if theirs.get(k) != wanted["tabletop"].get(k)
             )
             what = (
                 "seed"
@@ -113,6 +116,16 @@ def open_or_create(
         check_same_mujoco(
             store.attrs.get(PROVENANCE_KEY), f"store {out}", allow=allow_version_mismatch
         )
+        damaged = store.damaged_chunks()
+        if damaged:  # every chunk derives from (seed, index): collect them again
+            first = next(iter(damaged.values()))
+            warnings.warn(
+                f"{out}: {len(damaged)} finished chunk(s) are damaged ({first}); "
+                "collecting them again",
+                RuntimeWarning,
+                stacklevel=2,
+            )
+            store.mark_not_done(sorted(damaged))
         return store
     out.parent.mkdir(parents=True, exist_ok=True)
     return InteractionStore.create(
@@ -163,7 +176,7 @@ def collect_iter(
             yield finished, store.n, len(chunk.index)
         report_mujoco_warnings(mujoco_warnings, f"while collecting {out}")
         if store.complete and "content_hash" not in store.attrs:
-            store.set_attr("content_hash", store.content_hash())
+            store.record_hashes()
 
 
 def collect(

@@ -11,6 +11,8 @@ from typing import Any
 
 import numpy as np
 
+from latentim.errors import DataError
+
 OBJECT_NAMES: tuple[str, ...] = ("cup", "cylinder", "sphere")
 APERTURE_NAMES: tuple[str, ...] = ("closed", "half_open", "open")
 
@@ -75,3 +77,24 @@ class Interactions:
             flags=self.flags[rows],
             index=self.index[rows],
         )
+
+
+def check_npz(path: Any, fields: tuple[str, ...] = ()) -> None:
+    """Refuse, in one line naming the file, an ``.npz`` data set that cannot be read as plain
+    arrays: not a zip, a damaged member, an object array (never unpickled), a field missing."""
+    import zipfile
+    import zlib
+
+    try:
+        with np.load(path, allow_pickle=False) as npz:
+            names = set(npz.files)
+            for name in npz.files:
+                npz[name]  # decode every member: a damaged one fails here, not later
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error) as err:
+        raise DataError(
+            f"{path}: not a readable .npz of plain arrays ({type(err).__name__}: "
+            f"{' '.join(str(err).split())[:100]})"
+        ) from None
+    missing = [f for f in fields if f not in names]
+    if missing:
+        raise DataError(f"{path}: field(s) {', '.join(missing)} missing")

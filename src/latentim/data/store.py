@@ -38,6 +38,7 @@ from latentim.errors import DataError
 from latentim.provenance import PROVENANCE_KEY, library_versions
 
 SCHEMA = "latentim.tabletop.v1"
+CHUNK_HASHES_KEY = "chunk_hashes"  # {array: [digest of chunk 0, 1, ...]}, set when complete
 DEPTH_SCALE = 1000.0  # stored uint16 millimetres per metre
 FIELDS: dict[str, tuple[str, tuple[int, ...]]] = {
     # name: (dtype, shape after N; depth's is filled in from the image size)
@@ -82,6 +83,13 @@ class Chunk:
     warnings: tuple[str, ...] = ()
 
 
+def _chunk_key(array: zarr.Array, c: int) -> str:
+    """The key (path in the array's folder) of chunk ``c`` along the first axis."""
+    encoding: Any = getattr(array.metadata, "chunk_key_encoding", None)
+    index = (c,) + (0,) * (array.ndim - 1)
+    return str(encoding.encode_chunk_key(index)) if encoding else ".".join(map(str, index))
+
+
 class DepthArray:
     """Lazy view of the stored depth: slices read only their chunks, as float32 metres.
 
@@ -89,9 +97,17 @@ class DepthArray:
     along the first axis (e.g. ``depth[i:i + 256]`` to iterate in batches).
     """
 
-    def __init__(self, array: zarr.Array, rows: np.ndarray | None = None) -> None:
+    def __init__(
+        self,
+        array: zarr.Array,
+        rows: np.ndarray | None = None,
+        where: str = "depth",
+        digests: list[str] | None = None,
+    ) -> None:
         self._array = array
         self._rows = rows
+        self._where = where  # names the store in a read error
+        self._digests = digests  # per-chunk digests recorded at collection, checked on read
 
     @property
     def shape(self) -> tuple[int, ...]:
@@ -113,9 +129,12 @@ class DepthArray:
             key, rest = key[0], key[1:]
         scalar = isinstance(key, int | np.integer)
         if self._rows is None and isinstance(key, slice):
-            raw = np.asarray(self._array[key])
+            start, stop, _ = key.indices(self._array.shape[0])
+            raw = self._checked(lambda: np.asarray(self._array[key]), start, stop)
+            self._verify(key, raw)
         elif self._rows is None and isinstance(key, int | np.integer):
-            raw = np.asarray(self._array[int(key)])
+            i = int(key) % max(self._array.shape[0], 1)
+            raw = self._checked(lambda: np.asarray(self._array[int(key)]), i, i + 1)
         else:
             rows = (
                 np.arange(len(self))[key]
@@ -127,12 +146,55 @@ class DepthArray:
             rows = np.atleast_1d(rows).astype(np.int64)
             if self._rows is not None:
                 rows = self._rows[rows]
-            raw = self._read_rows(rows)
+            lo, hi = (int(rows.min()), int(rows.max()) + 1) if len(rows) else (0, 0)
+            raw = self._checked(lambda: self._read_rows(rows), lo, hi)
             raw = raw[0] if scalar else raw
         out = raw.astype(np.float32) / np.float32(DEPTH_SCALE)
         if rest:
             out = out[rest] if scalar else out[(slice(None), *rest)]
         return out
+
+    def _verify(self, key: slice, raw: np.ndarray) -> None:
+        """Compare every whole chunk a slice read covers with its recorded digest."""
+        if self._digests is None:
+            return
+        start, stop, step = key.indices(self._array.shape[0])
+        if step != 1:
+            return
+        size = int(self._array.chunks[0])
+        n = self._array.shape[0]
+        for c in range(-(-start // size), stop // size + 1):
+            lo, hi = c * size, min((c + 1) * size, n)
+            if lo < start or hi > stop or lo >= hi or c >= len(self._digests):
+                continue
+            block = np.ascontiguousarray(raw[lo - start : hi - start]).tobytes()
+            if hashlib.sha256(block).hexdigest()[:32] != self._digests[c]:
+                raise DataError(
+                    f"{self._where}: array 'depth' chunk {c} (interactions {lo}..{hi - 1}): "
+                    "content differs from the digest recorded when the collection finished; "
+                    "run `latentim data check` on it"
+                )
+
+    def _checked(self, read: Any, lo: int, hi: int) -> np.ndarray:
+        """``read()``; on a decoding error, find the chunk among rows lo..hi and name it."""
+        try:
+            return np.asarray(read())
+        except Exception as err:  # blosc, zstd, a short file: the codecs raise many types
+            size = int(self._array.chunks[0])
+            for c in range(lo // size, max(-(-hi // size), lo // size + 1)):
+                try:
+                    self._array[c * size : (c + 1) * size]
+                except Exception:
+                    key = _chunk_key(self._array, c)
+                    last = min((c + 1) * size, self._array.shape[0]) - 1
+                    raise DataError(
+                        f"{self._where}: array 'depth' chunk {c} (interactions {c * size}.."
+                        f"{last}), file depth/{key}: cannot be decoded ({type(err).__name__})"
+                    ) from None
+            raise DataError(
+                f"{self._where}: array 'depth' cannot be read ({type(err).__name__}: {err}); "
+                "run `latentim data check` on it to find the chunk"
+            ) from None
 
     def _read_rows(self, rows: np.ndarray) -> np.ndarray:
         if len(rows) == 0:
@@ -218,16 +280,39 @@ class InteractionStore:
         try:
             group = zarr.open_group(str(path), mode=mode)  # type: ignore[arg-type]
         except Exception as err:  # zarr raises several types for a foreign folder
+            meta = path / "zarr.json"
+            if not meta.exists() and (path / "depth" / "zarr.json").is_file():
+                raise DataError(
+                    f"{meta}: missing (a latentim store's root metadata); the store is corrupted"
+                ) from None
+            if meta.is_file():
+                raise DataError(
+                    f"{meta}: the store's metadata cannot be read ({err.__class__.__name__}); "
+                    "the store is corrupted"
+                ) from None
             raise DataError(
                 f"{path} is not a Zarr store ({err.__class__.__name__}: {err})"
             ) from None
         store = cls(path, group)
-        store.verify_layout()
+        try:
+            store.verify_layout()
+        except DataError:
+            raise
+        except Exception as err:  # a damaged zarr.json of an array, a foreign node
+            raise DataError(
+                f"{path}: the store's metadata cannot be read ({type(err).__name__}: {err}); "
+                "the store is corrupted"
+            ) from None
         return store
 
     def verify_layout(self) -> None:
         """Raise DataError naming the first thing that is not as this schema writes it."""
         attrs: dict[str, Any] = dict(self.group.attrs)
+        if not isinstance(attrs.get("config", {}), dict):
+            raise DataError(
+                f"{self.path / 'zarr.json'}: root attribute 'config' is a "
+                f"{type(attrs['config']).__name__}, not a mapping; the store is corrupted"
+            )
         if "schema" not in attrs and {"depth", "done"} <= set(self.group.array_keys()):
             raise DataError(
                 f"{self.path}: a latentim store whose creation was interrupted (no schema "
@@ -255,15 +340,32 @@ class InteractionStore:
             "done": ((-(-n // chunk),), "bool"),
         }
         expected.update({k: ((n, *tail), dtype) for k, (dtype, tail) in FIELDS.items()})
-        present = set(self.group.array_keys())
         for name, (shape, dtype) in expected.items():
-            if name not in present:
-                raise DataError(f"{self.path}: array {name!r} is missing; the store is corrupted")
-            arr = self.array(name)
+            meta = self.path / name / "zarr.json"
+            if not meta.is_file():
+                raise DataError(
+                    f"{self.path}: array {name!r} is missing ({meta} not found); "
+                    "the store is corrupted"
+                )
+            try:
+                arr = self.array(name)
+            except DataError:
+                raise
+            except Exception as err:
+                raise DataError(
+                    f"{meta}: the metadata of array {name!r} cannot be read "
+                    f"({type(err).__name__}); the store is corrupted"
+                ) from None
             if tuple(arr.shape) != shape or str(arr.dtype) != dtype:
                 raise DataError(
-                    f"{self.path}: array {name!r} has shape {tuple(arr.shape)} dtype {arr.dtype}, "
+                    f"{meta}: array {name!r} has shape {tuple(arr.shape)} dtype {arr.dtype}, "
                     f"expected {shape} {dtype}; the store is corrupted"
+                )
+            chunks = tuple(arr.chunks)
+            if chunks[0] != (1 if name == "done" else chunk) or chunks[1:] != shape[1:]:
+                raise DataError(
+                    f"{meta}: array {name!r} has chunks {chunks}, expected one chunk per "
+                    f"{chunk} interactions; the store is corrupted"
                 )
 
     # -- properties ---------------------------------------------------------------------------
@@ -296,7 +398,108 @@ class InteractionStore:
 
     def done(self) -> np.ndarray:
         """[n_chunks] bool: which chunks are completely written."""
-        return np.asarray(self.array("done")[:], dtype=bool)
+        return np.asarray(self.read("done", 0, self.n_chunks), dtype=bool)
+
+    # -- integrity ---------------------------------------------------------------------------
+    def chunk_file(self, name: str, c: int) -> Path:
+        """The file of chunk ``c`` of array ``name`` (zarr's chunk key encoding)."""
+        return self.path / name / _chunk_key(self.array(name), c)
+
+    def _rows_of_chunk(self, name: str, c: int) -> tuple[int, int]:
+        return (c, c + 1) if name == "done" else self.chunk_bounds(c)
+
+    def read_chunk(self, name: str, c: int) -> np.ndarray:
+        """Chunk ``c`` of array ``name``, decoded; DataError naming array, chunk and file."""
+        lo, hi = self._rows_of_chunk(name, c)
+        try:
+            return np.asarray(self.array(name)[lo:hi])
+        except Exception as err:  # blosc, zstd, a short file: the codecs raise many types
+            rel = self.chunk_file(name, c).relative_to(self.path)
+            rows = f"chunk {c}" if name == "done" else f"chunk {c} (interactions {lo}..{hi - 1})"
+            raise DataError(
+                f"{self.path}: array {name!r} {rows}, file {rel}: cannot be decoded "
+                f"({type(err).__name__}: {' '.join(str(err).split())[:120]})"
+            ) from None
+
+    def read(self, name: str, lo: int, hi: int) -> np.ndarray:
+        """Rows ``lo:hi`` of array ``name``; a chunk that cannot be decoded is named."""
+        try:
+            return np.asarray(self.array(name)[lo:hi])
+        except DataError:
+            raise
+        except Exception:
+            per = 1 if name == "done" else self.chunk_size
+            for c in range(lo // per, -(-hi // per)):
+                self.read_chunk(name, c)  # raises, naming the chunk
+            raise DataError(
+                f"{self.path}: array {name!r} rows {lo}..{hi - 1} cannot be read"
+            ) from None
+
+    def damaged_chunks(self) -> dict[int, str]:
+        """Done chunks whose files are missing, undecodable or differ from their recorded
+        digest: ``{chunk: why}`` (a resume collects them again)."""
+        digests = self.recorded_digests()
+        damaged: dict[int, str] = {}
+        done = np.zeros(self.n_chunks, dtype=bool)
+        for c in range(self.n_chunks):
+            try:
+                done[c] = bool(self.read_chunk("done", c)[0])
+            except DataError as err:
+                damaged[c] = str(err)
+        for c in map(int, np.flatnonzero(done)):
+            for name in (*FIELDS, "depth"):
+                try:
+                    raw = np.ascontiguousarray(self.read_chunk(name, c)).tobytes()
+                except DataError as err:
+                    damaged[c] = str(err)
+                    break
+                if digests is not None and hashlib.sha256(raw).hexdigest()[:32] != digests[name][c]:
+                    damaged[c] = f"array {name!r} chunk {c} differs from its recorded digest"
+                    break
+        for c, line in self._missing(done):
+            damaged.setdefault(c, line)
+        return damaged
+
+    def refuse_lost_done(self, done: np.ndarray) -> None:
+        """A finished collection (its content hash is recorded) whose done flags say
+        otherwise lost a ``done`` chunk: name it, rather than call the store unfinished."""
+        if done.all() or "content_hash" not in self.attrs:
+            return
+        c = int(np.flatnonzero(~done)[0])
+        rel = self.chunk_file("done", c).relative_to(self.path)
+        raise DataError(
+            f"{self.path}: array 'done' chunk {c}, file {rel}: "
+            "says not done, but the collection had finished (its content hash is recorded); "
+            "the store is damaged: rerun the same `latentim collect` to repair it"
+        )
+
+    def mark_not_done(self, chunks: list[int]) -> None:
+        for c in chunks:
+            self.array("done")[c] = False
+
+    def missing_chunks(self) -> list[str]:
+        """Chunk files that are absent although their chunk is done and cannot be all zeros.
+
+        Zarr does not write a chunk equal to its fill value (0) and reads a missing one as
+        zeros, so a deleted chunk reads back silently: depth (> 0 m), action (one-hot),
+        effect (cos of the rotation), object_params (sizes > 0) and index (0..N-1) are
+        never all zero; flags and object_type can be, so only their digest can tell.
+        """
+        return [line for _c, line in self._missing(self.done())]
+
+    def _missing(self, done: np.ndarray) -> list[tuple[int, str]]:
+        out = []
+        for name in ("depth", "action", "effect", "object_params", "index"):
+            for c in map(int, np.flatnonzero(done)):
+                if name == "index" and self.chunk_bounds(c) == (0, 1):
+                    continue  # the single interaction 0 has index 0, the fill value
+                f = self.chunk_file(name, c)
+                if not f.is_file():
+                    lo, hi = self.chunk_bounds(c)
+                    out.append((c, f"array {name!r} chunk {c} (interactions {lo}..{hi - 1}), "
+                                   f"file {f.relative_to(self.path)}: missing although the "
+                                   "chunk is done"))  # fmt: skip
+        return out
 
     @property
     def complete(self) -> bool:
@@ -346,6 +549,7 @@ class InteractionStore:
     def interactions(self, only_valid: bool = False, allow_partial: bool = False) -> Interactions:
         """The data set as :class:`Interactions`; depth stays lazy (see :class:`DepthArray`)."""
         done = self.done()
+        self.refuse_lost_done(done)
         if not done.all() and not allow_partial:
             raise DataError(
                 f"{self.path}: collection incomplete ({int(done.sum())} of {len(done)} chunks); "
@@ -355,12 +559,32 @@ class InteractionStore:
             [np.arange(*self.chunk_bounds(int(c))) for c in np.flatnonzero(done)]
             or [np.zeros(0, dtype=np.int64)]
         ).astype(np.int64)
-        columns = {name: np.asarray(self.array(name)[:]) for name in FIELDS}
+        missing = self.missing_chunks()
+        if missing:
+            raise DataError(f"{self.path}: {missing[0]}; run `latentim data check` on it")
+        columns = {name: self.read(name, 0, self.n) for name in FIELDS}
+        digests = self.recorded_digests()
+        if digests is not None:  # cheap for these small arrays; depth is checked as read
+            for name in FIELDS:
+                for c in np.flatnonzero(done):
+                    lo, hi = self.chunk_bounds(int(c))
+                    raw = np.ascontiguousarray(columns[name][lo:hi]).tobytes()
+                    if hashlib.sha256(raw).hexdigest()[:32] != digests[name][c]:
+                        raise DataError(
+                            f"{self.path}: array {name!r} chunk {c} (interactions {lo}..{hi - 1}), "
+                            f"file {self.chunk_file(name, int(c)).relative_to(self.path)}: content "
+                            "differs from the digest recorded when the collection finished"
+                        )
         keep = rows
         if only_valid:
             keep = rows[columns["flags"][rows] == 0]
         full = len(keep) == self.n
-        depth = DepthArray(self.array("depth"), None if full else keep)
+        depth = DepthArray(
+            self.array("depth"),
+            None if full else keep,
+            where=str(self.path),
+            digests=None if digests is None else digests["depth"],
+        )
         return Interactions(
             depth=depth,
             object_type=columns["object_type"][keep],
@@ -371,17 +595,48 @@ class InteractionStore:
             index=columns["index"][keep],
         )
 
-    def content_hash(self) -> str:
-        """sha256 of every array's decoded content and the schema (chunk by chunk)."""
+    def hashes(self) -> tuple[str, dict[str, list[str]]]:
+        """(content hash, per-array per-chunk digests) of the decoded content, one pass.
+
+        The content hash is sha256 of the schema and every array chunk by chunk (it does
+        not depend on compression); a chunk's digest is the first 32 hex digits of the
+        sha256 of its decoded bytes. DataError naming the chunk if one cannot be decoded.
+        """
         h = hashlib.sha256()
         h.update(json.dumps({"schema": SCHEMA, "n": self.n}, sort_keys=True).encode())
+        per_chunk: dict[str, list[str]] = {}
         for name in (*FIELDS, "depth"):
-            arr = self.array(name)
             h.update(name.encode())
+            digests = []
             for c in range(self.n_chunks):
-                lo, hi = self.chunk_bounds(c)
-                h.update(np.ascontiguousarray(arr[lo:hi]).tobytes())
-        return h.hexdigest()
+                data = np.ascontiguousarray(self.read_chunk(name, c)).tobytes()
+                h.update(data)
+                digests.append(hashlib.sha256(data).hexdigest()[:32])
+            per_chunk[name] = digests
+        return h.hexdigest(), per_chunk
+
+    def content_hash(self) -> str:
+        """sha256 of every array's decoded content and the schema (chunk by chunk)."""
+        return self.hashes()[0]
+
+    def recorded_digests(self) -> dict[str, list[str]] | None:
+        """The per-chunk digests recorded when the collection finished (None: not recorded,
+        or malformed, which ``latentim data check`` reports)."""
+        rec = self.attrs.get(CHUNK_HASHES_KEY)
+        names = (*FIELDS, "depth")
+        if not isinstance(rec, dict) or not all(
+            isinstance(rec.get(k), list)
+            and len(rec[k]) == self.n_chunks
+            and all(isinstance(d, str) for d in rec[k])
+            for k in names
+        ):
+            return None
+        return {k: list(rec[k]) for k in names}
+
+    def record_hashes(self) -> None:
+        """Store the content hash and the chunk digests (once the collection is complete)."""
+        content, per_chunk = self.hashes()
+        self.group.attrs.update({"content_hash": content, CHUNK_HASHES_KEY: per_chunk})
 
 
 def open_interactions(
