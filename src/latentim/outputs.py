@@ -188,6 +188,10 @@ class OwnedFiles:
         """Record every file now under root (or under its entries ``names``)."""
         self.write(_files_under(self.root, names))
 
+    def missing_or_changed(self, rels: Iterable[str]) -> list[str]:
+        """Those of ``rels`` on the record that are gone or no longer as written."""
+        return [r for r in rels if r in self.files and not self.is_ours(r)]
+
     def install(self, staging: Path, rels: list[str]) -> None:
         """Move ``staging/rel`` to ``root/rel`` for each rel, then delete the files of the
         previous run that this one did not rewrite; never touches a file not ours.
@@ -232,12 +236,27 @@ def guard_folder(
     has_marker = marker is not None and (root / marker).exists()
     if products is not None:
         if not has_marker:
-            owned.refuse_foreign([e for e in entries if e in set(products)], "overwritten")
+            present = [e for e in entries if e in set(products)]
+            if present and marker is not None:
+                raise DataError(
+                    f"{root / marker}: missing, but {', '.join(present[:3])} "
+                    f"{'is' if len(present) == 1 else 'are'} there: not a `latentim "
+                    f"{owner}` folder, or its {marker} was deleted; choose another --out"
+                )
         return owned
     if not owned.exists and has_marker:
         owned.refuse_foreign([e for e in entries if e not in set(legacy)], "deleted")
         return owned
     owned.refuse_foreign(_files_under(root) + _odd_entries(root), "deleted")
+    if owned.exists and marker is not None and not has_marker:
+        # every file left is this command's, as it wrote it, but its marker is gone (a
+        # damaged folder): clear them so that the command writes the folder afresh
+        for rel in owned.files:
+            (root / rel).unlink(missing_ok=True)
+        for folder in sorted((p for p in root.rglob("*") if p.is_dir()), reverse=True):
+            with contextlib.suppress(OSError):
+                folder.rmdir()
+        owned.path.unlink(missing_ok=True)
     return owned
 
 
@@ -250,6 +269,25 @@ def _odd_entries(root: Path) -> list[str]:
     )
 
 
+def read_yaml_mapping(path: Path, keys: Collection[str]) -> dict[str, Any]:
+    """A YAML file a command wrote (a header): a mapping with ``keys``, else DataError."""
+    import yaml
+
+    try:
+        data = yaml.safe_load(path.read_text())
+    except (OSError, UnicodeDecodeError, yaml.YAMLError) as err:
+        raise DataError(f"{path}: cannot be read ({type(err).__name__}); it is damaged") from None
+    if not isinstance(data, dict):
+        raise DataError(f"{path}: not a mapping ({type(data).__name__}); it is damaged")
+    missing = [k for k in keys if k not in data]
+    if missing:
+        raise DataError(f"{path}: key(s) {', '.join(missing)} missing; it is damaged")
+    return data
+
+
+EXPERIMENT_HEADER_KEYS = ("grid", "n_runs", "inputs", "config")
+
+
 @dataclass(frozen=True)
 class FolderSpec:
     """What a command writes into its output folder (see :func:`guard_folder`)."""
@@ -259,6 +297,7 @@ class FolderSpec:
     marker: str | None
     legacy: tuple[str, ...] = ()
     record: bool = False  # record every file written, so that a rerun knows them
+    marker_keys: tuple[str, ...] = ()  # a YAML marker must be a mapping with these keys
 
 
 FIT = FolderSpec(
@@ -290,6 +329,8 @@ EXPLORE = FolderSpec(
         "regions.parquet",
     ),
     marker="experiment.yaml",
+    record=True,
+    marker_keys=EXPERIMENT_HEADER_KEYS,
 )
 IAC = FolderSpec(
     "iac",
@@ -338,9 +379,11 @@ def writing_folder(
         owned = guard_folder(
             root, spec.owner, products=spec.products, marker=spec.marker, legacy=spec.legacy
         )
+        if spec.marker_keys and spec.marker and (root / spec.marker).is_file():
+            read_yaml_mapping(root / spec.marker, spec.marker_keys)
         yield owned
         if spec.record and root.is_dir():
-            owned.record_tree()
+            owned.record_tree(spec.products)
 
 
 # ----------------------------------------------------------------------------- locks

@@ -143,8 +143,11 @@ def load_experiment(path: str | Path) -> Experiment:
     if cfg_path.is_file():
         try:
             config = yaml.safe_load(cfg_path.read_text()) or {}
-        except yaml.YAMLError as err:
+        except (OSError, UnicodeDecodeError, yaml.YAMLError) as err:
             raise DataError(f"{cfg_path}: not valid YAML ({err.__class__.__name__})") from None
+        if not isinstance(config, dict):
+            raise DataError(f"{cfg_path}: not a mapping ({type(config).__name__}); damaged")
+    _refuse_lost_files(root)
     runs = _read_parquet(root / "runs.parquet", RUN_COLUMNS)
     steps = _read_parquet(root / "steps.parquet", STEP_COLUMNS)
     probes = _read_parquet(root / "probes.parquet", PROBE_COLUMNS)
@@ -177,6 +180,22 @@ def load_experiment(path: str | Path) -> Experiment:
         runs = runs.assign(grid=infer_grid(runs))
     runs = runs.assign(source=str(root))
     return Experiment(runs, steps, probes, regions, {str(root): config})
+
+
+def _refuse_lost_files(root: Path) -> None:
+    """A folder ``latentim explore`` recorded: its tables must all still be there (a lost
+    regions.parquet would silently drop every region label from the report)."""
+    from latentim.outputs import RECORD_NAME, OwnedFiles
+
+    if not (root / RECORD_NAME).is_file():
+        return
+    owned = OwnedFiles(root, "explore")
+    names = ["experiment.yaml", *(f"{t}.parquet" for t in ("runs", "steps", "probes", "regions"))]
+    lost = owned.missing_or_changed(names)
+    if lost:
+        gone = [n for n in lost if not (root / n).exists()]
+        what = "missing" if gone else "changed since `latentim explore` wrote it"
+        raise DataError(f"{root / lost[0]}: {what}; rerun `latentim explore` for this folder")
 
 
 RUN_IDENTITY: tuple[str, ...] = ("grid", "method", "strategy", "epsilon", "n_regions", "seed")

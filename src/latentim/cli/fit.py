@@ -30,6 +30,10 @@ def register(app: typer.Typer) -> None:
 
         cfg = resolve_config(config, set_)
         with writing_folder(out, FIT):  # lock, never delete a file fit did not write
+            if data.suffix == ".npz" and data.is_file():
+                from latentim.data.interactions import check_npz
+
+                check_npz(data)
             interactions = read_interactions(data, allow_partial=allow_partial)
             out_dir = fit_all(
                 cfg, interactions, out, progress=progress, data_path=str(data), figures=figures

@@ -19,7 +19,7 @@ from typing import Any
 import pandas as pd
 import yaml
 
-from latentim.config import LatentIMConfig
+from latentim.config import LatentIMConfig, comparable_config
 from latentim.config.base import ConfigError
 from latentim.errors import DataError
 from latentim.exploration.inputs import file_sha256, inputs_file, load_inputs
@@ -183,13 +183,14 @@ def _check_or_write_header(out_dir: Path, header: dict[str, Any]) -> None:
             old = yaml.safe_load(path.read_text()) or {}
         except yaml.YAMLError:
             old = {}
-        same = all(old.get(k) == header[k] for k in ("grid", "n_runs", "config")) and (
+        same = all(old.get(k) == header[k] for k in ("grid", "n_runs")) and (
             old.get("inputs", {}).get("sha256") == header["inputs"]["sha256"]
-        )
+        )  # a resume may change exploration.shard_runs: the runs are the same
+        same = same and comparable_config(old.get("config")) == comparable_config(header["config"])
         if not same:
             raise DataError(
-                f"{out_dir} already holds a different experiment (grid, config or inputs "
-                "differ); choose another --out or delete the folder"
+                f"{path}: {out_dir} already holds a different experiment (grid, config or "
+                "inputs differ); choose another --out or delete the folder"
             )
         return
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -283,7 +284,7 @@ def run_grid(
     _check_or_write_header(out_dir, _experiment_header(config, inputs, grid, len(specs)))
     shards = shards_of(specs, config.exploration.shard_runs)
     folders = [out_dir / "shards" / f"shard_{i:04d}" for i in range(len(shards))]
-    todo = [i for i, f in enumerate(folders) if not shard_done(f)]
+    todo = [i for i, f in enumerate(folders) if not shard_done(f, [s.run_id for s in shards[i]])]
     for i in todo:  # a shard interrupted while writing is started again
         if folders[i].exists():
             shutil.rmtree(folders[i])

@@ -34,9 +34,36 @@ def file_sha256(path: Path) -> str:
     return digest.hexdigest()
 
 
+def check_regions_file(file: Path) -> None:
+    """The models folder's ``regions.parquet`` (copied into every experiment, it names the
+    regions): readable if there; present if the folder's record says fit wrote it."""
+    regions = file.parent / "regions.parquet"
+    if not regions.exists():
+        from latentim.outputs import RECORD_NAME, OwnedFiles
+
+        if (file.parent / RECORD_NAME).is_file() and "regions.parquet" in OwnedFiles(
+            file.parent, "fit"
+        ).files:
+            raise DataError(f"{regions}: missing; refit the models to rewrite it")
+        return
+    try:
+        import pyarrow.parquet as pq
+
+        columns = set(pq.read_schema(regions).names)
+        pq.read_table(regions)
+    except Exception as err:  # pyarrow raises several types for a damaged file
+        raise DataError(
+            f"{regions}: cannot be read ({type(err).__name__}); refit the models to rewrite it"
+        ) from None
+    missing = {"method", "n_regions"} - columns  # what an experiment copies by
+    if missing:
+        raise DataError(f"{regions}: column(s) {', '.join(sorted(missing))} missing")
+
+
 def load_inputs(path: Path) -> ExplorationData:
     """Load and check the arrays; labels stay keyed ``labels_<method>_k<K>``."""
     file = inputs_file(path)
+    check_regions_file(file)
     try:
         with np.load(file, allow_pickle=False) as npz:
             arrays = {k: npz[k] for k in npz.files}

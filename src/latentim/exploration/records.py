@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from latentim.errors import DataError
 from latentim.exploration.spec import PROBE_METRICS, RunResult
 
 RUN_COLUMNS = [
@@ -91,17 +92,46 @@ def write_shard(results: Sequence[RunResult], folder: Path) -> None:
     tmp.replace(folder / "done")
 
 
-def shard_done(folder: Path) -> bool:
-    return (folder / "done").is_file()
+def shard_done(folder: Path, run_ids: Sequence[int] | None = None) -> bool:
+    """True if the shard's tables are all there, readable, and hold exactly its runs.
+
+    A shard damaged since (a truncated Parquet, a deleted table) or written with another
+    ``exploration.shard_runs`` (other run ids) is not done: it is run again, and every
+    run gives the same bytes from its seed.
+    """
+    try:
+        listed = [int(v) for v in (folder / "done").read_text().split(",") if v.strip()]
+    except (OSError, UnicodeDecodeError, ValueError):
+        return False
+    if run_ids is not None and sorted(listed) != sorted(int(r) for r in run_ids):
+        return False
+    for name in ("runs", "steps", "probes"):
+        try:
+            ids = pd.read_parquet(folder / f"{name}.parquet", columns=["run_id"])["run_id"]
+        except Exception:  # pyarrow raises several types for a damaged file
+            return False
+        if set(ids.tolist()) != set(listed) or (name == "runs" and len(ids) != len(listed)):
+            return False
+    return True
 
 
 def merge_shards(shard_folders: Sequence[Path], out_dir: Path) -> None:
     """Concatenate the shards' tables into ``out_dir/{runs,steps,probes}.parquet``."""
     for name in ("runs", "steps", "probes"):
-        frames = [pd.read_parquet(f / f"{name}.parquet") for f in shard_folders]
+        frames = [_read_table(f / f"{name}.parquet") for f in shard_folders]
         frame = pd.concat(frames, ignore_index=True).sort_values(
             ["run_id", "step", "region"] if name != "runs" else ["run_id"], kind="stable"
         )
         tmp = out_dir / f"{name}.parquet.tmp"
         frame.to_parquet(tmp, index=False)
         tmp.replace(out_dir / f"{name}.parquet")
+
+
+def _read_table(path: Path) -> pd.DataFrame:
+    try:
+        return pd.read_parquet(path)
+    except Exception as err:  # pyarrow raises several types for a damaged file
+        raise DataError(
+            f"{path}: cannot be read ({type(err).__name__}); rerun the same command to "
+            "recompute that shard"
+        ) from None

@@ -83,16 +83,24 @@ def load_run(path: Path, fingerprint: str | None = None) -> RunResult | None:
     """A stored run, or None if it belongs to another config; DataError if unreadable."""
     try:
         payload = json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError) as err:
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
         raise DataError(
             f"{path}: stored IAC run is unreadable ({err.__class__.__name__}); "
             "delete it to recompute that run"
         ) from None
-    if payload.get("format") != RUN_FORMAT:
-        raise DataError(f"{path}: not an IAC run file (format {payload.get('format')!r})")
+    if not isinstance(payload, dict) or payload.get("format") != RUN_FORMAT:
+        found = payload.get("format") if isinstance(payload, dict) else type(payload).__name__
+        raise DataError(f"{path}: not an IAC run file (format {found!r})")
     if fingerprint is not None and payload.get("config") != fingerprint:
         return None
-    return run_from_dict(payload["run"])
+    try:
+        return run_from_dict(payload["run"])
+    except (KeyError, TypeError, ValueError, AttributeError) as err:
+        what = f"key {err.args[0]!r} is missing" if isinstance(err, KeyError) else str(err)
+        raise DataError(
+            f"{path}: stored IAC run is incomplete ({' '.join(what.split())[:100]}); "
+            "delete it to recompute that run"
+        ) from None
 
 
 def _job(args: tuple[LatentIMConfig, Method, int, str]) -> tuple[str, int, str]:
