@@ -15,6 +15,7 @@ import numpy as np
 import pandas as pd
 import yaml
 
+from latentim.config.base import ConfigError
 from latentim.errors import DataError
 
 GRIDS: tuple[str, ...] = ("fig8_2", "table8_1", "table8_2", "strategies", "custom")
@@ -142,8 +143,11 @@ def load_experiment(path: str | Path) -> Experiment:
     if cfg_path.is_file():
         try:
             config = yaml.safe_load(cfg_path.read_text()) or {}
-        except yaml.YAMLError as err:
+        except (OSError, UnicodeDecodeError, yaml.YAMLError) as err:
             raise DataError(f"{cfg_path}: not valid YAML ({err.__class__.__name__})") from None
+        if not isinstance(config, dict):
+            raise DataError(f"{cfg_path}: not a mapping ({type(config).__name__}); damaged")
+    _refuse_lost_files(root)
     runs = _read_parquet(root / "runs.parquet", RUN_COLUMNS)
     steps = _read_parquet(root / "steps.parquet", STEP_COLUMNS)
     probes = _read_parquet(root / "probes.parquet", PROBE_COLUMNS)
@@ -178,6 +182,42 @@ def load_experiment(path: str | Path) -> Experiment:
     return Experiment(runs, steps, probes, regions, {str(root): config})
 
 
+def _refuse_lost_files(root: Path) -> None:
+    """A folder ``latentim explore`` recorded: its tables must all still be there (a lost
+    regions.parquet would silently drop every region label from the report)."""
+    from latentim.outputs import RECORD_NAME, OwnedFiles
+
+    if not (root / RECORD_NAME).is_file():
+        return
+    owned = OwnedFiles(root, "explore")
+    names = ["experiment.yaml", *(f"{t}.parquet" for t in ("runs", "steps", "probes", "regions"))]
+    lost = owned.missing_or_changed(names)
+    if lost:
+        gone = [n for n in lost if not (root / n).exists()]
+        what = "missing" if gone else "changed since `latentim explore` wrote it"
+        raise DataError(f"{root / lost[0]}: {what}; rerun `latentim explore` for this folder")
+
+
+RUN_IDENTITY: tuple[str, ...] = ("grid", "method", "strategy", "epsilon", "n_regions", "seed")
+
+
+def _refuse_shared_runs(parts: list[Experiment]) -> None:
+    """Two folders holding the same runs (a copy, or one grid explored twice) would count
+    every run twice, doubling n and shrinking every p-value."""
+    owner: dict[tuple[Any, ...], str] = {}
+    for exp in parts:
+        source = str(exp.runs["source"].iloc[0])
+        cols = [c for c in RUN_IDENTITY if c in exp.runs.columns]
+        for key in exp.runs[cols].itertuples(index=False, name=None):
+            other = owner.setdefault(key, source)
+            if other != source:
+                run = ", ".join(f"{c}={v}" for c, v in zip(cols, key, strict=True))
+                raise ConfigError(
+                    f"{other!r} and {source!r} hold the same run ({run}); a copy of one "
+                    "folder? give each experiment once"
+                )
+
+
 def load_experiments(paths: list[str | Path] | list[Path]) -> Experiment:
     """Load several folders (e.g. one per grid) into one :class:`Experiment`.
 
@@ -187,7 +227,17 @@ def load_experiments(paths: list[str | Path] | list[Path]) -> Experiment:
     """
     if not paths:
         raise DataError("no experiment folder given")
+    seen: dict[Path, str] = {}
+    for p in paths:
+        key = Path(p).resolve()
+        if key in seen:
+            raise ConfigError(
+                f"experiment folder {str(p)!r} is given twice (also as {seen[key]!r}); "
+                "each folder counts once"
+            )
+        seen[key] = str(p)
     parts = [load_experiment(p) for p in paths]
+    _refuse_shared_runs(parts)
     offset = 0
     runs, steps, probes, regions = [], [], [], []
     configs: dict[str, dict[str, Any]] = {}

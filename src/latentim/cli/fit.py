@@ -66,20 +66,26 @@ def fit(
 ) -> None:
     """Fit the depth autoencoder, the VAE and every region former; write MODELS."""
     start_logging(verbose, quiet, log_file, out / LOG_NAME, ready=_models_folder)
+    from latentim.outputs import FIT, writing_folder
     from latentim.representation.pipeline import fit_all, read_interactions
 
     cfg = resolve_config(config, set_, seed)
-    interactions = read_interactions(data, allow_partial=allow_partial)
-    out_dir = fit_all(
-        cfg,
-        interactions,
-        out,
-        progress=progress and not quiet,
-        data_path=str(data),
-        figures=figures,
-        reuse_encoder=reuse_encoder,
-        vae_seeds=vae_seeds,
-    )
+    with writing_folder(out, FIT):  # lock, never delete a file fit did not write
+        if data.suffix == ".npz" and data.is_file():
+            from latentim.data.interactions import check_npz
+
+            check_npz(data)
+        interactions = read_interactions(data, allow_partial=allow_partial)
+        out_dir = fit_all(
+            cfg,
+            interactions,
+            out,
+            progress=progress and not quiet,
+            data_path=str(data),
+            figures=figures,
+            reuse_encoder=reuse_encoder,
+            vae_seeds=vae_seeds,
+        )
     _summary(out_dir, cfg.representation.regions.n_regions)
     result(f"models written to {out_dir}")
 

@@ -51,7 +51,7 @@ def sensitivity(
     try:
         settings = ReportSettings(
             smoothing_window=smoothing_window,
-            smoothing_mode=smoothing_mode,
+            smoothing_mode=smoothing_mode,  # type: ignore[arg-type]  # validated here
             kruskal_interval=(kruskal_from, kruskal_to),
             dpi=dpi,
         )

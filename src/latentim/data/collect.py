@@ -11,6 +11,7 @@ chunks whose ``done`` flag is set and redoes only those in flight when it stoppe
 from __future__ import annotations
 
 import time
+import warnings
 from collections.abc import Iterator
 from contextlib import closing
 from dataclasses import dataclass
@@ -19,10 +20,11 @@ from typing import Any
 
 import numpy as np
 
-from latentim.config import LatentIMConfig
+from latentim.config import LatentIMConfig, comparable_config
 from latentim.config.tabletop import TableTopConfig
 from latentim.data.store import Chunk, InteractionStore
 from latentim.errors import DataError
+from latentim.outputs import check_output_path, remove_stale_staging, writer_lock
 from latentim.parallel import check_backend, open_pool
 from latentim.provenance import PROVENANCE_KEY, check_same_mujoco
 
@@ -39,12 +41,18 @@ class ChunkJob:
 
 def run_chunk(job: ChunkJob) -> Chunk:
     """Simulate one chunk (runs in a worker process; a top-level function for pickling)."""
-    from latentim.envs.tabletop import TableTopSimulator, sample_interaction
+    from latentim.envs.tabletop import (
+        TableTopSimulator,
+        drain_mujoco_warnings,
+        sample_interaction,
+    )
 
     sim = TableTopSimulator(job.cfg)
+    drain_mujoco_warnings()
     results = [
         sim.run(sample_interaction(job.cfg, job.seed, i)) for i in range(job.start, job.stop)
     ]
+    mujoco_warnings = tuple(drain_mujoco_warnings())
     return Chunk(
         start=job.start,
         depth=np.stack([r.depth for r in results]),
@@ -54,7 +62,19 @@ def run_chunk(job: ChunkJob) -> Chunk:
         effect=np.stack([r.effect for r in results]),
         flags=np.array([r.flags for r in results], dtype=np.uint8),
         index=np.arange(job.start, job.stop, dtype=np.int64),
+        warnings=mujoco_warnings,
     )
+
+
+def report_mujoco_warnings(messages: list[str], what: str) -> None:
+    """One line for all of MuJoCo's warnings (instead of one print each and a log file)."""
+    if messages:
+        warnings.warn(
+            f"MuJoCo warned {len(messages)} time(s) {what} (first: {messages[0]}); "
+            "an interaction whose simulation became unstable is flagged (flag 4)",
+            RuntimeWarning,
+            stacklevel=2,
+        )
 
 
 def _stored_world(config: LatentIMConfig) -> dict[str, Any]:
@@ -74,13 +94,16 @@ def open_or_create(
     if out.exists():
         store = InteractionStore.open(out, mode="r+")
         stored = store.attrs["config"]
-        wanted = _stored_world(config)
-        stored_world = {"seed": stored.get("seed"), "tabletop": stored.get("tabletop")}
-        if stored_world != wanted:
+        wanted = comparable_config(_stored_world(config))
+        stored_world = comparable_config(
+            {"seed": stored.get("seed"), "tabletop": stored.get("tabletop")}
+        )
+        if stored_world != wanted:  # n_jobs may differ: the chunks are the same
+            theirs = stored_world.get("tabletop") or {}
             diff = sorted(
                 k
-                for k in set(wanted["tabletop"]) | set(stored.get("tabletop") or {})
-                if (stored.get("tabletop") or {}).get(k) != wanted["tabletop"].get(k)
+                for k in set(wanted["tabletop"]) | set(theirs)
+                if theirs.get(k) != wanted["tabletop"].get(k)
             )
             what = (
                 "seed"
@@ -94,6 +117,16 @@ def open_or_create(
         check_same_mujoco(
             store.attrs.get(PROVENANCE_KEY), f"store {out}", allow=allow_version_mismatch
         )
+        damaged = store.damaged_chunks()
+        if damaged:  # every chunk derives from (seed, index): collect them again
+            first = next(iter(damaged.values()))
+            warnings.warn(
+                f"{out}: {len(damaged)} finished chunk(s) are damaged ({first}); "
+                "collecting them again",
+                RuntimeWarning,
+                stacklevel=2,
+            )
+            store.mark_not_done(sorted(damaged))
         return store
     out.parent.mkdir(parents=True, exist_ok=True)
     return InteractionStore.create(
@@ -126,20 +159,27 @@ def collect_iter(
 
     Workers (local processes or a Dask cluster's) only simulate: each returns its chunk
     and this process writes it into the store, so no worker needs the store's path. A
-    Dask scheduler is connected (or refused) before the store is created.
+    Dask scheduler is connected (or refused) before the store is created. The store is
+    locked while it is written: a second collection into it is refused with one line
+    naming the holder.
     """
-    with open_pool(backend, n_jobs, scheduler) as pool:
-        store = open_or_create(config, Path(out), allow_version_mismatch=allow_version_mismatch)
+    out = check_output_path(Path(out))
+    with open_pool(backend, n_jobs, scheduler) as pool, writer_lock(out, f"store {out}"):
+        remove_stale_staging(out)
+        store = open_or_create(config, out, allow_version_mismatch=allow_version_mismatch)
         jobs = pending_jobs(store, config)
         finished = store.n - sum(j.stop - j.start for j in jobs)
         yield finished, store.n, 0
+        mujoco_warnings: list[str] = []
         with closing(pool.imap(run_chunk, jobs, ordered=False)) as chunks:
             for chunk in chunks:
                 store.write_chunk(chunk)
+                mujoco_warnings.extend(chunk.warnings)
                 finished += len(chunk.index)
                 yield finished, store.n, len(chunk.index)
-    if store.complete and "content_hash" not in store.attrs:
-        store.set_attr("content_hash", store.content_hash())
+        report_mujoco_warnings(mujoco_warnings, f"while collecting {out}")
+        if store.complete and "content_hash" not in store.attrs:
+            store.record_hashes()
 
 
 def collect(
