@@ -245,11 +245,12 @@ def test_variant_without_fig8_2_or_with_foreign_inputs_is_refused(variants_file,
     path = _write(tmp_path, [{"name": "f", "models": str(models), "experiments": str(foreign)}])
     with pytest.raises(DataError, match=r"variant 'f': .* other inputs"):
         compute_sensitivity(load_variants(path))
-    # the same method's runs from two folders would mix two sets of regions
+    # the same method's runs from two folders would mix two sets of regions (here the two
+    # folders even hold the same runs, which loading refuses first)
     root = variants_file.parent
     both = [str(root / "base/experiments"), str(root / "kinds/experiments")]
     path = _write(tmp_path, [{"name": "b", "models": str(models), "experiments": both}])
-    with pytest.raises(DataError, match="variant 'b': action runs come from several"):
+    with pytest.raises(ConfigError, match="hold the same run"):
         compute_sensitivity(load_variants(path))
     (models / "exploration_inputs.npz").unlink()
     (models / "regions.parquet").write_bytes(b"PAR1 truncated")

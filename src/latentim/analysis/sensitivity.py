@@ -37,7 +37,7 @@ import numpy as np
 import pandas as pd
 import yaml
 from matplotlib.figure import Figure
-from pydantic import Field, TypeAdapter, ValidationError, field_validator
+from pydantic import ConfigDict, Field, TypeAdapter, ValidationError, field_validator
 from scipy import stats
 
 from latentim.analysis import ch8_figures as F
@@ -75,6 +75,8 @@ RESERVED_NAMES = frozenset({"where", "claim", "thesis", "across"})  # columns of
 
 class VariantSpec(StrictModel):
     """One variant: a models folder and its experiment folder(s), paths as given."""
+
+    model_config = ConfigDict(**{**StrictModel.model_config, "strict": False})  # str -> Path
 
     name: str = Field(min_length=1)
     description: str = ""
