@@ -297,7 +297,11 @@ def _command_args(option: Any, value: str, tmp: Path) -> list[str]:
     args = list(words)
     for param in command.params:
         if param.required and param.name != option.param:
-            dummy = str(tmp / f"dummy-{param.name}.png")
+            # a flag of listed choices (metavar "[pe|v]") takes its first choice
+            metavar = str(getattr(param, "metavar", None) or "")
+            listed = metavar.startswith("[") and "|" in metavar
+            first = metavar.strip("[]").split("|")[0]
+            dummy = first if listed else str(tmp / f"dummy-{param.name}.png")
             args += [dummy] if not param.opts[0].startswith("-") else [param.opts[0], dummy]
     return [*args, option.flag, value]
 
@@ -406,6 +410,7 @@ def test_mujoco_warnings_are_one_line_and_no_log_file(tmp_path: Path) -> None:
         "--set", "tabletop.object_model.density=1",
         "--set", "tabletop.object_model.friction=10",
         "--set", "tabletop.object_model.cylinder_radius={low: 0.001, high: 0.002}",
+        "--set", "tabletop.object_model.cylinder_height={low: 0.08, high: 0.24}",
         "--set", "tabletop.object_model.sphere_radius={low: 0.001, high: 0.002}",
         "--set", "tabletop.collection.n_per_combination=1",
         "--set", "tabletop.collection.chunk_size=9",
@@ -422,7 +427,8 @@ def test_mujoco_warnings_are_one_line_and_no_log_file(tmp_path: Path) -> None:
     assert "WARNING" not in r.stdout and "WARNING" not in r.stderr
     warning_lines = [ln for ln in r.stderr.splitlines() if ln.startswith("warning: MuJoCo")]
     assert len(warning_lines) == 1, r.stderr
-    assert sorted(p.name for p in tmp_path.iterdir()) == [".latentim-locks", "s.zarr"]
+    # the store, its lock and its log (beside it: Zarr warns of foreign files inside)
+    assert sorted(p.name for p in tmp_path.iterdir()) == [".latentim-locks", "s.log", "s.zarr"]
 
 
 def test_a_store_whose_every_interaction_is_flagged_is_not_ok(

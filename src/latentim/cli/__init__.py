@@ -144,6 +144,8 @@ def numeric_options(command: Any) -> list[NumericOption]:
             continue
         hints = get_type_hints(inspect.unwrap(callback), include_extras=True)
         for param in cmd.params:
+            if getattr(param, "count", False):  # -v, -vv: a counter, never given a value
+                continue
             kind = _number_kind(hints.get(param.name))
             if kind is None:
                 continue
@@ -287,7 +289,7 @@ def main(argv: Sequence[str] | None = None) -> None:
         else:
             where = err.ctx.command_path if getattr(err, "ctx", None) is not None else "latentim"
             message = " ".join(err.format_message().split())
-            code = _fail(f"{where}: {message} (`{where} -h` lists the options)", 2)
+            code = _fail(f"{message} (`{where} -h` lists the options)", 2)
     except (ConfigError, common.FlagError) as err:
         code = _fail(_one_line(err), 2)
     except LatentIMError as err:
