@@ -123,6 +123,7 @@ class OwnedFiles:
         self.owner = owner
         self.path = self.root / RECORD_NAME
         self.files: dict[str, str] = {}
+        self.inputs: dict[str, Any] = {}  # what the files were made from (a resume compares)
         self.exists = self.path.is_file()
         if self.exists:
             self.files = self._read()
@@ -143,12 +144,18 @@ class OwnedFiles:
             or not all(isinstance(k, str) and isinstance(v, str) for k, v in files.items())
         ):
             raise DataError(f"{self.path}: not a latentim output record (format or files)")
+        inputs = data.get("inputs", {})
+        self.inputs = dict(inputs) if isinstance(inputs, dict) else {}
         if data.get("owner") != self.owner:
             raise DataError(
                 f"{self.root}: holds the output of `latentim {data.get('owner')}`, not of "
                 f"`latentim {self.owner}`; choose another --out"
             )
         return dict(files)
+
+    def all_ours(self) -> bool:
+        """Every recorded file is there, as written."""
+        return self.exists and all(self.is_ours(rel) for rel in self.files)
 
     def is_ours(self, rel: str) -> bool:
         """True if ``rel`` is on the record and unchanged since it was written."""
@@ -178,7 +185,12 @@ class OwnedFiles:
     def write(self, rels: Iterable[str]) -> None:
         """Record ``rels`` (their current content) as written by us; atomic."""
         self.files = {rel: _sha256(self.root / rel) for rel in sorted(set(rels))}
-        payload = {"format": RECORD_FORMAT, "owner": self.owner, "files": self.files}
+        payload = {
+            "format": RECORD_FORMAT,
+            "owner": self.owner,
+            "files": self.files,
+            "inputs": self.inputs,
+        }
         tmp = self.path.with_name(f"{RECORD_NAME}.tmp-{os.getpid()}")
         tmp.write_text(json.dumps(payload, indent=1))
         os.replace(tmp, self.path)

@@ -117,11 +117,18 @@ def _run_stages(config: LatentIMConfig, plan: PipelinePlan, out: Path) -> dict[s
         from latentim.representation.pipeline import fit_all
 
         plan.log("[3/5] Chapter 6: depth encoder, VAE latent space, GMM regions")
-        with writing_folder(models, FIT):
-            data = open_interactions(data_path, only_valid=True)
-            products["fit"] = fit_all(
-                config, data, models, progress=plan.progress, data_path=str(data_path)
-            )
+        from latentim.resume import fit_inputs, fit_is_current
+
+        with writing_folder(models, FIT) as owned:
+            if fit_is_current(models, config, data_path):  # a rerun: keep them, so that
+                plan.log(f"      {models}: already fitted from this config and data; kept")
+                products["fit"] = models  # the experiments' inputs stay the same file
+            else:
+                data = open_interactions(data_path, only_valid=True)
+                products["fit"] = fit_all(
+                    config, data, models, progress=plan.progress, data_path=str(data_path)
+                )
+                owned.inputs = fit_inputs(config, data_path)
     if "explore" in plan.stages:
         from latentim.exploration.grid import named_grid, run_grid
 

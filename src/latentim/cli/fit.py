@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import typer
 
@@ -27,19 +28,52 @@ def register(app: typer.Typer) -> None:
         """Fit the depth autoencoder, the VAE and every region former; write MODELS."""
         from latentim.outputs import FIT, writing_folder
         from latentim.representation.pipeline import fit_all, read_interactions
+        from latentim.resume import fit_inputs, fit_is_current
 
         cfg = resolve_config(config, set_)
-        with writing_folder(out, FIT):  # lock, never delete a file fit did not write
+        with writing_folder(out, FIT) as owned:  # lock, never delete a file fit did not write
             if data.suffix == ".npz" and data.is_file():
                 from latentim.data.interactions import check_npz
 
                 check_npz(data)
             interactions = read_interactions(data, allow_partial=allow_partial)
-            out_dir = fit_all(
-                cfg, interactions, out, progress=progress, data_path=str(data), figures=figures
-            )
+            _note_world(cfg, data)
+            if not allow_partial and fit_is_current(out, cfg, data):
+                typer.echo(f"{out}: already fitted from this config and data; kept", err=True)
+                out_dir = out
+            else:
+                out_dir = fit_all(
+                    cfg, interactions, out, progress=progress, data_path=str(data), figures=figures
+                )
+                owned.inputs = fit_inputs(cfg, data)
         _summary(out_dir, cfg.representation.regions.n_regions)
         typer.echo(f"models written to {out_dir}")
+
+
+def _note_world(cfg: Any, data: Path) -> None:
+    """Say so when the data set was collected with another world than --config describes:
+    fit uses the data as collected and --config for everything it fits."""
+    if data.suffix == ".npz":
+        return
+    from latentim.config import comparable_config
+    from latentim.data.store import InteractionStore
+
+    stored = InteractionStore.open(data).attrs.get("config", {})
+    theirs = comparable_config({"seed": stored.get("seed"), "tabletop": stored.get("tabletop")})
+    ours = comparable_config({"seed": cfg.seed, "tabletop": cfg.tabletop.model_dump(mode="json")})
+    if theirs != ours:
+        keys = sorted(
+            k
+            for k in set(ours["tabletop"]) | set(theirs.get("tabletop") or {})
+            if (theirs.get("tabletop") or {}).get(k) != ours["tabletop"].get(k)
+        )
+        what = ["seed"] if theirs.get("seed") != ours["seed"] else []
+        what += [f"tabletop.{k}" for k in keys]
+        typer.echo(
+            f"note: {data} was collected with another world ({', '.join(what)} differ from "
+            "--config); fit uses the data as collected and --config for the models",
+            err=True,
+        )
 
 
 def _summary(out_dir: Path, n_regions: int) -> None:

@@ -10,6 +10,8 @@ chunks whose ``done`` flag is set and redoes only those in flight when it stoppe
 
 from __future__ import annotations
 
+import json
+import shutil
 import time
 import warnings
 from collections.abc import Iterator
@@ -90,8 +92,11 @@ def open_or_create(
     its finished chunks would not match the ones this install writes.
     """
     tt = config.tabletop
+    if out.exists() and _interrupted_creation(out):
+        shutil.rmtree(out)  # nothing but zarr metadata: made by an older, non-atomic create
     if out.exists():
         store = InteractionStore.open(out, mode="r+")
+        store.remove_partial_writes()
         stored = store.attrs["config"]
         wanted = comparable_config(_stored_world(config))
         stored_world = comparable_config(
@@ -136,6 +141,21 @@ def open_or_create(
         seed=config.seed,
         config=config.model_dump(mode="json"),
     )
+
+
+def _interrupted_creation(out: Path) -> bool:
+    """A store whose creation was cut short before ``create`` was atomic: every file in it
+    is zarr metadata (nothing collected), and the root lacks the store's attributes."""
+    files = [p for p in out.rglob("*") if p.is_file()]
+    if not files or any(p.name != "zarr.json" for p in files):
+        return False
+    try:
+        root = json.loads((out / "zarr.json").read_text())
+    except (OSError, UnicodeDecodeError, ValueError):
+        return (out / "depth" / "zarr.json").is_file()
+    attrs = root.get("attributes", {}) if isinstance(root, dict) else {}
+    needed = {"schema", "n", "chunk_size", "image_size", "seed", "config"}
+    return isinstance(attrs, dict) and not needed <= set(attrs)
 
 
 def pending_jobs(store: InteractionStore, config: LatentIMConfig) -> list[ChunkJob]:

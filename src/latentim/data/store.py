@@ -23,6 +23,9 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
+import re
+import shutil
 import subprocess
 from dataclasses import dataclass
 from pathlib import Path
@@ -38,6 +41,7 @@ from latentim.errors import DataError
 from latentim.provenance import PROVENANCE_KEY, library_versions
 
 SCHEMA = "latentim.tabletop.v1"
+_ZARR_PARTIAL = re.compile(r"\.[0-9a-f]{32}\.partial$")  # zarr's atomic-write temporaries
 CHUNK_HASHES_KEY = "chunk_hashes"  # {array: [digest of chunk 0, 1, ...]}, set when complete
 DEPTH_SCALE = 1000.0  # stored uint16 millimetres per metre
 FIELDS: dict[str, tuple[str, tuple[int, ...]]] = {
@@ -231,12 +235,32 @@ class InteractionStore:
         seed: int,
         config: dict[str, Any],
     ) -> InteractionStore:
-        """A new empty store (the path must not exist)."""
+        """A new empty store (the path must not exist).
+
+        Built in ``.NAME.creating-PID`` beside ``path`` and renamed into place when whole,
+        so a kill at any moment leaves either no store or a complete empty one (zarr
+        writes its attributes one key at a time).
+        """
         path = Path(path)
         if path.exists():
             raise DataError(
                 f"{path} already exists; resume it with the same config or choose another --out"
             )
+        staging = path.parent / f".{path.name}.creating-{os.getpid()}"
+        if staging.exists():
+            shutil.rmtree(staging)
+        try:
+            cls._build(staging, n, chunk_size, image_size, seed, config)
+            os.rename(staging, path)
+        except BaseException:
+            shutil.rmtree(staging, ignore_errors=True)
+            raise
+        return cls(path, zarr.open_group(str(path), mode="r+"))
+
+    @staticmethod
+    def _build(
+        path: Path, n: int, chunk_size: int, image_size: int, seed: int, config: dict[str, Any]
+    ) -> None:
         group = zarr.open_group(str(path), mode="w-", zarr_format=3)
         compressor = BloscCodec(cname="zstd", clevel=5, shuffle="bitshuffle")
         group.create_array(
@@ -267,7 +291,6 @@ class InteractionStore:
                 "depth_scale": DEPTH_SCALE,
             }
         )
-        return cls(path, group)
 
     @classmethod
     def open(cls, path: str | Path, mode: str = "r") -> InteractionStore:
@@ -472,6 +495,14 @@ class InteractionStore:
             "says not done, but the collection had finished (its content hash is recorded); "
             "the store is damaged: rerun the same `latentim collect` to repair it"
         )
+
+    def remove_partial_writes(self) -> int:
+        """Delete zarr's ``*.<uuid>.partial`` files that a kill left (call with the lock
+        held: a live writer's are in flight); returns how many."""
+        leftovers = [p for p in self.path.rglob("*.partial") if _ZARR_PARTIAL.search(p.name)]
+        for p in leftovers:
+            p.unlink(missing_ok=True)
+        return len(leftovers)
 
     def mark_not_done(self, chunks: list[int]) -> None:
         for c in chunks:
