@@ -56,22 +56,6 @@ def fit(
             help="also train VAE seeds 0..N-1 on the same state codes: MODELS/vae_seeds.json,"
             " vae_seeds.md and a models folder MODELS/vae_seeds/seed_<k> per seed",
         ),
-    ] = False,
-    reuse_encoder: Annotated[
-        Path | None,
-        typer.Option(
-            "--reuse-encoder",
-            help="take the autoencoder and state codes of this models folder (same data,"
-            " seed and autoencoder config) instead of training them",
-        ),
-    ] = None,
-    vae_seeds: Annotated[
-        int,
-        typer.Option(
-            "--vae-seeds",
-            help="also train VAE seeds 0..N-1 on the same state codes: MODELS/vae_seeds.json,"
-            " vae_seeds.md and a models folder MODELS/vae_seeds/seed_<k> per seed",
-        ),
     ] = 0,
     quiet: QuietOpt = False,
     verbose: VerboseOpt = 0,
