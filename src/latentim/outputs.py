@@ -42,7 +42,8 @@ from latentim.errors import DataError
 
 RECORD_NAME = ".latentim-outputs.json"
 RECORD_FORMAT = "latentim.outputs/1"
-_INTERNAL = {RECORD_NAME}
+# the record, and the command log that every command appends to (cli/common.py)
+_INTERNAL = {RECORD_NAME, "latentim.log"}
 
 
 # ----------------------------------------------------------------------------- checks

@@ -23,11 +23,12 @@ from .conftest import Artefacts, run_cli
 
 
 def _tree(root: Path) -> dict[str, str]:
-    """Every file under root with its sha256: what must not change."""
+    """Every file under root with its sha256: what must not change. The command log
+    (latentim.log, appended by every command, a refused one too) is the exception."""
     return {
         p.relative_to(root).as_posix(): hashlib.sha256(p.read_bytes()).hexdigest()
         for p in sorted(root.rglob("*"))
-        if p.is_file()
+        if p.is_file() and p.name != "latentim.log"
     }
 
 
@@ -154,7 +155,10 @@ def _required_dummies(command_path: str, skip: str, tmp: Path) -> list[str]:
         if param.required and param.name != skip:
             suffix = next((o[4][0] for o in OUTPUTS if o[:2] == (command_path, param.name)
                            and o[4]), "")  # fmt: skip
-            dummy = str(tmp / f"dummy-{param.name}{suffix}")
+            metavar = str(getattr(param, "metavar", None) or "")  # listed choices: "[pe|v]"
+            listed = metavar.startswith("[") and "|" in metavar
+            first = metavar.strip("[]").split("|")[0]
+            dummy = first if listed else str(tmp / f"dummy-{param.name}{suffix}")
             args += [dummy] if not param.opts[0].startswith("-") else [param.opts[0], dummy]
     return args
 
