@@ -7,10 +7,19 @@ Streams: results and paths go to stdout; progress bars and log lines to stderr
 
 from __future__ import annotations
 
+import errno
+import functools
+import importlib
+import inspect
+import math
+import os
 import sys
 import time
-from collections.abc import Sequence
-from typing import Annotated
+import warnings
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass
+from types import UnionType
+from typing import Annotated, Any, Union, get_args, get_origin, get_type_hints
 
 import typer
 
@@ -55,64 +64,261 @@ def _root(
 
 
 def _register_commands() -> None:
-    # Imported here so that `latentim --help` stays fast and one stage's import error
-    # names that stage instead of breaking every command.
-    from latentim.cli import config_commands, demo, iac
+    # Each module imports its heavy dependencies inside its commands: `--help` stays fast.
+    from latentim.cli import (
+        config_commands,
+        data,
+        demo,
+        explore,
+        fit,
+        iac,
+        report,
+        reproduce,
+        sensitivity,
+    )
 
-    for module in (config_commands, iac, demo):
-        module.register(app)
-    for name in ("data", "fit", "explore", "report", "reproduce", "sensitivity"):
-        try:
-            module = __import__(f"latentim.cli.{name}", fromlist=["register"])
-        except ModuleNotFoundError as err:
-            if err.name != f"latentim.cli.{name}":
-                raise
-            continue
+    for module in (config_commands, iac, demo, data, fit, explore, report, reproduce, sensitivity):
         module.register(app)
 
 
 _register_commands()
 
 
-def _fail(message: str, code: int) -> None:
-    if message:  # empty: the group was called without a command and printed its help
+# Numeric options by name: the same name means the same thing in every command. An option
+# with no range of its own gets this one; ``None`` bounds: any finite value, the command
+# checks it against the config (e.g. --r-path against tabletop.path.r_path).
+NUMERIC_OPTIONS: dict[str, tuple[float | None, float | None]] = {
+    "--n-jobs": (-1024, 1024),  # <= 0: all cores
+    "--seeds": (1, 10_000),
+    "--runs": (1, 1_000_000),
+    "--seed": (0, 2**32 - 1),
+    "--vae-seeds": (0, 1000),
+    "--index": (0, 2**63 - 1),
+    "--dpi": (50, 300),
+    "--smoothing-window": (1, 100_000),
+    "--kruskal-from": (0, 10_000_000),
+    "--kruskal-to": (0, 10_000_000),
+    "--lift-threshold": (0, 1),  # (0, 1] m
+    "--r-path": (None, None),
+    "--phi-path": (None, None),
+    "--yaw": (None, None),
+}
+_OPEN_BELOW = {"--lift-threshold"}
+
+
+@dataclass(frozen=True)
+class NumericOption:
+    """A number-valued option of one command, with the range it is checked against."""
+
+    command: str  # e.g. "latentim data check"
+    param: str  # the callback's parameter name
+    flag: str  # e.g. "--lift-threshold"
+    kind: type  # int or float
+    low: float | None
+    high: float | None
+    low_open: bool
+
+
+def _number_kind(hint: Any) -> type | None:
+    """int / float for ``int``, ``float | None``, ``Annotated[int | None, ...]``; else None."""
+    if get_origin(hint) is Annotated:
+        hint = get_args(hint)[0]
+    if get_origin(hint) in (Union, UnionType):
+        kinds = [a for a in get_args(hint) if a is not type(None)]
+        hint = kinds[0] if len(kinds) == 1 else None
+    return hint if hint in (int, float) else None
+
+
+def _commands(command: Any, path: str) -> Iterator[tuple[str, Any]]:
+    yield path, command
+    for name, sub in sorted((getattr(command, "commands", None) or {}).items()):
+        yield from _commands(sub, f"{path} {name}")
+
+
+def numeric_options(command: Any) -> list[NumericOption]:
+    """Every option of the command tree whose value is a number, with its range."""
+    out = []
+    for path, cmd in _commands(command, "latentim"):
+        callback = getattr(cmd, "callback", None)
+        if callback is None:
+            continue
+        hints = get_type_hints(inspect.unwrap(callback), include_extras=True)
+        for param in cmd.params:
+            if getattr(param, "count", False):  # -v, -vv: a counter, never given a value
+                continue
+            kind = _number_kind(hints.get(param.name))
+            if kind is None:
+                continue
+            longs = [o for o in param.opts if o.startswith("--")]
+            flag = longs[0] if longs else f"--{param.name}"
+            low, high = NUMERIC_OPTIONS.get(flag, (None, None))
+            out.append(NumericOption(path, param.name, flag, kind, low, high, flag in _OPEN_BELOW))
+        # the options of the same command share one callback
+    return out
+
+
+def _check_number(opt: NumericOption, value: Any) -> None:
+    if value is None or isinstance(value, bool):
+        return
+    if isinstance(value, float) and not math.isfinite(value):
+        raise ConfigError(f"{opt.flag} = {value}: must be a finite number")
+    low_ok = opt.low is None or (value > opt.low if opt.low_open else value >= opt.low)
+    if not low_ok or (opt.high is not None and value > opt.high):
+        low = "-inf" if opt.low is None else str(opt.low)
+        high = "inf" if opt.high is None else str(opt.high)
+        bracket = "(" if opt.low_open else "["
+        raise ConfigError(f"{opt.flag} = {value}: must lie in {bracket}{low}, {high}]")
+
+
+# Output options: checked (writable, a folder or a file of the right kind) before the
+# command does any work. (command, flag) -> (kind, suffixes); any other --out is a folder.
+OUTPUT_OPTIONS: dict[tuple[str, str], tuple[str, tuple[str, ...]]] = {
+    ("latentim show", "--out"): ("file", (".png",)),
+    ("latentim show", "--gif"): ("file", (".gif",)),
+}
+
+
+def output_options(command: Any) -> list[tuple[str, str, str, str, tuple[str, ...]]]:
+    """(command path, parameter, flag, kind, suffixes) of every output option."""
+    out = []
+    for path, cmd in _commands(command, "latentim"):
+        for param in getattr(cmd, "params", []):
+            for flag in (o for o in param.opts if o.startswith("--")):
+                if flag == "--out" or (path, flag) in OUTPUT_OPTIONS:
+                    kind, suffixes = OUTPUT_OPTIONS.get((path, flag), ("folder", ()))
+                    out.append((path, str(param.name), flag, kind, suffixes))
+    return out
+
+
+def _checked(
+    callback: Callable[..., Any],
+    options: list[NumericOption],
+    outputs: list[tuple[str, str, str, str, tuple[str, ...]]],
+) -> Callable[..., Any]:
+    @functools.wraps(callback)
+    def run(*args: Any, **kwargs: Any) -> Any:
+        from latentim.outputs import check_output_path
+
+        for opt in options:
+            _check_number(opt, kwargs.get(opt.param))
+        for _path, param, flag, kind, suffixes in outputs:
+            if kwargs.get(param) is not None:
+                check_output_path(kwargs[param], flag=flag, kind=kind, suffixes=suffixes)
+        return callback(*args, **kwargs)
+
+    return run
+
+
+@functools.cache
+def build_command() -> Any:
+    """The command tree of ``app``; every numeric option is checked (finite, in range) and
+    every output option (writable, of the right kind) before its command runs, whichever
+    module declared it."""
+    command = typer.main.get_command(app)
+    options = numeric_options(command)
+    outputs = output_options(command)
+    for path, cmd in _commands(command, "latentim"):
+        mine = [o for o in options if o.command == path]
+        my_outputs = [o for o in outputs if o[0] == path]
+        if (mine or my_outputs) and cmd.callback is not None:
+            cmd.callback = _checked(cmd.callback, mine, my_outputs)
+    return command
+
+
+def _exception_types(name: str) -> tuple[type[BaseException], ...]:
+    """``name`` from typer and from click: typer >= 0.2x vendors its own click."""
+    found: list[type[BaseException]] = []
+    for module in ("typer._click.exceptions", "typer.exceptions", "click.exceptions"):
+        try:
+            cls = getattr(importlib.import_module(module), name, None)
+        except ImportError:
+            continue
+        if isinstance(cls, type) and cls not in found:
+            found.append(cls)
+    return tuple(found)
+
+
+_EXIT: Any = _exception_types("Exit")
+_USAGE: Any = _exception_types("UsageError")
+_ABORT: Any = _exception_types("Abort")
+
+
+def _one_line_warning(
+    message: Warning | str, category: type[Warning], *args: Any, **kw: Any
+) -> str:
+    return f"warning: {message}\n"
+
+
+def _fail(message: str, code: int) -> int:
+    """Say ``message`` as one line on stderr (and in the log file); return ``code``."""
+    if message:
         typer.echo(f"error: {message}", err=True)
         common.LOG.error(message, extra={"file_only": True})
-    sys.exit(code)
+    return code
 
 
-def _usage_hint(err: typer.TyperException) -> str:
-    if not err.format_message().strip():
-        return ""
-    ctx = getattr(err, "ctx", None)
-    path = ctx.command_path if ctx is not None else "latentim"
-    return f"{err.format_message()} (`{path} -h` lists the options)"
+INTERRUPTED = "interrupted: everything written so far is kept; rerun the command to resume"
 
 
 def main(argv: Sequence[str] | None = None) -> None:
-    """Entry point: user errors become one line on stderr and a non-zero exit."""
+    """Entry point: user errors become one line on stderr and a non-zero exit.
+
+    Exit codes: 0 done, 1 a data error (DataError, LatentIMError, an unwritable file),
+    2 a bad value (ConfigError, a bad option), 130 interrupted (Ctrl-C).
+    """
+    if "_LATENTIM_COMPLETE" in os.environ:  # shell completion: click's own entry point
+        app(prog_name="latentim")
+        return
     args = sys.argv[1:] if argv is None else list(argv)
     common.COMMAND_LINE[:] = args
+    warnings.formatwarning = _one_line_warning
+    command = build_command()
     start = time.perf_counter()
-    code: int | None = 1
+    code: int = 0
     try:
-        code = app(args=args, prog_name="latentim", standalone_mode=False)
-        if code == 130:
-            _fail(
-                "interrupted: everything written so far is kept; rerun the command to resume", 130
-            )
+        # Not click's standalone main: it turns Ctrl-C into a silent exit 130 (typer) or
+        # "Aborted!" (click), and usage errors into a box of several lines.
+        with command.make_context("latentim", args) as ctx:
+            command.invoke(ctx)
+    except _EXIT as err:
+        code = int(err.exit_code or 0)
+    except _USAGE as err:
+        if type(err).__name__ == "NoArgsIsHelpError":
+            typer.echo(err.format_message(), err=True)
+            code = 2
+        else:
+            where = err.ctx.command_path if getattr(err, "ctx", None) is not None else "latentim"
+            message = " ".join(err.format_message().split())
+            code = _fail(f"{message} (`{where} -h` lists the options)", 2)
     except (ConfigError, common.FlagError) as err:
-        _fail(str(err), 2)
+        code = _fail(_one_line(err), 2)
     except LatentIMError as err:
-        _fail(str(err), 1)
-    except typer.TyperException as err:  # a usage error: unknown option, missing value
-        _fail(_usage_hint(err), getattr(err, "exit_code", 2))
-    except typer.Abort:
-        _fail("aborted", 1)
+        code = _fail(_one_line(err), 1)
+    except (KeyboardInterrupt, *_ABORT):
+        typer.echo(f"\n{INTERRUPTED}", err=True)
+        common.LOG.error(INTERRUPTED, extra={"file_only": True})
+        code = 130
+    except OSError as err:
+        if err.errno == errno.EPIPE:  # `latentim ... | head`: not an error
+            code = 1
+        else:
+            where = f"{err.filename}: " if err.filename else ""
+            code = _fail(f"{where}{err.strerror or err}", 1)
+    except Exception as err:
+        if os.environ.get("LATENTIM_DEBUG"):
+            raise
+        # A bug, not the user's fault; still one line, and the way to the traceback.
+        code = _fail(
+            f"internal error {type(err).__name__}: {_one_line(err)} (a bug in latentim; "
+            "rerun with LATENTIM_DEBUG=1 for the traceback)",
+            1,
+        )
     finally:
         seconds = time.perf_counter() - start
-        exc = sys.exc_info()[1]
-        status = exc.code if isinstance(exc, SystemExit) else ("crashed" if exc else code or 0)
-        common.LOG.info(f"finished in {seconds:.1f} s, exit {status}", extra={"file_only": True})
+        common.LOG.info(f"finished in {seconds:.1f} s, exit {code}", extra={"file_only": True})
         common.stop_logging()
-    sys.exit(code or 0)
+    sys.exit(code)
+
+
+def _one_line(err: BaseException) -> str:
+    return " ".join(str(err).split())

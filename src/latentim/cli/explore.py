@@ -125,17 +125,20 @@ def explore(
         fell_back = kernel is None and cfg.exploration.engine_kernel != "torch"
         LOG.log(logging.WARNING if fell_back else logging.INFO, kernel_line)
     start = time.perf_counter()
-    exp = run_grid(
-        cfg,
-        inputs,
-        out,
-        grid,
-        n_jobs=n_jobs,
-        progress=not quiet,
-        backend=backend,
-        scheduler=scheduler,
-        log=LOG.info,
-    )
+    from latentim.outputs import EXPLORE, writing_folder
+
+    with writing_folder(out, EXPLORE):  # lock, never overwrite a file explore did not write
+        exp = run_grid(
+            cfg,
+            inputs,
+            out,
+            grid,
+            n_jobs=n_jobs,
+            progress=not quiet,
+            backend=backend,
+            scheduler=scheduler,
+            log=LOG.info,
+        )
     seconds = time.perf_counter() - start
     probes = pd.read_parquet(exp / "probes.parquet")
     runs_df = pd.read_parquet(exp / "runs.parquet")

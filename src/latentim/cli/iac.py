@@ -58,16 +58,18 @@ def iac(
     start_logging(verbose, quiet, log_file, out / LOG_NAME)
     cfg = resolve_config(config, set_, seed)
     from latentim.iac.experiment import run_methods, write_outputs
+    from latentim.outputs import IAC, writing_folder
 
-    runs = run_methods(
-        cfg,
-        [cast("Method", method)],
-        _seeds(seeds, cfg.iac.n_seeds),
-        out,
-        n_jobs=n_jobs,
-        progress=not quiet,
-    )
-    result(str(write_outputs(cfg, runs, out)))
+    with writing_folder(out, IAC):  # lock, never overwrite a file iac did not write
+        runs = run_methods(
+            cfg,
+            [cast("Method", method)],
+            _seeds(seeds, cfg.iac.n_seeds),
+            out,
+            n_jobs=n_jobs,
+            progress=not quiet,
+        )
+        result(str(write_outputs(cfg, runs, out)))
 
 
 def iac_compare(
@@ -85,10 +87,12 @@ def iac_compare(
     start_logging(verbose, quiet, log_file, out / LOG_NAME)
     cfg = resolve_config(config, set_, seed)
     from latentim.iac.experiment import compare_methods
+    from latentim.outputs import IAC, writing_folder
 
-    summary = compare_methods(
-        cfg, _seeds(seeds, cfg.iac.n_seeds), out, n_jobs=n_jobs, progress=not quiet
-    )
+    with writing_folder(out, IAC):
+        summary = compare_methods(
+            cfg, _seeds(seeds, cfg.iac.n_seeds), out, n_jobs=n_jobs, progress=not quiet
+        )
     result(str(summary))
 
 
@@ -113,17 +117,19 @@ def iac_readings(
     start_logging(verbose, quiet, log_file, out / LOG_NAME)
     cfg = resolve_config(config, set_, seed)
     from latentim.iac.experiment import compare_readings
+    from latentim.outputs import IAC, writing_folder
 
     n = _seeds(seeds, cfg.iac.n_seeds)
-    path = compare_readings(
-        cfg,
-        n,
-        out,
-        readings=[r.strip() for r in readings.split(",") if r.strip()],
-        n_jobs=n_jobs,
-        progress=not quiet,
-        command=f"latentim iac-readings --seeds {n} --config {config} --out {out}",
-    )
+    with writing_folder(out, IAC):
+        path = compare_readings(
+            cfg,
+            n,
+            out,
+            readings=[r.strip() for r in readings.split(",") if r.strip()],
+            n_jobs=n_jobs,
+            progress=not quiet,
+            command=f"latentim iac-readings --seeds {n} --config {config} --out {out}",
+        )
     result(str(path))
 
 

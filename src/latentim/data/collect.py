@@ -10,7 +10,10 @@ chunks whose ``done`` flag is set and redoes only those in flight when it stoppe
 
 from __future__ import annotations
 
+import json
+import shutil
 import time
+import warnings
 from collections.abc import Iterator
 from contextlib import closing
 from dataclasses import dataclass
@@ -19,10 +22,11 @@ from typing import Any
 
 import numpy as np
 
-from latentim.config import LatentIMConfig
+from latentim.config import LatentIMConfig, comparable_config
 from latentim.config.tabletop import TableTopConfig
 from latentim.data.store import Chunk, InteractionStore
 from latentim.errors import DataError
+from latentim.outputs import check_output_path, remove_stale_staging, writer_lock
 from latentim.parallel import check_backend, open_pool
 from latentim.provenance import PROVENANCE_KEY, check_same_mujoco
 
@@ -39,12 +43,18 @@ class ChunkJob:
 
 def run_chunk(job: ChunkJob) -> Chunk:
     """Simulate one chunk (runs in a worker process; a top-level function for pickling)."""
-    from latentim.envs.tabletop import TableTopSimulator, sample_interaction
+    from latentim.envs.tabletop import (
+        TableTopSimulator,
+        drain_mujoco_warnings,
+        sample_interaction,
+    )
 
     sim = TableTopSimulator(job.cfg)
+    drain_mujoco_warnings()
     results = [
         sim.run(sample_interaction(job.cfg, job.seed, i)) for i in range(job.start, job.stop)
     ]
+    mujoco_warnings = tuple(drain_mujoco_warnings())
     return Chunk(
         start=job.start,
         depth=np.stack([r.depth for r in results]),
@@ -54,7 +64,19 @@ def run_chunk(job: ChunkJob) -> Chunk:
         effect=np.stack([r.effect for r in results]),
         flags=np.array([r.flags for r in results], dtype=np.uint8),
         index=np.arange(job.start, job.stop, dtype=np.int64),
+        warnings=mujoco_warnings,
     )
+
+
+def report_mujoco_warnings(messages: list[str], what: str) -> None:
+    """One line for all of MuJoCo's warnings (instead of one print each and a log file)."""
+    if messages:
+        warnings.warn(
+            f"MuJoCo warned {len(messages)} time(s) {what} (first: {messages[0]}); "
+            "an interaction whose simulation became unstable is flagged (flag 4)",
+            RuntimeWarning,
+            stacklevel=2,
+        )
 
 
 def _stored_world(config: LatentIMConfig) -> dict[str, Any]:
@@ -71,16 +93,22 @@ def open_or_create(
     its finished chunks would not match the ones this install writes.
     """
     tt = config.tabletop
+    if out.exists() and _interrupted_creation(out):
+        shutil.rmtree(out)  # nothing but zarr metadata: made by an older, non-atomic create
     if out.exists():
         store = InteractionStore.open(out, mode="r+")
+        store.remove_partial_writes()
         stored = store.attrs["config"]
-        wanted = _stored_world(config)
-        stored_world = {"seed": stored.get("seed"), "tabletop": stored.get("tabletop")}
-        if stored_world != wanted:
+        wanted = comparable_config(_stored_world(config))
+        stored_world = comparable_config(
+            {"seed": stored.get("seed"), "tabletop": stored.get("tabletop")}
+        )
+        if stored_world != wanted:  # n_jobs may differ: the chunks are the same
+            theirs = stored_world.get("tabletop") or {}
             diff = sorted(
                 k
-                for k in set(wanted["tabletop"]) | set(stored.get("tabletop") or {})
-                if (stored.get("tabletop") or {}).get(k) != wanted["tabletop"].get(k)
+                for k in set(wanted["tabletop"]) | set(theirs)
+                if theirs.get(k) != wanted["tabletop"].get(k)
             )
             what = (
                 "seed"
@@ -94,6 +122,16 @@ def open_or_create(
         check_same_mujoco(
             store.attrs.get(PROVENANCE_KEY), f"store {out}", allow=allow_version_mismatch
         )
+        damaged = store.damaged_chunks()
+        if damaged:  # every chunk derives from (seed, index): collect them again
+            first = next(iter(damaged.values()))
+            warnings.warn(
+                f"{out}: {len(damaged)} finished chunk(s) are damaged ({first}); "
+                "collecting them again",
+                RuntimeWarning,
+                stacklevel=2,
+            )
+            store.mark_not_done(sorted(damaged))
         return store
     out.parent.mkdir(parents=True, exist_ok=True)
     return InteractionStore.create(
@@ -104,6 +142,21 @@ def open_or_create(
         seed=config.seed,
         config=config.model_dump(mode="json"),
     )
+
+
+def _interrupted_creation(out: Path) -> bool:
+    """A store whose creation was cut short before ``create`` was atomic: every file in it
+    is zarr metadata (nothing collected), and the root lacks the store's attributes."""
+    files = [p for p in out.rglob("*") if p.is_file()]
+    if not files or any(p.name != "zarr.json" for p in files):
+        return False
+    try:
+        root = json.loads((out / "zarr.json").read_text())
+    except (OSError, UnicodeDecodeError, ValueError):
+        return (out / "depth" / "zarr.json").is_file()
+    attrs = root.get("attributes", {}) if isinstance(root, dict) else {}
+    needed = {"schema", "n", "chunk_size", "image_size", "seed", "config"}
+    return isinstance(attrs, dict) and not needed <= set(attrs)
 
 
 def pending_jobs(store: InteractionStore, config: LatentIMConfig) -> list[ChunkJob]:
@@ -126,20 +179,27 @@ def collect_iter(
 
     Workers (local processes or a Dask cluster's) only simulate: each returns its chunk
     and this process writes it into the store, so no worker needs the store's path. A
-    Dask scheduler is connected (or refused) before the store is created.
+    Dask scheduler is connected (or refused) before the store is created. The store is
+    locked while it is written: a second collection into it is refused with one line
+    naming the holder.
     """
-    with open_pool(backend, n_jobs, scheduler) as pool:
-        store = open_or_create(config, Path(out), allow_version_mismatch=allow_version_mismatch)
+    out = check_output_path(Path(out))
+    with open_pool(backend, n_jobs, scheduler) as pool, writer_lock(out, f"store {out}"):
+        remove_stale_staging(out)
+        store = open_or_create(config, out, allow_version_mismatch=allow_version_mismatch)
         jobs = pending_jobs(store, config)
         finished = store.n - sum(j.stop - j.start for j in jobs)
         yield finished, store.n, 0
+        mujoco_warnings: list[str] = []
         with closing(pool.imap(run_chunk, jobs, ordered=False)) as chunks:
             for chunk in chunks:
                 store.write_chunk(chunk)
+                mujoco_warnings.extend(chunk.warnings)
                 finished += len(chunk.index)
                 yield finished, store.n, len(chunk.index)
-    if store.complete and "content_hash" not in store.attrs:
-        store.set_attr("content_hash", store.content_hash())
+        report_mujoco_warnings(mujoco_warnings, f"while collecting {out}")
+        if store.complete and "content_hash" not in store.attrs:
+            store.record_hashes()
 
 
 def collect(
