@@ -1,3 +1,3 @@
 """latentim: intrinsically motivated exploration (IAC, PE-IAC and LatentIM)."""
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
