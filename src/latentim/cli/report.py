@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 from pydantic import ValidationError
@@ -18,6 +18,9 @@ from latentim.cli.common import (
     start_logging,
 )
 from latentim.config.base import ConfigError, format_validation_error
+
+if TYPE_CHECKING:
+    from latentim.analysis.report import ReportSettings
 
 
 def report(
@@ -52,17 +55,11 @@ def report(
     reported and the missing ones listed.
     """
     start_logging(verbose, quiet, log_file, out / LOG_NAME)
-    from latentim.analysis.report import ReportSettings, build_report
+    from latentim.analysis.report import build_report
 
-    try:
-        settings = ReportSettings(
-            smoothing_window=smoothing_window,
-            smoothing_mode=smoothing_mode,  # type: ignore[arg-type]  # validated here
-            kruskal_interval=(kruskal_from, kruskal_to),
-            dpi=dpi,
-        )
-    except ValidationError as err:
-        raise ConfigError(f"report options: {format_validation_error(err)}") from None
+    settings = report_settings(
+        "report", smoothing_window, smoothing_mode, kruskal_from, kruskal_to, dpi
+    )
     sensitivity = None
     if variants is not None:  # computed first: a bad variant leaves no half-written report
         from latentim.analysis.sensitivity import compute_sensitivity, load_variants
@@ -70,6 +67,28 @@ def report(
         sensitivity = compute_sensitivity(load_variants(variants), settings)
     path = build_report(list(experiments), out, settings, sensitivity, iac_dir=iac)
     result(f"report written to {path}")
+
+
+def report_settings(
+    command: str,
+    smoothing_window: int,
+    smoothing_mode: str,
+    kruskal_from: int,
+    kruskal_to: int,
+    dpi: int,
+) -> ReportSettings:
+    """The report's settings from its options; ConfigError (one line) if one is refused."""
+    from latentim.analysis.report import ReportSettings
+
+    try:
+        return ReportSettings(
+            smoothing_window=smoothing_window,
+            smoothing_mode=smoothing_mode,  # type: ignore[arg-type]  # validated here
+            kruskal_interval=(kruskal_from, kruskal_to),
+            dpi=dpi,
+        )
+    except ValidationError as err:
+        raise ConfigError(f"{command} options: {format_validation_error(err)}") from None
 
 
 def register(app: typer.Typer) -> None:

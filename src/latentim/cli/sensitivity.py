@@ -6,7 +6,6 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
-from pydantic import ValidationError
 
 from latentim.cli.common import (
     LOG_NAME,
@@ -17,7 +16,6 @@ from latentim.cli.common import (
     result,
     start_logging,
 )
-from latentim.config.base import ConfigError, format_validation_error
 
 
 def sensitivity(
@@ -45,18 +43,12 @@ def sensitivity(
     claims of Sections 8.1-8.3 hold in every variant and which depend on the variant.
     """
     start_logging(verbose, quiet, log_file, out / LOG_NAME)
-    from latentim.analysis.report import ReportSettings
     from latentim.analysis.sensitivity import build_sensitivity, compute_sensitivity, load_variants
+    from latentim.cli.report import report_settings
 
-    try:
-        settings = ReportSettings(
-            smoothing_window=smoothing_window,
-            smoothing_mode=smoothing_mode,  # type: ignore[arg-type]  # validated here
-            kruskal_interval=(kruskal_from, kruskal_to),
-            dpi=dpi,
-        )
-    except ValidationError as err:
-        raise ConfigError(f"sensitivity options: {format_validation_error(err)}") from None
+    settings = report_settings(
+        "sensitivity", smoothing_window, smoothing_mode, kruskal_from, kruskal_to, dpi
+    )
     computed = compute_sensitivity(load_variants(variants), settings)
     path = build_sensitivity(computed, out)
     result(f"section written to {path} (markdown: {out / 'sensitivity.md'})")
