@@ -281,8 +281,8 @@ def _odd_entries(root: Path) -> list[str]:
     )
 
 
-def read_yaml_mapping(path: Path, keys: Collection[str]) -> dict[str, Any]:
-    """A YAML file a command wrote (a header): a mapping with ``keys``, else DataError."""
+def read_yaml_mapping(path: Path, keys: Collection[tuple[str, type]]) -> dict[str, Any]:
+    """A YAML file a command wrote (a header): a mapping with ``keys`` of their types."""
     import yaml
 
     try:
@@ -291,13 +291,24 @@ def read_yaml_mapping(path: Path, keys: Collection[str]) -> dict[str, Any]:
         raise DataError(f"{path}: cannot be read ({type(err).__name__}); it is damaged") from None
     if not isinstance(data, dict):
         raise DataError(f"{path}: not a mapping ({type(data).__name__}); it is damaged")
-    missing = [k for k in keys if k not in data]
+    missing = [k for k, _t in keys if k not in data]
     if missing:
         raise DataError(f"{path}: key(s) {', '.join(missing)} missing; it is damaged")
+    for key, kind in keys:
+        if not isinstance(data[key], kind) or isinstance(data[key], bool):
+            raise DataError(
+                f"{path}: {key} is a {type(data[key]).__name__}, not a {kind.__name__}; "
+                "it is damaged"
+            )
     return data
 
 
-EXPERIMENT_HEADER_KEYS = ("grid", "n_runs", "inputs", "config")
+EXPERIMENT_HEADER_KEYS: tuple[tuple[str, type], ...] = (
+    ("grid", dict),
+    ("n_runs", int),
+    ("inputs", dict),
+    ("config", dict),
+)
 
 
 @dataclass(frozen=True)
@@ -309,7 +320,7 @@ class FolderSpec:
     marker: str | None
     legacy: tuple[str, ...] = ()
     record: bool = False  # record every file written, so that a rerun knows them
-    marker_keys: tuple[str, ...] = ()  # a YAML marker must be a mapping with these keys
+    marker_keys: tuple[tuple[str, type], ...] = ()  # a YAML marker: a mapping with these
 
 
 FIT = FolderSpec(

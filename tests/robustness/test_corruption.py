@@ -259,3 +259,105 @@ def test_the_whole_battery(artefacts: Artefacts, tmp_path: Path) -> None:
         probes += run_probe(artefacts, kind, rel, how, tmp_path / str(i))
     print("\n" + _summary(probes))
     assert not [p for p in probes if p.verdict.startswith("FAIL")], _summary(probes)
+
+
+# ----------------------------------------------------------------------------- well-formed lies
+# Files that parse but hold the wrong thing: a value of the wrong type, a key removed.
+
+WRONG = [None, "x", [1], {"a": 1}, -1, 1e300, True]
+
+
+def _store_readers(a: Artefacts, copy: Path, scratch: Path) -> list[list[str]]:
+    return [
+        ["data", "check", str(copy)],
+        ["show", "--data", str(copy), "--out", str(scratch / "x.png")],
+        a.collect_args(copy),
+    ]
+
+
+STORE_KEYS = ["schema", "n", "chunk_size", "image_size", "seed", "config", "libraries",
+              "content_hash", "chunk_hashes", "config.tabletop", "config.seed",
+              "config.tabletop.path", "config.tabletop.camera.max_depth"]  # fmt: skip
+
+
+def _set(node: dict, dotted: str, value: object) -> None:
+    *parents, leaf = dotted.split(".")
+    for part in parents:
+        node = node[part]
+    node[leaf] = value
+
+
+def _some(i: int, everything: bool) -> list[object]:
+    """Two of the wrong values (a different two for each key), or all of them."""
+    return list(WRONG) if everything else [WRONG[i % len(WRONG)], WRONG[(i + 3) % len(WRONG)]]
+
+
+@pytest.mark.parametrize(
+    "everything", [False, pytest.param(True, marks=pytest.mark.slow)], ids=["sample", "all"]
+)
+@pytest.mark.parametrize("key", STORE_KEYS)
+def test_a_root_attribute_of_the_wrong_type_is_one_line(
+    artefacts: Artefacts, tmp_path: Path, key: str, everything: bool
+) -> None:
+    for i, value in enumerate(_some(STORE_KEYS.index(key), everything)):
+        copy = tmp_path / f"s{i}.zarr"
+        shutil.copytree(artefacts.store, copy)
+        meta = json.loads((copy / "zarr.json").read_text())
+        _set(meta["attributes"], key, value)
+        (copy / "zarr.json").write_text(json.dumps(meta))
+        for args in _store_readers(artefacts, copy, tmp_path):
+            result = run_cli(args)
+            if result.code == 0:  # e.g. a content hash of the wrong type only data check reads
+                optional = key in ("libraries", "content_hash", "chunk_hashes")
+                assert args[0] != "data" or (optional and value is None), (
+                    f"{key} = {value!r}: data check said ok"
+                )  # null: never recorded (a store made before they were), not a lie
+                continue
+            line = result.one_error_line()
+            assert "zarr.json" in line or "content hash" in line, (key, value, line)
+
+
+def test_an_iac_run_without_its_keys_or_with_wrong_types_is_one_line(
+    artefacts: Artefacts, tmp_path: Path
+) -> None:
+    original = json.loads((artefacts.iac / "runs" / "pe-seed0.json").read_text())
+    variants = [("drop", k) for k in original] + [("drop", f"run.{k}") for k in original["run"]]
+    variants += [("type", f"run.{k}") for k in original["run"]]
+    for i, (how, key) in enumerate(variants):
+        copy = tmp_path / f"i{i}"
+        shutil.copytree(artefacts.iac, copy)
+        payload = json.loads(json.dumps(original))
+        *parents, leaf = key.split(".")
+        node = payload
+        for part in parents:
+            node = node[part]
+        if how == "drop":
+            node.pop(leaf)
+        else:
+            node[leaf] = {"x": [1]}
+        (copy / "runs" / "pe-seed0.json").write_text(json.dumps(payload))
+        result = run_cli(artefacts.iac_args(copy))
+        assert result.code == 1, (how, key, result.out[-200:])
+        assert "pe-seed0.json" in result.one_error_line(), (how, key)
+
+
+@pytest.mark.parametrize(
+    "everything", [False, pytest.param(True, marks=pytest.mark.slow)], ids=["sample", "all"]
+)
+@pytest.mark.parametrize("key", ["grid", "n_runs", "inputs", "config"])
+def test_an_experiment_header_of_the_wrong_shape_is_one_line(
+    artefacts: Artefacts, tmp_path: Path, key: str, everything: bool
+) -> None:
+    import yaml
+
+    for i, value in enumerate(_some(len(key), everything)):
+        copy = tmp_path / f"e{i}"
+        shutil.copytree(artefacts.experiment, copy)
+        header = yaml.safe_load((copy / "experiment.yaml").read_text())
+        header[key] = value
+        (copy / "experiment.yaml").write_text(yaml.safe_dump(header))
+        for args in (artefacts.explore_args(artefacts.models, copy),
+                     ["report", str(copy), "--out", str(tmp_path / f"r{i}")]):  # fmt: skip
+            result = run_cli(args)
+            assert result.code != 0, (key, value, args[0])
+            assert "experiment.yaml" in result.one_error_line(), (key, value, args[0])

@@ -338,26 +338,28 @@ class InteractionStore:
             )
         if "schema" not in attrs and {"depth", "done"} <= set(self.group.array_keys()):
             raise DataError(
-                f"{self.path}: a latentim store whose creation was interrupted (no schema "
-                "attribute); nothing was collected into it: delete it and rerun"
+                f"{self.path / 'zarr.json'}: a latentim store whose creation was interrupted "
+                "(no schema attribute); nothing was collected into it: delete it and rerun"
             )
         if attrs.get("schema") != SCHEMA:
             raise DataError(
-                f"{self.path}: not a latentim table-top data set (schema attribute is "
+                f"{self.path / 'zarr.json'}: not a latentim table-top data set (schema is "
                 f"{attrs.get('schema')!r}, expected {SCHEMA!r})"
             )
         for key in ("n", "chunk_size", "image_size", "seed", "config"):
             if key not in attrs:
                 raise DataError(
-                    f"{self.path}: root attribute {key!r} is missing; the store is corrupted"
+                    f"{self.path / 'zarr.json'}: root attribute {key!r} is missing; the store "
+                    "is corrupted"
                 )
-        try:
-            n, size = int(attrs["n"]), int(attrs["image_size"])
-            chunk = int(attrs["chunk_size"])
-        except (TypeError, ValueError):
+        self._verify_stored_config(attrs)
+        sizes = [attrs["n"], attrs["image_size"], attrs["chunk_size"]]
+        if not all(isinstance(v, int) and not isinstance(v, bool) and v > 0 for v in sizes):
             raise DataError(
-                f"{self.path}: root attributes n / image_size / chunk_size are not integers"
-            ) from None
+                f"{self.path / 'zarr.json'}: root attributes n / image_size / chunk_size must be "
+                f"positive integers, found {sizes}; the store is corrupted"
+            )
+        n, size, chunk = (int(v) for v in sizes)
         expected: dict[str, tuple[tuple[int, ...], str]] = {
             "depth": ((n, size, size), "uint16"),
             "done": ((-(-n // chunk),), "bool"),
@@ -390,6 +392,44 @@ class InteractionStore:
                     f"{meta}: array {name!r} has chunks {chunks}, expected one chunk per "
                     f"{chunk} interactions; the store is corrupted"
                 )
+
+    def _verify_stored_config(self, attrs: dict[str, Any]) -> None:
+        """The world part of the stored config (seed, tabletop) must be a valid config, and
+        the recorded library versions a mapping: every reader relies on their types."""
+        from latentim.config import ConfigError, load_config_dict
+
+        meta = self.path / "zarr.json"
+        stored = attrs["config"]
+        world = {k: stored[k] for k in ("seed", "tabletop") if k in stored}
+        try:
+            cfg = load_config_dict(world, source="config")
+        except ConfigError as err:
+            raise DataError(f"{meta}: the stored {err}; the store is corrupted") from None
+        missing = [k for k in ("seed", "tabletop") if k not in stored]
+        if missing:
+            raise DataError(
+                f"{meta}: the stored config lacks {', '.join(missing)}; the store is corrupted"
+            )
+        tt = cfg.tabletop
+        for key, value in (
+            ("seed", cfg.seed),
+            ("n", tt.n_interactions),
+            ("chunk_size", tt.collection.chunk_size),
+            ("image_size", tt.camera.image_size),
+        ):
+            if attrs[key] != value:
+                raise DataError(
+                    f"{meta}: root attribute {key!r} = {attrs[key]!r} disagrees with the "
+                    f"stored config ({value!r}); the store is corrupted"
+                )
+        libraries = attrs.get(PROVENANCE_KEY)
+        if libraries is not None and not (
+            isinstance(libraries, dict) and all(isinstance(v, str) for v in libraries.values())
+        ):
+            raise DataError(
+                f"{meta}: root attribute {PROVENANCE_KEY!r} is not a mapping of versions; "
+                "the store is corrupted"
+            )
 
     # -- properties ---------------------------------------------------------------------------
     def array(self, name: str) -> zarr.Array:

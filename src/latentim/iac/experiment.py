@@ -42,7 +42,43 @@ def run_to_dict(result: RunResult) -> dict[str, Any]:
     return d
 
 
+_REGION_KEYS = ("cut_dim", "is_leaf", "recent_error", "a3_share", "n_exemplars", "low", "high")
+
+
+def _check_run_dict(d: Any) -> None:
+    """Raise ValueError naming the first field of a stored run that is not as written."""
+    if not isinstance(d, dict):
+        raise ValueError(f"the run is a {type(d).__name__}, not a mapping")
+    if d.get("method") not in ("pe", "v"):
+        raise ValueError(f"method {d.get('method')!r} is not 'pe' or 'v'")
+    if not isinstance(d.get("seed"), int) or isinstance(d.get("seed"), bool):
+        raise ValueError("seed is not an integer")
+    sizes = d.get("training_sizes")
+    if not isinstance(sizes, list) or not all(isinstance(v, int) for v in sizes):
+        raise ValueError("training_sizes is not a list of integers")
+    mse = np.asarray(d.get("test_mse"), dtype=np.float64)
+    if mse.ndim != 2 or mse.shape[0] != len(sizes):
+        raise ValueError(f"test_mse has shape {mse.shape}, not [{len(sizes)}, n_test_sets]")
+    areas = d.get("test_mse_by_area")
+    if not isinstance(areas, dict) or not all(
+        v is None or (isinstance(v, int | float) and not isinstance(v, bool))
+        for v in areas.values()
+    ):
+        raise ValueError("test_mse_by_area is not a mapping of numbers")
+    n = len(d.get("error") or [])
+    for key, tail in (("sm", (5,)), ("outcome", (2,)), ("leaf", ())):
+        shape = np.asarray(d.get(key), dtype=np.float64).shape
+        if shape != (n, *tail):
+            raise ValueError(f"{key} has shape {shape}, expected {(n, *tail)}")
+    regions = d.get("regions")
+    if not isinstance(regions, list) or not all(
+        isinstance(r, dict) and all(k in r for k in _REGION_KEYS) for r in regions
+    ):
+        raise ValueError(f"regions are not a list of region records ({', '.join(_REGION_KEYS)})")
+
+
 def run_from_dict(d: dict[str, Any]) -> RunResult:
+    _check_run_dict(d)
     return RunResult(
         method=d["method"],
         seed=int(d["seed"]),
