@@ -75,7 +75,8 @@ def test_a_billion_laughs_is_refused_quickly(in_tmp: Path) -> None:
 
 def test_unknown_stages_and_grids_are_bad_values(tmp_path: Path) -> None:
     result = run_cli(["demo", "--out", str(tmp_path / "d"), "--stages", "bogus"])
-    assert result.code == 2 and "unknown stage bogus" in result.one_error_line()
+    line = result.one_error_line()
+    assert result.code == 2 and "--stages = 'bogus'" in line and "unknown bogus" in line
     result = run_cli(["reproduce", "--out", str(tmp_path / "r"), "--grids", "bogus"])
     assert result.code == 2 and "unknown grid bogus" in result.one_error_line()
     assert not (tmp_path / "d").exists() and not (tmp_path / "r").exists()
