@@ -56,3 +56,13 @@ def test_cup_sized_objects_are_no_wider_than_the_cup() -> None:
     assert BOUNDS["cylinder_radius"][1] == BOUNDS["sphere_radius"][1] == cup
     # and the smallest fit half the half-open hand's 6.7 cm gap
     assert BOUNDS["cylinder_radius"][0] < 0.0335 and BOUNDS["sphere_radius"][0] < 0.0335
+
+
+def test_an_unknown_object_set_is_one_line_and_exit_2(capsys) -> None:
+    from latentim.cli import main
+
+    with pytest.raises(SystemExit) as exit_info:
+        main(["config", "show", "thesis", "--set", "tabletop.object_set=box"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert exit_info.value.code == 2
+    assert len(err) == 1 and "tabletop.object_set = 'box'" in err[0] and "cup_sized" in err[0]
