@@ -147,7 +147,12 @@ def load_experiment(path: str | Path) -> Experiment:
             raise DataError(f"{cfg_path}: not valid YAML ({err.__class__.__name__})") from None
         if not isinstance(config, dict):
             raise DataError(f"{cfg_path}: not a mapping ({type(config).__name__}); damaged")
-        for key, kind in (("grid", dict), ("config", dict), ("n_runs", int)):
+        kinds: tuple[tuple[str, type | tuple[type, ...]], ...] = (
+            ("grid", (dict, str)),  # explore writes the grid's spec; other tools its name
+            ("config", dict),
+            ("n_runs", int),
+        )
+        for key, kind in kinds:
             if key in config and not isinstance(config[key], kind):
                 raise DataError(f"{cfg_path}: {key} is a {type(config[key]).__name__}; damaged")
     _refuse_lost_files(root)
