@@ -304,9 +304,9 @@ def test_kill_9_at_random_moments_then_rerun_gives_the_same_bytes(
     elif command == "explore":
 
         def make(d: Path) -> list[str]:
-            return ["explore", "--config", "demo", *TINY, "--set", "exploration.steps=40",
-                    "--inputs", str(artefacts.models), "--out", str(d / "exp"), "--runs", "4",
-                    "-q"]  # fmt: skip
+            return ["explore", "--config", "demo", *TINY, "--set", "exploration.steps=400",
+                    "--set", "exploration.hidden_units=512", "--inputs", str(artefacts.models),
+                    "--out", str(d / "exp"), "--runs", "6", "-q"]  # fmt: skip
 
         def compare(d: Path) -> dict[str, str]:
             return _tree(d / "exp")
