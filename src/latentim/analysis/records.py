@@ -147,9 +147,8 @@ def load_experiment(path: str | Path) -> Experiment:
             raise DataError(f"{cfg_path}: not valid YAML ({err.__class__.__name__})") from None
         if not isinstance(config, dict):
             raise DataError(f"{cfg_path}: not a mapping ({type(config).__name__}); damaged")
-        # grid: the writer's mapping, or a bare grid name (hand-made folders)
         kinds: tuple[tuple[str, type | tuple[type, ...]], ...] = (
-            ("grid", (dict, str)),
+            ("grid", (dict, str)),  # explore writes the grid's spec; other tools its name
             ("config", dict),
             ("n_runs", int),
         )
