@@ -63,8 +63,8 @@ def ae_compare(data_path: str, n_images: int, epochs: int, allow_partial: bool) 
     """Held-out foreground RMSE of the autoencoder variants after each epoch."""
     import numpy as np
 
+    from latentim.fit.stage import read_interactions
     from latentim.representation.autoencoder import DepthAutoencoder
-    from latentim.representation.pipeline import read_interactions
 
     data = read_interactions(data_path, allow_partial=allow_partial)
     n = min(n_images, len(data))
@@ -105,7 +105,7 @@ def main(argv: list[str]) -> None:
     if "--ae-speed" in argv:
         ae_speed(int(_option(argv, "threads", "1")))
         return
-    from latentim.representation.pipeline import fit_all, read_interactions
+    from latentim.fit.stage import fit_all, read_interactions
 
     data_path = _option(argv, "data", "data/tabletop.zarr")
     config = _option(argv, "config", "thesis")

@@ -39,8 +39,8 @@ def per_interaction(carrier: str, n: int) -> tuple[float, float, float]:
     The CPU time (this process's) is what one core costs; wall time adds other processes'
     share of the cores."""
     from latentim.config.tabletop import TableTopConfig
-    from latentim.data.interactions import FLAG_IK_FAILED
     from latentim.envs.tabletop import TableTopSimulator, sample_interaction
+    from latentim.envs.tabletop.names import FLAG_IK_FAILED
 
     cfg = TableTopConfig(carrier=carrier)
     sim = TableTopSimulator(cfg)

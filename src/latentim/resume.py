@@ -1,6 +1,6 @@
 """What a rerun may skip: a stage whose output is complete and made from the same inputs.
 
-The fit stage writes its folder in one piece (``representation.pipeline.fit_all``), so
+The fit stage writes its folder in one piece (``fit.stage.fit_all``), so
 it cannot resume halfway; but a rerun of ``demo`` or ``reproduce`` after a kill during
 explore must not refit: a refit rewrites ``exploration_inputs.npz`` (its zip entries
 carry the time), so the experiment folder would no longer match its inputs. The models

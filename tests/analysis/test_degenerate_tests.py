@@ -16,7 +16,7 @@ from scipy import stats as sps
 
 from latentim.analysis import ch8_tables as T
 from latentim.analysis.report import ReportSettings, build_report
-from latentim.analysis.statistics import (
+from latentim.reporting.statistics import (
     kruskal_wallis,
     levene,
     mann_whitney,
@@ -202,7 +202,7 @@ def test_mann_whitney_knows_the_smallest_p_its_sample_sizes_allow():
 
 
 def test_strategy_claims_with_two_runs_are_untestable_not_differs(make_experiment):
-    from latentim.analysis.records import load_experiment
+    from latentim.analysis.record_reader import load_experiment
     from latentim.analysis.report import compute_report
 
     rep = compute_report(load_experiment(make_experiment("strategies", n_runs=2, steps=31)))
@@ -220,7 +220,7 @@ def test_strategy_claims_with_two_runs_are_untestable_not_differs(make_experimen
 def test_point_orderings_say_when_no_ordering_can_be_significant(
     make_experiment, n_runs, powerless
 ):
-    from latentim.analysis.records import load_experiment
+    from latentim.analysis.record_reader import load_experiment
     from latentim.analysis.report import compute_report
 
     rep = compute_report(load_experiment(make_experiment("fig8_2", n_runs=n_runs, steps=61)))

@@ -9,11 +9,11 @@ import pytest
 
 from latentim.analysis import ch8_figures as F
 from latentim.analysis import thesis_values as TV
-from latentim.analysis.iac_figures import frequency_choice_figure
-from latentim.analysis.records import load_experiments
+from latentim.analysis.record_reader import load_experiments
 from latentim.analysis.report import compute_report
-from latentim.analysis.representation_figures import elbow_figure, reconstructions_figure
+from latentim.fit.figures import elbow_figure, reconstructions_figure
 from latentim.iac.evaluation import RunResult
+from latentim.iac.figures import frequency_choice_figure
 
 
 @pytest.fixture(scope="module")

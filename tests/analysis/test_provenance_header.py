@@ -7,7 +7,7 @@ import json
 import pytest
 
 from latentim import __version__
-from latentim.analysis.records import load_experiment
+from latentim.analysis.record_reader import load_experiment
 from latentim.analysis.report_provenance import (
     GridScale,
     config_name,

@@ -6,7 +6,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from latentim.analysis.records import (
+from latentim.analysis.record_reader import (
     load_experiment,
     load_experiments,
     region_labels,

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pandas as pd
 import pytest
 
-from latentim.analysis.records import load_experiment
+from latentim.analysis.record_reader import load_experiment
 from latentim.analysis.report import ReportSettings, build_report, compute_report
 from latentim.cli import main
 from latentim.errors import DataError

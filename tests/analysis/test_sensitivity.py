@@ -16,7 +16,7 @@ import pytest
 import yaml
 from scipy import stats
 
-from latentim.analysis.records import load_experiment
+from latentim.analysis.record_reader import load_experiment
 from latentim.analysis.report import (
     DIFFERS,
     REPRODUCED,

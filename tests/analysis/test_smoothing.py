@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from latentim.analysis.smoothing import moving_average
+from latentim.reporting.smoothing import moving_average
 
 
 def test_trailing_window_hand_computed():

@@ -8,7 +8,7 @@ import pingouin as pg
 import pytest
 from scipy import stats as sps
 
-from latentim.analysis.statistics import (
+from latentim.reporting.statistics import (
     compare_groups,
     kendalls_w,
     kruskal_wallis,

@@ -8,7 +8,7 @@ import pytest
 from scipy import stats as sps
 
 from latentim.analysis import ch8_tables as T
-from latentim.analysis.records import load_experiment, weighted_probe_errors, with_run_info
+from latentim.analysis.record_reader import load_experiment, weighted_probe_errors, with_run_info
 
 from .conftest import LATENT_PEAKS
 

@@ -18,8 +18,8 @@ import zarr
 from latentim.config import LatentIMConfig, load_config_dict
 from latentim.data.check import check_store
 from latentim.data.collect import ChunkJob, collect, collect_iter, run_chunk
-from latentim.data.interactions import OBJECT_NAMES
 from latentim.data.store import SCHEMA, InteractionStore, dataset_hash, open_interactions
+from latentim.envs.tabletop.names import OBJECT_NAMES
 from latentim.errors import DataError
 
 REPO = Path(__file__).resolve().parents[2]

@@ -6,8 +6,8 @@ import pytest
 import torch
 
 from latentim.config.exploration import ExplorationConfig
+from latentim.exploration.data_model import ExplorationData
 from latentim.exploration.native import FusedKernel, NativeKernelUnavailable, load_kernel
-from latentim.exploration.spec import ExplorationData
 from latentim.exploration.synthetic import synthetic_data
 
 

@@ -12,8 +12,8 @@ from latentim.cli import main
 from latentim.config import ConfigError, load_config_dict
 from latentim.errors import DataError
 from latentim.exploration import native
+from latentim.exploration.data_model import ExplorationData, RunSpec
 from latentim.exploration.inputs import load_inputs
-from latentim.exploration.spec import ExplorationData, RunSpec
 from latentim.exploration.synthetic import write_synthetic_inputs
 
 

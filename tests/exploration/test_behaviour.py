@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 from latentim.config.exploration import ExplorationConfig
+from latentim.exploration.data_model import ExplorationData, RunSpec
 from latentim.exploration.engine import run_lockstep
-from latentim.exploration.spec import ExplorationData, RunSpec
 
 EASY, NOISE, HARD = 0, 1, 2
 

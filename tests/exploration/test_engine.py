@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from latentim.config.exploration import ExplorationConfig
+from latentim.exploration.data_model import ExplorationData, RunSpec
 from latentim.exploration.engine import LockstepEngine, run_lockstep
 from latentim.exploration.reference import run_reference
-from latentim.exploration.spec import ExplorationData, RunSpec
 from latentim.exploration.streams import stream
 
 

@@ -10,6 +10,7 @@ import pytest
 
 from latentim.config.exploration import ExplorationConfig
 from latentim.exploration import native
+from latentim.exploration.data_model import ExplorationData, RunSpec
 from latentim.exploration.engine import LockstepEngine, select_kernel, to_engine_layout
 from latentim.exploration.forward_model import TorchForwardModel, init_weights
 from latentim.exploration.native import (
@@ -18,7 +19,6 @@ from latentim.exploration.native import (
     forget_kernel,
     load_kernel,
 )
-from latentim.exploration.spec import ExplorationData, RunSpec
 
 
 @pytest.fixture

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from latentim.config.exploration import ExplorationConfig
+from latentim.exploration.data_model import RunSpec
 from latentim.exploration.engine import run_lockstep
 from latentim.exploration.reference import run_reference
-from latentim.exploration.spec import RunSpec
 from latentim.exploration.synthetic import synthetic_data
 
 pytestmark = pytest.mark.slow

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from latentim.exploration.spec import RunSpec
+from latentim.exploration.data_model import RunSpec
 from latentim.exploration.strategies import (
     STRATEGIES,
     EpsilonGreedy,

@@ -8,15 +8,15 @@ import re
 
 import pytest
 
-from latentim.analysis.ch5_section import (
+from latentim.config import load_config_dict
+from latentim.errors import DataError
+from latentim.iac.experiment import compare_methods, compare_readings
+from latentim.iac.report_section import (
     ANCHOR,
     chapter5_claims,
     load_chapter5,
     render_section,
 )
-from latentim.config import load_config_dict
-from latentim.errors import DataError
-from latentim.iac.experiment import compare_methods, compare_readings
 
 TINY = {
     "iac": {

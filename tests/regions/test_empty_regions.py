@@ -15,6 +15,7 @@ import yaml
 from latentim.config import load_config_dict
 from latentim.errors import DataError
 from latentim.exploration.grid import Grid, run_grid, small_regions
+from latentim.fit import stage as pipeline
 from latentim.regions.base import RegionSpaces
 from latentim.regions.formers import (
     RandomFormer,
@@ -24,7 +25,6 @@ from latentim.regions.formers import (
     make_former,
 )
 from latentim.regions.gmm import GMMParams
-from latentim.representation import pipeline
 
 sys.path.insert(0, str(Path(__file__).parents[1] / "representation"))
 from synthetic import make_interactions, small_config_dict

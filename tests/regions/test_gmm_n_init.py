@@ -7,10 +7,10 @@ import pytest
 from sklearn.mixture import GaussianMixture
 
 from latentim.config import load_config_dict
+from latentim.fit.stage import gmm_params
 from latentim.regions.base import RegionSpaces
 from latentim.regions.formers import FormerContext, make_former
 from latentim.regions.gmm import GMMParams, fit_gmm
-from latentim.representation.pipeline import gmm_params
 
 
 def blobs(seed: int = 0) -> np.ndarray:

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from latentim.analysis.representation_figures import (
+from latentim.fit.figures import (
     plot_elbow,
     plot_latent_scatter,
     plot_reconstructions,
@@ -96,7 +96,7 @@ def test_figures_are_written(tmp_path: Path) -> None:
 
 
 def test_state_decodability_sees_what_the_state_encodes() -> None:
-    from latentim.analysis.representation_figures import state_decodability
+    from latentim.fit.figures import state_decodability
 
     rng = np.random.default_rng(0)
     n = 600

@@ -13,7 +13,7 @@ from synthetic import make_interactions, small_config_dict
 from latentim.cli import main
 from latentim.config import load_config_dict
 from latentim.errors import DataError
-from latentim.representation.pipeline import (
+from latentim.fit.stage import (
     INPUTS_FILE,
     REGION_COLUMNS,
     REGIONS_FILE,
@@ -243,7 +243,7 @@ def test_cli_fit_writes_models_and_reports_bad_data_in_one_line(data, tmp_path, 
 
 
 def test_vae_latent_usage_reports_every_dimension(fitted: Path) -> None:
-    from latentim.analysis.representation_figures import vae_latent_usage
+    from latentim.fit.figures import vae_latent_usage
 
     usage = vae_latent_usage(fitted)
     assert list(usage["dim"]) == [1, 2, 3]

@@ -20,8 +20,7 @@ from latentim.config import ConfigError, load_config_dict
 from latentim.errors import DataError
 from latentim.exploration.grid import Grid, run_grid
 from latentim.exploration.inputs import load_inputs
-from latentim.representation.autoencoder import DepthAutoencoder
-from latentim.representation.pipeline import (
+from latentim.fit.stage import (
     INPUTS_FILE,
     REGIONS_FILE,
     SEEDS_FILE,
@@ -32,6 +31,7 @@ from latentim.representation.pipeline import (
     load_fitted,
     with_vae_seed,
 )
+from latentim.representation.autoencoder import DepthAutoencoder
 
 N_SEEDS = 3
 COUNTS = (2, 3)

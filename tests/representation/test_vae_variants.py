@@ -13,7 +13,7 @@ import torch
 from synthetic import make_interactions, small_config_dict
 
 from latentim.config import load_config_dict
-from latentim.representation.pipeline import fit_all
+from latentim.fit.stage import fit_all
 from latentim.representation.vae import (
     KERAS_EPSILON,
     KerasAdam,

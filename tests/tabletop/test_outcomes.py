@@ -13,8 +13,8 @@ import pytest
 from PIL import Image
 
 from latentim.config.tabletop import TableTopConfig
-from latentim.data.interactions import FLAG_IK_FAILED
 from latentim.envs.tabletop import TableTopSimulator, sample_interaction
+from latentim.envs.tabletop.names import FLAG_IK_FAILED
 
 REPO = Path(__file__).resolve().parents[2]
 

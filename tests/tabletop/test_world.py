@@ -10,7 +10,6 @@ import pytest
 
 from latentim.config import ConfigError, load_config_dict
 from latentim.config.tabletop import TableTopConfig
-from latentim.data.interactions import FLAG_IK_FAILED
 from latentim.envs.tabletop import (
     ENV_ID,
     InteractionSpec,
@@ -22,6 +21,7 @@ from latentim.envs.tabletop import (
     validate_spec,
 )
 from latentim.envs.tabletop.interaction import wrap_angle, yaw_of
+from latentim.envs.tabletop.names import FLAG_IK_FAILED
 
 
 @pytest.fixture(scope="module")
@@ -318,7 +318,7 @@ class _Exploding:
 
 
 def test_an_unstable_step_is_retried_with_a_smaller_timestep_then_flagged() -> None:
-    from latentim.data.interactions import FLAG_UNSTABLE
+    from latentim.envs.tabletop.names import FLAG_UNSTABLE
 
     cfg = TableTopConfig(carrier="floating")
     spec = InteractionSpec(0, CYLINDER, "closed", 0.28, 0.0)

@@ -14,7 +14,7 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
 from latentim.analysis.ch8_tables import SHORT, LPCube
-from latentim.analysis.smoothing import THESIS_WINDOW, SmoothingMode, moving_average
+from latentim.reporting.smoothing import THESIS_WINDOW, SmoothingMode, moving_average
 
 METHOD_COLOURS = {
     "latent": "#1f5fbf",

@@ -1,6 +1,6 @@
 """Chapter 8's tables and statistical analyses: pure functions, DataFrames in and out.
 
-Inputs are the frames of :mod:`latentim.analysis.records`: ``wmse`` is
+Inputs are the frames of :mod:`latentim.analysis.record_reader`: ``wmse`` is
 ``with_run_info(weighted_probe_errors(probes), runs)`` (one row per run and probe step),
 ``steps`` the per-step records. Nothing here reads or writes files or draws.
 """
@@ -16,9 +16,9 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from latentim.analysis.records import region_labels
-from latentim.analysis.smoothing import THESIS_WINDOW, SmoothingMode, moving_average
-from latentim.analysis.statistics import (
+from latentim.analysis.record_reader import region_labels
+from latentim.reporting.smoothing import THESIS_WINDOW, SmoothingMode, moving_average
+from latentim.reporting.statistics import (
     PosthocChoice,
     compare_groups,
     kendalls_w,

@@ -28,18 +28,7 @@ from scipy.stats import kendalltau
 from latentim.analysis import ch8_figures as F
 from latentim.analysis import ch8_tables as T
 from latentim.analysis import thesis_values as TV
-from latentim.analysis.html import (
-    UndefinedNotes,
-    badge,
-    esc,
-    figure_html,
-    figure_png,
-    fmt_p,
-    page,
-    section,
-    table_html,
-)
-from latentim.analysis.records import (
+from latentim.analysis.record_reader import (
     Experiment,
     load_experiments,
     weighted_probe_errors,
@@ -50,8 +39,6 @@ from latentim.analysis.report_provenance import (
     provenance_html,
     report_provenance,
 )
-from latentim.analysis.smoothing import SmoothingMode
-from latentim.analysis.statistics import kruskal_wallis, one_way_anova
 from latentim.config.base import StrictModel
 from latentim.errors import DataError
 from latentim.outputs import (
@@ -61,6 +48,19 @@ from latentim.outputs import (
     remove_stale_staging,
     writer_lock,
 )
+from latentim.reporting.html import (
+    UndefinedNotes,
+    badge,
+    esc,
+    figure_html,
+    figure_png,
+    fmt_p,
+    page,
+    section,
+    table_html,
+)
+from latentim.reporting.smoothing import SmoothingMode
+from latentim.reporting.statistics import kruskal_wallis, one_way_anova
 
 if TYPE_CHECKING:
     from latentim.analysis.sensitivity import SensitivityResult
@@ -959,7 +959,7 @@ def build_report(
     exp = load_experiments([Path(p) for p in experiment_dirs])
     rep = compute_report(exp, s)
     if iac_dir is not None:
-        from latentim.analysis.ch5_section import add_chapter5
+        from latentim.iac.report_section import add_chapter5
 
         add_chapter5(rep, Path(iac_dir))
     if sensitivity is not None:  # "How robust is each claim?" (analysis/sensitivity.py)

@@ -16,8 +16,8 @@ from pathlib import Path
 from typing import Any
 
 from latentim.analysis import thesis_values as TV
-from latentim.analysis.html import esc
-from latentim.analysis.records import Experiment
+from latentim.analysis.record_reader import Experiment
+from latentim.reporting.html import esc
 
 GRID_NAMES = {
     "fig8_2": "Fig. 8.2",

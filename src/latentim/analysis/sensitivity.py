@@ -42,8 +42,7 @@ from scipy import stats
 
 from latentim.analysis import ch8_figures as F
 from latentim.analysis import thesis_values as TV
-from latentim.analysis.html import badge, esc, figure_html, figure_png, fmt_p, page, table_html
-from latentim.analysis.records import Experiment, load_experiments
+from latentim.analysis.record_reader import Experiment, load_experiments
 from latentim.analysis.report import (
     DIFFERS,
     MISSING,
@@ -56,6 +55,7 @@ from latentim.analysis.report import (
 )
 from latentim.config.base import ConfigError, StrictModel, format_validation_error
 from latentim.errors import DataError
+from latentim.reporting.html import badge, esc, figure_html, figure_png, fmt_p, page, table_html
 
 GRID = "fig8_2"
 TITLE = "How robust is each claim?"

@@ -66,8 +66,8 @@ def fit(
 ) -> None:
     """Fit the depth autoencoder, the VAE and every region former; write MODELS."""
     start_logging(verbose, quiet, log_file, out / LOG_NAME, ready=_models_folder)
+    from latentim.fit.stage import fit_all, read_interactions
     from latentim.outputs import FIT, writing_folder
-    from latentim.representation.pipeline import fit_all, read_interactions
     from latentim.resume import fit_inputs, fit_is_current
 
     cfg = resolve_config(config, set_, seed)
@@ -129,7 +129,7 @@ def _summary(out_dir: Path, n_regions: int) -> None:
 
     import pandas as pd
 
-    from latentim.analysis.representation_figures import purity_table_markdown
+    from latentim.fit.figures import purity_table_markdown
 
     manifest = json.loads((out_dir / "manifest.json").read_text())
     ae = manifest["autoencoder"]

@@ -15,14 +15,14 @@ from pathlib import Path
 import numpy as np
 
 from latentim.config.base import ConfigError
-from latentim.data.interactions import (
+from latentim.data.store import CHUNK_HASHES_KEY, DEPTH_SCALE, FIELDS, SCHEMA, InteractionStore
+from latentim.envs.tabletop.names import (
     APERTURE_NAMES,
     FLAG_IK_FAILED,
     FLAG_LEFT_TABLE,
     FLAG_UNSTABLE,
     OBJECT_NAMES,
 )
-from latentim.data.store import CHUNK_HASHES_KEY, DEPTH_SCALE, FIELDS, SCHEMA, InteractionStore
 from latentim.errors import DataError
 
 MOVED_THRESHOLD = 0.01  # m

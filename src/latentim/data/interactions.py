@@ -13,18 +13,6 @@ import numpy as np
 
 from latentim.errors import DataError
 
-OBJECT_NAMES: tuple[str, ...] = ("cup", "cylinder", "sphere")
-APERTURE_NAMES: tuple[str, ...] = ("closed", "half_open", "open")
-
-# Bit flags of ``Interactions.flags``; 0 means a clean interaction.
-FLAG_IK_FAILED = 1
-FLAG_LEFT_TABLE = 2
-FLAG_UNSTABLE = 4
-
-ACTION_DIM = 5  # (r_path, phi_path, one-hot closed / half-open / open), Section 7.1.2
-EFFECT_DIM = 5  # (dx, dy, dz, sin dphi_z, cos dphi_z), Section 7.1.3
-EFFECT_NAMES: tuple[str, ...] = ("dx", "dy", "dz", "sin_dphi_z", "cos_dphi_z")
-
 
 @dataclass(frozen=True)
 class Interactions:

@@ -29,12 +29,7 @@ import numpy as np
 import torch
 
 from latentim.config.exploration import ExplorationConfig, KernelChoice
-from latentim.exploration.forward_model import MLPWeights, denormals_flushed, init_weights
-from latentim.exploration.learning_progress import learning_progress
-from latentim.exploration.native import FusedKernel, NativeKernelUnavailable, load_kernel
-from latentim.exploration.probes import probe_sums, sums_to_metrics
-from latentim.exploration.sampling import RegionSampler, epoch_orders
-from latentim.exploration.spec import (
+from latentim.exploration.data_model import (
     N_EFFECT,
     PROBE_METRICS,
     ExplorationData,
@@ -42,6 +37,11 @@ from latentim.exploration.spec import (
     RunSpec,
     probe_schedule,
 )
+from latentim.exploration.forward_model import MLPWeights, denormals_flushed, init_weights
+from latentim.exploration.learning_progress import learning_progress
+from latentim.exploration.native import FusedKernel, NativeKernelUnavailable, load_kernel
+from latentim.exploration.probes import probe_sums, sums_to_metrics
+from latentim.exploration.sampling import RegionSampler, epoch_orders
 from latentim.exploration.strategies import SelectionStrategy, make_strategy
 from latentim.exploration.streams import stream
 

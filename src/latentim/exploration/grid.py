@@ -30,8 +30,9 @@ import yaml
 from latentim.config import LatentIMConfig, comparable_config
 from latentim.config.base import ConfigError
 from latentim.errors import DataError
+from latentim.exploration.data_model import ExplorationData, RunSpec
 from latentim.exploration.inputs import file_sha256, inputs_file, load_inputs
-from latentim.exploration.records import merge_shards, shard_done, write_shard
+from latentim.exploration.record_writer import merge_shards, shard_done, write_shard
 from latentim.exploration.shards import (
     GridProgress,
     ShardJob,
@@ -39,7 +40,6 @@ from latentim.exploration.shards import (
     needed_inputs,
     run_shard,
 )
-from latentim.exploration.spec import ExplorationData, RunSpec
 from latentim.exploration.strategies import BUILTIN_STRATEGIES, STRATEGIES
 from latentim.exploration.streams import run_seed, stream
 from latentim.parallel import DaskPool, Pool, open_pool

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from latentim.errors import DataError
-from latentim.exploration.spec import ExplorationData
+from latentim.exploration.data_model import ExplorationData
 
 INPUTS_NAME = "exploration_inputs.npz"
 REQUIRED = ("state", "action", "effect", "effect_min", "effect_max")

@@ -13,6 +13,14 @@ import numpy as np
 import torch
 
 from latentim.config.exploration import ExplorationConfig
+from latentim.exploration.data_model import (
+    N_EFFECT,
+    PROBE_METRICS,
+    ExplorationData,
+    RunResult,
+    RunSpec,
+    probe_schedule,
+)
 from latentim.exploration.forward_model import (
     TorchForwardModel,
     denormals_flushed,
@@ -21,14 +29,6 @@ from latentim.exploration.forward_model import (
 from latentim.exploration.learning_progress import learning_progress
 from latentim.exploration.probes import probe_sums, sums_to_metrics
 from latentim.exploration.sampling import RegionSampler, epoch_orders
-from latentim.exploration.spec import (
-    N_EFFECT,
-    PROBE_METRICS,
-    ExplorationData,
-    RunResult,
-    RunSpec,
-    probe_schedule,
-)
 from latentim.exploration.strategies import make_strategy
 from latentim.exploration.streams import stream
 

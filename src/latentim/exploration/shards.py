@@ -22,7 +22,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from latentim.exploration.spec import ExplorationData, RunResult, RunSpec
+from latentim.exploration.data_model import ExplorationData, RunResult, RunSpec
 from latentim.exploration.strategies import StrategyFactory, register_strategy
 from latentim.parallel import Message, report, worker_name
 

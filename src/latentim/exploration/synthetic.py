@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from latentim.exploration.spec import ExplorationData, labels_key
+from latentim.exploration.data_model import ExplorationData, labels_key
 from latentim.exploration.streams import stream
 
 METHODS = ("latent", "effect", "state", "action", "random")

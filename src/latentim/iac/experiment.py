@@ -198,8 +198,8 @@ def run_methods(
 
 def write_outputs(config: LatentIMConfig, runs: dict[str, list[RunResult]], out_dir: Path) -> Path:
     """Figures 5.2-5.5, the tables and the Markdown summary; returns the summary's path."""
-    from latentim.analysis.iac_figures import write_figures
-    from latentim.analysis.iac_report import write_report
+    from latentim.iac.figures import write_figures
+    from latentim.iac.summary import write_report
 
     out_dir = Path(out_dir)
     figures = write_figures(config.iac, runs, out_dir / "figures")
@@ -240,8 +240,8 @@ def compare_readings(
     like :func:`compare_methods`); ``out_dir/readings.json`` and ``readings.md`` hold
     the side-by-side table. Returns the path of ``readings.md``.
     """
-    from latentim.analysis.iac_report import readings_table, render_readings_markdown
     from latentim.iac.splitting import PE_AGGREGATES
+    from latentim.iac.summary import readings_table, render_readings_markdown
 
     chosen = list(PE_AGGREGATES if readings is None else readings)
     unknown = [r for r in chosen if r not in PE_AGGREGATES]

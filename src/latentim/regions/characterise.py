@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.stats import circstd
 
-from latentim.data.interactions import APERTURE_NAMES, OBJECT_NAMES
+from latentim.envs.tabletop.names import APERTURE_NAMES, OBJECT_NAMES
 
 APERTURE_SKILL = {"closed": "push", "half_open": "pinch", "open": "power"}
 

@@ -1,6 +1,6 @@
 """State, action and effect representations (Sections 6.1, 6.3): depth autoencoder, scaling, VAE.
 
-``latentim.representation.pipeline`` (fit everything, save, load) is imported on demand.
+``latentim.fit.stage`` (fit everything, save, load) is imported on demand.
 """
 
 from latentim.representation.autoencoder import DepthAutoencoder, StateEncoder

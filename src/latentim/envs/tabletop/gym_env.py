@@ -39,9 +39,9 @@ import numpy as np
 from gymnasium import spaces
 
 from latentim.config.tabletop import TableTopConfig
-from latentim.data.interactions import APERTURE_NAMES
 from latentim.envs.registration import TABLETOP_ID as ENV_ID
 from latentim.envs.registration import register_envs
+from latentim.envs.tabletop.names import APERTURE_NAMES
 
 from .interaction import InteractionSpec, TableTopSimulator
 from .objects import ObjectParams, object_from_unit

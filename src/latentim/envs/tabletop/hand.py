@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from latentim.data.interactions import APERTURE_NAMES
+from latentim.envs.tabletop.names import APERTURE_NAMES
 
 from .objects import ROBOT_CONTACT
 

@@ -19,7 +19,7 @@ import mujoco
 import numpy as np
 
 from latentim.config.tabletop import TableTopConfig
-from latentim.data.interactions import FLAG_IK_FAILED, FLAG_LEFT_TABLE, FLAG_UNSTABLE
+from latentim.envs.tabletop.names import FLAG_IK_FAILED, FLAG_LEFT_TABLE, FLAG_UNSTABLE
 from latentim.errors import SimulationError
 
 from .camera import DepthCamera

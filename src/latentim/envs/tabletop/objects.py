@@ -12,7 +12,7 @@ import mujoco
 import numpy as np
 
 from latentim.config.tabletop import ObjectsConfig, Range
-from latentim.data.interactions import OBJECT_NAMES
+from latentim.envs.tabletop.names import OBJECT_NAMES
 
 OBJECT_BODY = "object"
 SCENE_GROUP = 0  # geoms the depth camera sees

@@ -15,7 +15,7 @@ import numpy as np
 import pandas as pd
 
 from latentim.errors import DataError
-from latentim.exploration.spec import PROBE_METRICS, RunResult
+from latentim.exploration.data_model import PROBE_METRICS, RunResult
 
 RUN_COLUMNS = [
     "run_id", "grid", "method", "strategy", "epsilon", "n_regions", "seed", "sgs_region",

@@ -14,10 +14,11 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.figure import Figure
 
-from latentim.analysis.smoothing import moving_average
 from latentim.config.iac import IACConfig
 from latentim.iac.evaluation import SM_DIM_NAMES, RunResult
+from latentim.reporting.smoothing import moving_average
 
 METHOD_LABEL = {"pe": "PE-IAC", "v": "V-IAC"}
 METHOD_COLOUR = {"pe": "tab:blue", "v": "tab:orange"}
@@ -105,7 +106,7 @@ def plot_frequency_choice(
 
 def frequency_choice_figure(
     results: list[RunResult], window: int, bands: tuple[float, float] = (0.33, 0.66)
-):
+) -> Figure:
     """Fig. 5.3: the sound frequency f of the chosen SM vectors, smoothed over time.
 
     The dashed lines are the borders of f's three effects (Section 5.3; ``bands`` =

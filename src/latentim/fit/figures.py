@@ -13,6 +13,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
+from matplotlib.figure import Figure
 
 from latentim.regions.elbow import chord_distances
 
@@ -33,7 +34,7 @@ def plot_elbow(elbow: pd.DataFrame, found: dict, path: Path, used: int | None = 
     return path
 
 
-def elbow_figure(elbow: pd.DataFrame, found: dict, used: int | None = None):
+def elbow_figure(elbow: pd.DataFrame, found: dict, used: int | None = None) -> Figure:
     """Per-sample average log-likelihood against the number of Gaussians, elbow marked.
 
     ``used`` is the region count the exploration uses (``regions.n_regions``; the thesis's
@@ -133,7 +134,9 @@ def plot_reconstructions(
     return path
 
 
-def reconstructions_figure(originals: np.ndarray, reconstructions: np.ndarray, zoom: int = 64):
+def reconstructions_figure(
+    originals: np.ndarray, reconstructions: np.ndarray, zoom: int = 64
+) -> Figure:
     """Originals (top row) above their autoencoder reconstructions (bottom row), depth in m,
     one colour scale for all with its colour bar.
 
@@ -249,7 +252,7 @@ def state_decodability(
     from sklearn.model_selection import KFold, cross_val_score
     from sklearn.neighbors import KNeighborsRegressor
 
-    from latentim.data.interactions import OBJECT_NAMES
+    from latentim.envs.tabletop.names import OBJECT_NAMES
 
     rows = []
     folds = KFold(3, shuffle=True, random_state=seed)
@@ -281,7 +284,7 @@ def vae_latent_usage(models_dir: Path) -> pd.DataFrame:
     """
     import torch
 
-    from latentim.representation.pipeline import load_fitted
+    from latentim.fit.stage import load_fitted
 
     models = load_fitted(models_dir)
     x = np.concatenate([models.inputs[k] for k in ("state", "action", "effect")], axis=1)

@@ -44,13 +44,8 @@ from sklearn.mixture import GaussianMixture
 
 from latentim.config import ConfigError, LatentIMConfig, load_config_dict
 from latentim.config.representation import AutoencoderConfig, RegionsConfig
-from latentim.data.interactions import (
-    ACTION_DIM,
-    APERTURE_NAMES,
-    EFFECT_DIM,
-    OBJECT_NAMES,
-    Interactions,
-)
+from latentim.data.interactions import Interactions
+from latentim.envs.tabletop.names import ACTION_DIM, APERTURE_NAMES, EFFECT_DIM, OBJECT_NAMES
 from latentim.errors import DataError
 from latentim.regions.base import RegionFormer, RegionSpaces, SpaceName
 from latentim.regions.characterise import characterise_regions
@@ -1150,7 +1145,7 @@ def _write_figures(
     inputs: dict[str, np.ndarray],
     elbow: _Elbow,
 ) -> None:
-    from latentim.analysis import representation_figures as figs
+    from latentim.fit import figures as figs
 
     fig_dir = folder / "figures"
     fig_dir.mkdir()

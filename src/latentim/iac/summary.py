@@ -14,10 +14,10 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from latentim.analysis.statistics import mann_whitney, stars
 from latentim.config.iac import IACConfig
 from latentim.envs.playground2d import Playground2D
 from latentim.iac.evaluation import SM_DIM_NAMES, RunResult
+from latentim.reporting.statistics import mann_whitney, stars
 
 METHOD_LABEL = {"pe": "PE-IAC", "v": "V-IAC"}
 

@@ -22,9 +22,6 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
-from latentim.analysis import ch5_thesis_values as TV5
-from latentim.analysis.ch5_figures import readings_figure
-from latentim.analysis.html import badge, esc, figure_html, figure_png, fmt_p, section, table_html
 from latentim.analysis.report import (
     DIFFERS,
     MISSING,
@@ -34,8 +31,11 @@ from latentim.analysis.report import (
     Report,
     _verdict,
 )
-from latentim.analysis.statistics import mann_whitney
 from latentim.errors import DataError
+from latentim.iac import thesis_values as TV5
+from latentim.iac.readings_figure import readings_figure
+from latentim.reporting.html import badge, esc, figure_html, figure_png, fmt_p, section, table_html
+from latentim.reporting.statistics import mann_whitney
 
 ANCHOR = "ch5"
 TITLE = "Chapter 5 — IAC in the 2D playground: PE-IAC vs V-IAC"

@@ -1,0 +1,1 @@
+"""What every report uses: self-contained HTML, the statistical tests, smoothing."""
