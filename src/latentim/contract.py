@@ -1,0 +1,107 @@
+"""What latentim writes to disk, named once: the writer and every reader import it from here.
+
+Three folders pass the data down the stages (Chapter 6's data flow):
+
+* the **data set** (``latentim collect``, a Zarr store): one row per interaction, the
+  columns of :data:`INTERACTION_FIELDS`;
+* the **models folder** (``latentim fit``): :data:`MANIFEST_FILE` describes it, and
+  :data:`INPUTS_FILE` holds what exploration reads, its label arrays named by
+  :func:`labels_key`;
+* the **experiment folder** (``latentim explore``): :data:`EXPERIMENT_FILE` and the
+  Parquet tables whose columns are :data:`RUN_COLUMNS`, :data:`STEP_COLUMNS`,
+  :data:`PROBE_COLUMNS` and :data:`REGION_COLUMNS`.
+
+>>> labels_key("latent", 5)
+'labels_latent_k5'
+>>> BUILTIN_METHODS
+('latent', 'effect', 'state', 'action', 'random')
+"""
+
+from __future__ import annotations
+
+# ----------------------------------------------------------------------------- data set
+
+# One row per robot interaction (Section 7.2), in the order the store and the .npz hold them.
+INTERACTION_FIELDS: tuple[str, ...] = (
+    "depth",
+    "object_type",
+    "object_params",
+    "action",
+    "effect",
+    "flags",
+    "index",
+)
+
+# ----------------------------------------------------------------------------- models folder
+
+MANIFEST_FILE = "manifest.json"
+INPUTS_FILE = "exploration_inputs.npz"
+REGIONS_FILE = "regions.parquet"
+STATE_CODES_FILE = "state_codes.npz"
+VAE_SEEDS_FILE = "vae_seeds.json"
+VAE_SEEDS_SUMMARY = "vae_seeds.md"
+VAE_SEEDS_DIR = "vae_seeds"
+
+# The region formers that come with latentim (Section 8): LatentIM and its four baselines.
+# A user's own former, registered with ``register_former``, is named like these.
+BUILTIN_METHODS: tuple[str, ...] = ("latent", "effect", "state", "action", "random")
+
+
+def labels_key(method: str, n_regions: int) -> str:
+    """Name of a label array in :data:`INPUTS_FILE`: the regions of ``method`` at k regions."""
+    return f"labels_{method}_k{n_regions}"
+
+
+# What each region holds (Section 8.1), one row per (method, k, region).
+REGION_COLUMNS: tuple[str, ...] = (
+    "method",
+    "n_regions",
+    "region",
+    "n_points",
+    "label",
+    "share_closed",
+    "share_half_open",
+    "share_open",
+    "share_cup",
+    "share_cylinder",
+    "share_sphere",
+    "share_lifted",
+    "dphi_std_deg",
+)
+
+# ----------------------------------------------------------------------------- experiment folder
+
+EXPERIMENT_FILE = "experiment.yaml"
+RUNS_FILE = "runs.parquet"
+STEPS_FILE = "steps.parquet"
+PROBES_FILE = "probes.parquet"
+SHARDS_DIR = "shards"
+
+# Errors of a region's forward model over every point of its region (Sections 8.2, 8.4.3).
+PROBE_METRICS: tuple[str, ...] = ("mse", "mae_dx_cm", "mae_dy_cm", "mae_dz_cm", "mae_dphi_deg")
+
+RUN_COLUMNS: tuple[str, ...] = (
+    "run_id",
+    "grid",
+    "method",
+    "strategy",
+    "epsilon",
+    "n_regions",
+    "seed",
+    "sgs_region",
+    "theta",
+    "K",
+    "kappa",
+    "steps",
+)
+STEP_COLUMNS: tuple[str, ...] = (
+    "run_id",
+    "step",
+    "phase",
+    "region",
+    "chosen",
+    "error",
+    "lp",
+    "n_train",
+)
+PROBE_COLUMNS: tuple[str, ...] = ("run_id", "step", "region", "n_points", *PROBE_METRICS)
