@@ -8,7 +8,8 @@ change of writer metadata alone does not count, while any changed number does.
 
 Regenerate the stored reference (a deliberate step, e.g. after a lock update):
 
-    python -m tests.reference.fingerprint runs/demo > tests/reference/demo_fingerprint.json
+    OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 latentim demo --out /tmp/demo -j 2 -q
+    python -m tests.reference.fingerprint /tmp/demo > tests/reference/demo_fingerprint.json
 """
 
 from __future__ import annotations

@@ -1,0 +1,37 @@
+"""Same seed, same numbers: ``latentim demo`` reproduces the stored fingerprint exactly.
+
+The fingerprint (tests/reference/demo_fingerprint.json) was taken before the package was
+restructured; any refactoring must leave every result in it unchanged. A deliberate change
+of numbers (a lock update, a fixed defect) regenerates it and says so in its commit.
+
+The fit's numbers depend on how many threads torch and BLAS use, so both the reference and
+this test run single-threaded (``OMP_NUM_THREADS=1``).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+from tests.reference.fingerprint import fingerprint
+
+REFERENCE = Path(__file__).with_name("demo_fingerprint.json")
+
+
+def test_demo_reproduces_the_stored_fingerprint(tmp_path: Path) -> None:
+    out = tmp_path / "demo"
+    run = subprocess.run(
+        [sys.executable, "-m", "latentim", "demo", "--out", str(out), "-j", "2", "-q"],
+        capture_output=True,
+        text=True,
+        env={**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"},
+    )
+    assert run.returncode == 0, run.stderr[-2000:]
+    expected = json.loads(REFERENCE.read_text())
+    got = fingerprint(out)
+    assert sorted(got) == sorted(expected), "the demo's results are not the same set of files"
+    changed = [name for name in expected if got[name] != expected[name]]
+    assert not changed, f"{len(changed)} result(s) changed: {', '.join(changed[:10])}"
