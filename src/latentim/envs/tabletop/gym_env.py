@@ -15,7 +15,7 @@ r_path [m], phi_path [rad], one-hot aperture), as the data set stores it.
 >>> depth.shape
 (128, 128)
 >>> _, reward, terminated, truncated, info = env.step(np.array([0.4, 0.0, 0, 0, 1.0]))
->>> terminated, info["effect"].shape, info["action"].round(3).tolist()
+>>> terminated, info["effect"].shape, [round(float(a), 3) for a in info["action"]]
 (True, (5,), [0.28, 0.0, 0.0, 0.0, 1.0])
 
 Render modes: ``rgb_array`` (MuJoCo's offscreen renderer, from the ``overview``
