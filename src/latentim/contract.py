@@ -9,7 +9,8 @@ Three folders pass the data down the stages (Chapter 6's data flow):
   :func:`labels_key`;
 * the **experiment folder** (``latentim explore``): :data:`EXPERIMENT_FILE` and the
   Parquet tables whose columns are :data:`RUN_COLUMNS`, :data:`STEP_COLUMNS`,
-  :data:`PROBE_COLUMNS` and :data:`REGION_COLUMNS`.
+  :data:`PROBE_COLUMNS` and :data:`REGION_COLUMNS`; a reader requires only the
+  ``*_REQUIRED`` subsets and keeps any other column.
 
 >>> labels_key("latent", 5)
 'labels_latent_k5'
@@ -68,6 +69,8 @@ REGION_COLUMNS: tuple[str, ...] = (
     "share_lifted",
     "dphi_std_deg",
 )
+# What a reader of the experiment folder needs of it: the rest describes each region.
+REGION_COLUMNS_REQUIRED: tuple[str, ...] = REGION_COLUMNS[:5]
 
 # ----------------------------------------------------------------------------- experiment folder
 
@@ -105,3 +108,11 @@ STEP_COLUMNS: tuple[str, ...] = (
     "n_train",
 )
 PROBE_COLUMNS: tuple[str, ...] = ("run_id", "step", "region", "n_points", *PROBE_METRICS)
+
+# What a reader of the experiment folder needs of each table (the writer writes the full
+# lists above): ``grid`` is inferred from the runs when absent, the engine's parameters
+# (theta, K, kappa) and ``n_train`` are kept for the record.
+RUN_COLUMNS_REQUIRED: tuple[str, ...] = tuple(
+    c for c in RUN_COLUMNS if c not in ("grid", "theta", "K", "kappa")
+)
+STEP_COLUMNS_REQUIRED: tuple[str, ...] = tuple(c for c in STEP_COLUMNS if c != "n_train")
