@@ -15,7 +15,13 @@ from pathlib import Path
 import numpy as np
 
 from latentim.config.base import ConfigError
-from latentim.data.store import CHUNK_HASHES_KEY, DEPTH_SCALE, FIELDS, SCHEMA, InteractionStore
+from latentim.data.store import (
+    CHUNK_HASHES_KEY,
+    DEPTH_SCALE,
+    HASHED_ARRAYS,
+    SCHEMA,
+    InteractionStore,
+)
 from latentim.envs.tabletop.names import (
     APERTURE_NAMES,
     FLAG_IK_FAILED,
@@ -63,7 +69,7 @@ def verify_integrity(store: InteractionStore) -> list[str]:
         isinstance(recorded, dict)
         and all(
             isinstance(recorded.get(name), list) and len(recorded[name]) == store.n_chunks
-            for name in (*FIELDS, "depth")
+            for name in HASHED_ARRAYS
         )
     ):
         problems.append(f"{store.path / 'zarr.json'}: root attribute {CHUNK_HASHES_KEY!r} is "
@@ -73,7 +79,7 @@ def verify_integrity(store: InteractionStore) -> list[str]:
     content.update(json.dumps({"schema": SCHEMA, "n": store.n}, sort_keys=True).encode())
     decodable = True
     mismatched = 0
-    for name in (*FIELDS, "depth", "done"):
+    for name in (*HASHED_ARRAYS, "done"):
         if name != "done":
             content.update(name.encode())
         for c in range(store.n_chunks):
@@ -296,7 +302,7 @@ def compare_stores(
             FieldDifference("n", abs(sa.n - sb.n), float("nan"), f"{sa.n} vs {sb.n} interactions")
         )
     n = min(sa.n, sb.n)
-    for name in (*FIELDS, "depth"):
+    for name in HASHED_ARRAYS:
         rows, worst, note = 0, 0.0, ""
         xa_all, xb_all = sa.array(name), sb.array(name)
         if xa_all.shape[1:] != xb_all.shape[1:]:

@@ -6,17 +6,18 @@ The table-top collector produces it, the representation stage turns ``depth`` in
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Any
 
 import numpy as np
 
+from latentim.contract import INTERACTION_FIELDS
 from latentim.errors import DataError
 
 
 @dataclass(frozen=True)
 class Interactions:
-    """N interactions, column-wise.
+    """N interactions, column-wise, one attribute per name of ``INTERACTION_FIELDS``.
 
     depth:        [N, H, W] float32 depth image in metres before the action (or any
                   array-like that slices like one, e.g. a Zarr array, to stay lazy)
@@ -58,13 +59,12 @@ class Interactions:
         order = np.argsort(np.argsort(rows)) if len(rows) else rows
         return Interactions(
             depth=np.asarray(depth)[order],
-            object_type=self.object_type[rows],
-            object_params=self.object_params[rows],
-            action=self.action[rows],
-            effect=self.effect[rows],
-            flags=self.flags[rows],
-            index=self.index[rows],
+            **{name: getattr(self, name)[rows] for name in INTERACTION_FIELDS if name != "depth"},
         )
+
+
+if tuple(f.name for f in fields(Interactions)) != INTERACTION_FIELDS:
+    raise ImportError("Interactions' attributes differ from contract.INTERACTION_FIELDS")
 
 
 def check_npz(path: Any, fields: tuple[str, ...] = ()) -> None:

@@ -1,6 +1,7 @@
 """The interaction data set on disk: a Zarr v3 store, written in chunks, crash-safe.
 
-Layout (one array per field, chunked along N by ``chunk_size`` interactions)::
+Layout (one array per column of ``latentim.contract.INTERACTION_FIELDS``, chunked along N
+by ``chunk_size`` interactions)::
 
     depth          [N, H, W] uint16  millimetres, blosc/zstd (read back as float32 metres)
     object_type    [N]       int8    index into OBJECT_NAMES
@@ -27,25 +28,30 @@ import os
 import re
 import shutil
 import subprocess
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import zarr
 from zarr.codecs import BloscCodec
 
 from latentim import __version__
+from latentim.contract import INTERACTION_FIELDS
 from latentim.data.interactions import Interactions
 from latentim.errors import DataError
 from latentim.provenance import PROVENANCE_KEY, library_versions
+
+if TYPE_CHECKING:
+    from latentim.config import LatentIMConfig
 
 SCHEMA = "latentim.tabletop.v1"
 _ZARR_PARTIAL = re.compile(r"\.[0-9a-f]{32}\.partial$")  # zarr's atomic-write temporaries
 CHUNK_HASHES_KEY = "chunk_hashes"  # {array: [digest of chunk 0, 1, ...]}, set when complete
 DEPTH_SCALE = 1000.0  # stored uint16 millimetres per metre
+# How each column of INTERACTION_FIELDS but depth is stored: name -> (dtype, shape after N).
+# Depth is laid out apart: uint16 millimetres, its shape that of the image.
 FIELDS: dict[str, tuple[str, tuple[int, ...]]] = {
-    # name: (dtype, shape after N; depth's is filled in from the image size)
     "object_type": ("int8", ()),
     "object_params": ("float32", (3,)),
     "action": ("float32", (5,)),
@@ -53,6 +59,8 @@ FIELDS: dict[str, tuple[str, tuple[int, ...]]] = {
     "flags": ("uint8", ()),
     "index": ("int64", ()),
 }
+# The data arrays in the order the content hash and the chunk digests read them.
+HASHED_ARRAYS: tuple[str, ...] = (*FIELDS, "depth")
 
 
 def code_version() -> str:
@@ -85,6 +93,16 @@ class Chunk:
     index: np.ndarray
     # MuJoCo's warnings while simulating it (not stored: the flags record the outcome)
     warnings: tuple[str, ...] = ()
+
+
+def _check_schema() -> None:
+    """The store's columns and :class:`Chunk`'s are the contract's, in its order."""
+    chunk_columns = tuple(f.name for f in fields(Chunk) if f.name not in ("start", "warnings"))
+    if ("depth", *FIELDS) != INTERACTION_FIELDS or chunk_columns != INTERACTION_FIELDS:
+        raise ImportError("data.store's FIELDS or Chunk differ from contract.INTERACTION_FIELDS")
+
+
+_check_schema()
 
 
 def _chunk_key(array: zarr.Array, c: int) -> str:
@@ -510,7 +528,7 @@ class InteractionStore:
             except DataError as err:
                 damaged[c] = str(err)
         for c in map(int, np.flatnonzero(done)):
-            for name in (*FIELDS, "depth"):
+            for name in HASHED_ARRAYS:
                 try:
                     raw = np.ascontiguousarray(self.read_chunk(name, c)).tobytes()
                 except DataError as err:
@@ -603,15 +621,10 @@ class InteractionStore:
         mm = np.clip(np.rint(chunk.depth * DEPTH_SCALE), 0, np.iinfo(np.uint16).max).astype(
             np.uint16
         )
-        a = self.array
-        a("depth")[start:stop] = mm
-        a("object_type")[start:stop] = chunk.object_type.astype(np.int8)
-        a("object_params")[start:stop] = chunk.object_params.astype(np.float32)
-        a("action")[start:stop] = chunk.action.astype(np.float32)
-        a("effect")[start:stop] = chunk.effect.astype(np.float32)
-        a("flags")[start:stop] = chunk.flags.astype(np.uint8)
-        a("index")[start:stop] = chunk.index.astype(np.int64)
-        a("done")[start // self.chunk_size] = True
+        self.array("depth")[start:stop] = mm
+        for name, (dtype, _tail) in FIELDS.items():
+            self.array(name)[start:stop] = getattr(chunk, name).astype(dtype)
+        self.array("done")[start // self.chunk_size] = True
 
     def set_attr(self, key: str, value: Any) -> None:
         self.group.attrs[key] = value
@@ -656,15 +669,7 @@ class InteractionStore:
             where=str(self.path),
             digests=None if digests is None else digests["depth"],
         )
-        return Interactions(
-            depth=depth,
-            object_type=columns["object_type"][keep],
-            object_params=columns["object_params"][keep],
-            action=columns["action"][keep],
-            effect=columns["effect"][keep],
-            flags=columns["flags"][keep],
-            index=columns["index"][keep],
-        )
+        return Interactions(depth=depth, **{name: columns[name][keep] for name in FIELDS})
 
     def hashes(self) -> tuple[str, dict[str, list[str]]]:
         """(content hash, per-array per-chunk digests) of the decoded content, one pass.
@@ -676,7 +681,7 @@ class InteractionStore:
         h = hashlib.sha256()
         h.update(json.dumps({"schema": SCHEMA, "n": self.n}, sort_keys=True).encode())
         per_chunk: dict[str, list[str]] = {}
-        for name in (*FIELDS, "depth"):
+        for name in HASHED_ARRAYS:
             h.update(name.encode())
             digests = []
             for c in range(self.n_chunks):
@@ -694,15 +699,14 @@ class InteractionStore:
         """The per-chunk digests recorded when the collection finished (None: not recorded,
         or malformed, which ``latentim data check`` reports)."""
         rec = self.attrs.get(CHUNK_HASHES_KEY)
-        names = (*FIELDS, "depth")
         if not isinstance(rec, dict) or not all(
             isinstance(rec.get(k), list)
             and len(rec[k]) == self.n_chunks
             and all(isinstance(d, str) for d in rec[k])
-            for k in names
+            for k in HASHED_ARRAYS
         ):
             return None
-        return {k: list(rec[k]) for k in names}
+        return {k: list(rec[k]) for k in HASHED_ARRAYS}
 
     def record_hashes(self) -> None:
         """Store the content hash and the chunk digests (once the collection is complete)."""
@@ -721,6 +725,16 @@ def open_interactions(
     return InteractionStore.open(path).interactions(
         only_valid=only_valid, allow_partial=allow_partial
     )
+
+
+def world_config(path: str | Path) -> LatentIMConfig:
+    """The config of the world that made the data set at ``path``: its seed and tabletop
+    sections only (later stages' sections may have changed since)."""
+    from latentim.config import load_config_dict
+
+    stored = InteractionStore.open(path).attrs["config"]
+    world = {"seed": stored.get("seed", 0), "tabletop": stored.get("tabletop", {})}
+    return load_config_dict(world, source=f"{path} (stored config)")
 
 
 def dataset_hash(path: str | Path) -> str:
