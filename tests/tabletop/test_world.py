@@ -17,6 +17,7 @@ from latentim.envs.tabletop import (
     SemicirclePath,
     TableTopSimulator,
     effect_of,
+    override_spec,
     sample_interaction,
     validate_spec,
 )
@@ -242,6 +243,23 @@ def test_unknown_object_or_aperture_is_refused(sim: TableTopSimulator) -> None:
         sim.run(InteractionSpec(0, CYLINDER, "wide", 0.28, 0.0))
     with pytest.raises(ValueError, match="unknown object 'mug'"):
         sim.run(InteractionSpec(0, ObjectParams("mug", 0.05, 0.1, 0.0), "open", 0.28, 0.0))
+
+
+def test_overrides_replace_only_what_they_name_and_are_checked() -> None:
+    cfg = TableTopConfig(objects=["cup"], apertures=["closed"])
+    spec = sample_interaction(cfg, seed=0, index=3)
+    assert override_spec(cfg, spec) == spec
+    other = override_spec(cfg, spec, object_name="sphere", aperture="open", phi_path=1.0)
+    # the world's other objects and apertures are allowed, the yaw is kept
+    assert (other.object.name, other.aperture, other.phi_path) == ("sphere", "open", 1.0)
+    assert (other.object.yaw, other.r_path) == (spec.object.yaw, spec.r_path)
+    assert override_spec(cfg, spec, yaw=0.25).object == dataclasses.replace(spec.object, yaw=0.25)
+    with pytest.raises(ValueError, match="unknown aperture 'wide'"):
+        override_spec(cfg, spec, aperture="wide")
+    with pytest.raises(ValueError, match="unknown object 'mug'"):
+        override_spec(cfg, spec, object_name="mug")
+    with pytest.raises(ValueError, match=r"r_path = 0\.5 m is outside"):
+        override_spec(cfg, spec, r_path=0.5)
 
 
 def test_config_refuses_unknown_names_and_bad_ranges() -> None:

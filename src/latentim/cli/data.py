@@ -26,7 +26,7 @@ from latentim.cli.common import (
     result,
     start_logging,
 )
-from latentim.config import ConfigError, load_config_dict
+from latentim.config import ConfigError
 
 # MuJoCo picks its GL backend at import; EGL renders headless (falls back to depth if absent)
 if platform.system() == "Linux":
@@ -178,49 +178,27 @@ def show_cmd(
 ) -> None:
     """Render one interaction to PNG (RGB if GL works, depth otherwise), optionally a GIF."""
     start_logging(verbose, quiet, log_file)
-    import dataclasses
-
     from latentim.data.render import render_interaction
-    from latentim.envs.tabletop import sample_interaction
-    from latentim.envs.tabletop.objects import object_from_unit
+    from latentim.envs.tabletop import override_spec, sample_interaction
 
     if data is not None:
-        from latentim.data.store import InteractionStore
+        from latentim.data.store import world_config
 
-        stored = InteractionStore.open(data).attrs["config"]
-        # only what made the data: later stages' sections may have changed since
-        world = {"seed": stored.get("seed", 0), "tabletop": stored.get("tabletop", {})}
-        cfg = load_config_dict(world, source=f"{data} (stored config)")
+        cfg = world_config(data)
     else:
         cfg = resolve_config(config, set_, seed)
     if index < 0:
         raise ConfigError(f"--index = {index}: must be >= 0")
     tt = cfg.tabletop
-    spec = sample_interaction(tt, cfg.seed, index)
     try:
-        if object_ is not None:
-            obj = spec.object
-            if object_ != obj.name:
-                obj = object_from_unit(object_, (0.5, 0.5), obj.yaw, tt.resolved_object_model())
-            spec = dataclasses.replace(spec, object=obj)
-        if yaw is not None:
-            spec = dataclasses.replace(spec, object=dataclasses.replace(spec.object, yaw=yaw))
-        if aperture is not None:
-            spec = dataclasses.replace(spec, aperture=aperture)
-        if r_path is not None:
-            spec = dataclasses.replace(spec, r_path=r_path)
-        if phi_path is not None:
-            spec = dataclasses.replace(spec, phi_path=phi_path)
-        from latentim.envs.tabletop import validate_spec
-
-        validate_spec(
-            tt.model_copy(
-                update={
-                    "objects": ["cup", "cylinder", "sphere"],
-                    "apertures": ["closed", "half_open", "open"],
-                }
-            ),
-            spec,
+        spec = override_spec(
+            tt,
+            sample_interaction(tt, cfg.seed, index),
+            object_name=object_,
+            yaw=yaw,
+            aperture=aperture,
+            r_path=r_path,
+            phi_path=phi_path,
         )
     except ValueError as err:
         raise ConfigError(str(err)) from None

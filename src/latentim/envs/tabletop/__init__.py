@@ -22,6 +22,7 @@ from .interaction import (
     combination,
     drain_mujoco_warnings,
     effect_of,
+    override_spec,
     sample_interaction,
     validate_spec,
 )
@@ -46,6 +47,7 @@ __all__ = [
     "drain_mujoco_warnings",
     "effect_of",
     "make_carrier",
+    "override_spec",
     "register_envs",
     "sample_interaction",
     "validate_spec",

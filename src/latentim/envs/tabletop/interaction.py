@@ -13,13 +13,19 @@ of a data set can be recomputed bit-identically without the others:
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import mujoco
 import numpy as np
 
 from latentim.config.tabletop import TableTopConfig
-from latentim.envs.tabletop.names import FLAG_IK_FAILED, FLAG_LEFT_TABLE, FLAG_UNSTABLE
+from latentim.envs.tabletop.names import (
+    APERTURE_NAMES,
+    FLAG_IK_FAILED,
+    FLAG_LEFT_TABLE,
+    FLAG_UNSTABLE,
+    OBJECT_NAMES,
+)
 from latentim.errors import SimulationError
 
 from .camera import DepthCamera
@@ -144,6 +150,47 @@ def validate_spec(cfg: TableTopConfig, spec: InteractionSpec) -> None:
         raise ValueError(f"unknown object {spec.object.name!r}; choose from {cfg.objects}")
     if spec.aperture not in cfg.apertures:
         raise ValueError(f"unknown aperture {spec.aperture!r}; choose from {cfg.apertures}")
+
+
+def override_spec(
+    cfg: TableTopConfig,
+    spec: InteractionSpec,
+    *,
+    object_name: str | None = None,
+    yaw: float | None = None,
+    aperture: str | None = None,
+    r_path: float | None = None,
+    phi_path: float | None = None,
+) -> InteractionSpec:
+    """``spec`` with the given parameters replaced, checked by :func:`validate_spec`.
+
+    Any object and aperture of the world may be named, also ones ``cfg`` does not
+    sample; another object takes the middle of its size range and keeps the yaw.
+    ValueError naming the value if one is outside the world's ranges.
+
+    >>> cfg = TableTopConfig()
+    >>> spec = override_spec(cfg, sample_interaction(cfg, seed=0, index=0),
+    ...                      object_name="sphere", r_path=0.3)
+    >>> spec.object.name, spec.r_path
+    ('sphere', 0.3)
+    """
+    obj = spec.object
+    if object_name is not None and object_name != obj.name:
+        obj = object_from_unit(object_name, (0.5, 0.5), obj.yaw, cfg.resolved_object_model())
+    if yaw is not None:
+        obj = replace(obj, yaw=yaw)
+    spec = replace(
+        spec,
+        object=obj,
+        aperture=spec.aperture if aperture is None else aperture,
+        r_path=spec.r_path if r_path is None else r_path,
+        phi_path=spec.phi_path if phi_path is None else phi_path,
+    )
+    world = cfg.model_copy(
+        update={"objects": list(OBJECT_NAMES), "apertures": list(APERTURE_NAMES)}
+    )
+    validate_spec(world, spec)
+    return spec
 
 
 def yaw_of(quat: np.ndarray) -> float:
