@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 import pytest
+import yaml
 
 from latentim.analysis.record_reader import (
     load_experiment,
@@ -87,6 +88,20 @@ def test_orphan_run_and_unknown_method_are_refused(make_experiment):
     runs.loc[0, "method"] = "vae"
     runs.to_parquet(folder / "runs.parquet")
     with pytest.raises(DataError, match="unknown method"):
+        load_experiment(folder)
+
+
+def test_a_registered_former_listed_by_the_grid_is_readable(make_experiment):
+    folder = make_experiment("fig8_2", n_runs=1, steps=11)
+    runs = pd.read_parquet(folder / "runs.parquet")
+    runs.loc[0, "method"] = "mine"  # a user's former: explore lists it in the grid it ran
+    runs.to_parquet(folder / "runs.parquet")
+    header = {"grid": {"name": "custom", "methods": ["mine", "effect"]}}
+    (folder / "experiment.yaml").write_text(yaml.safe_dump(header))
+    assert "mine" in set(load_experiment(folder).runs["method"])
+    runs.loc[1, "method"] = "vae"  # named by no grid: a damaged cell, still refused
+    runs.to_parquet(folder / "runs.parquet")
+    with pytest.raises(DataError, match=r"unknown method\(s\) \['vae'\]"):
         load_experiment(folder)
 
 

@@ -1,8 +1,11 @@
 """Load experiment folders (written by ``latentim explore``) into validated DataFrames.
 
-An experiment folder holds ``experiment.yaml``, ``runs.parquet``, ``steps.parquet``,
-``probes.parquet`` and ``regions.parquet`` (the lead's contract; extra columns are kept).
-Everything else in ``latentim.analysis`` works on the :class:`Experiment` this returns.
+The reading side of the experiment folder described in :mod:`latentim.contract`;
+:mod:`latentim.exploration.record_writer` is the writing side. A folder holds
+``experiment.yaml``, ``runs.parquet``, ``steps.parquet``, ``probes.parquet`` and
+``regions.parquet``; each table must have the columns a reader needs (the contract's
+``*_REQUIRED`` lists, all of ``PROBE_COLUMNS``) and keeps any other. Everything else in
+``latentim.analysis`` works on the :class:`Experiment` this returns.
 """
 
 from __future__ import annotations
@@ -16,35 +19,24 @@ import pandas as pd
 import yaml
 
 from latentim.config.base import ConfigError
+from latentim.contract import (
+    BUILTIN_METHODS,
+    EXPERIMENT_FILE,
+    PROBE_COLUMNS,
+    PROBE_METRICS,
+    PROBES_FILE,
+    REGION_COLUMNS,
+    REGION_COLUMNS_REQUIRED,
+    REGIONS_FILE,
+    RUN_COLUMNS_REQUIRED,
+    RUNS_FILE,
+    STEP_COLUMNS_REQUIRED,
+    STEPS_FILE,
+)
 from latentim.errors import DataError
 
 GRIDS: tuple[str, ...] = ("fig8_2", "table8_1", "table8_2", "strategies", "custom")
-METHODS: tuple[str, ...] = ("latent", "effect", "state", "action", "random")
-STRATEGIES: tuple[str, ...] = ("ime", "fc", "sgs", "random")
 
-RUN_COLUMNS: tuple[str, ...] = (
-    "run_id",
-    "method",
-    "strategy",
-    "epsilon",
-    "n_regions",
-    "seed",
-    "sgs_region",
-    "steps",
-)
-STEP_COLUMNS: tuple[str, ...] = ("run_id", "step", "phase", "region", "chosen", "error", "lp")
-PROBE_COLUMNS: tuple[str, ...] = (
-    "run_id",
-    "step",
-    "region",
-    "n_points",
-    "mse",
-    "mae_dx_cm",
-    "mae_dy_cm",
-    "mae_dz_cm",
-    "mae_dphi_deg",
-)
-REGION_COLUMNS: tuple[str, ...] = ("method", "n_regions", "region", "n_points", "label")
 # Probe columns that must be finite: a NaN there means a broken probe, not "not recorded".
 _FINITE_PROBE_COLUMNS: tuple[str, ...] = ("n_points", "mse")
 
@@ -139,7 +131,7 @@ def load_experiment(path: str | Path) -> Experiment:
     if not root.is_dir():
         raise DataError(f"experiment folder {str(root)!r} does not exist")
     config: dict[str, Any] = {}
-    cfg_path = root / "experiment.yaml"
+    cfg_path = root / EXPERIMENT_FILE
     if cfg_path.is_file():
         try:
             config = yaml.safe_load(cfg_path.read_text()) or {}
@@ -156,38 +148,53 @@ def load_experiment(path: str | Path) -> Experiment:
             if key in config and not isinstance(config[key], kind):
                 raise DataError(f"{cfg_path}: {key} is a {type(config[key]).__name__}; damaged")
     _refuse_lost_files(root)
-    runs = _read_parquet(root / "runs.parquet", RUN_COLUMNS)
-    steps = _read_parquet(root / "steps.parquet", STEP_COLUMNS)
-    probes = _read_parquet(root / "probes.parquet", PROBE_COLUMNS)
-    regions_path = root / "regions.parquet"
+    runs = _read_parquet(root / RUNS_FILE, RUN_COLUMNS_REQUIRED)
+    steps = _read_parquet(root / STEPS_FILE, STEP_COLUMNS_REQUIRED)
+    probes = _read_parquet(root / PROBES_FILE, PROBE_COLUMNS)
+    regions_path = root / REGIONS_FILE
     regions = (
-        _read_parquet(regions_path, REGION_COLUMNS)
+        _read_parquet(regions_path, REGION_COLUMNS_REQUIRED)
         if regions_path.is_file()
-        else pd.DataFrame(columns=list(REGION_COLUMNS))
+        else pd.DataFrame(columns=REGION_COLUMNS)
     )
     if runs.empty:
-        raise DataError(f"{root / 'runs.parquet'}: no runs recorded")
+        raise DataError(f"{root / RUNS_FILE}: no runs recorded")
     if runs["run_id"].duplicated().any():
         dup = runs.loc[runs["run_id"].duplicated(), "run_id"].iloc[0]
-        raise DataError(f"{root / 'runs.parquet'}: run_id {dup} appears more than once")
-    bad_methods = sorted(set(runs["method"]) - set(METHODS))
+        raise DataError(f"{root / RUNS_FILE}: run_id {dup} appears more than once")
+    methods = _known_methods(config)
+    bad_methods = sorted(set(runs["method"]) - set(methods))
     if bad_methods:
         raise DataError(
-            f"{root / 'runs.parquet'}: unknown method(s) {bad_methods}; expected one of {METHODS}"
+            f"{root / RUNS_FILE}: unknown method(s) {bad_methods}; expected one of {methods}"
         )
     known = set(runs["run_id"])
-    for name, df in (("steps", steps), ("probes", probes)):
+    for table, df in ((STEPS_FILE, steps), (PROBES_FILE, probes)):
         orphans = set(df["run_id"].unique()) - known
         if orphans:
             raise DataError(
-                f"{root / (name + '.parquet')}: run_id(s) {[int(i) for i in sorted(orphans)[:5]]} "
-                "not in runs.parquet"
+                f"{root / table}: run_id(s) {[int(i) for i in sorted(orphans)[:5]]} "
+                f"not in {RUNS_FILE}"
             )
-    _check_finite(probes, _FINITE_PROBE_COLUMNS, root / "probes.parquet")
+    _check_finite(probes, _FINITE_PROBE_COLUMNS, root / PROBES_FILE)
     if "grid" not in runs.columns:
         runs = runs.assign(grid=infer_grid(runs))
     runs = runs.assign(source=str(root))
     return Experiment(runs, steps, probes, regions, {str(root): config})
+
+
+def _known_methods(config: dict[str, Any]) -> tuple[str, ...]:
+    """The region formers a folder's runs may name: the built-in ones and those its
+    ``experiment.yaml`` grid lists (a user's registered former, which a reader without
+    the plugin does not know).
+
+    >>> _known_methods({"grid": {"methods": ["latent", "mine"]}})
+    ('latent', 'effect', 'state', 'action', 'random', 'mine')
+    """
+    grid = config.get("grid")
+    listed = grid.get("methods") if isinstance(grid, dict) else None
+    extra = [m for m in listed if isinstance(m, str)] if isinstance(listed, list) else []
+    return (*BUILTIN_METHODS, *(m for m in extra if m not in BUILTIN_METHODS))
 
 
 def _refuse_lost_files(root: Path) -> None:
@@ -198,7 +205,7 @@ def _refuse_lost_files(root: Path) -> None:
     if not (root / RECORD_NAME).is_file():
         return
     owned = OwnedFiles(root, "explore")
-    names = ["experiment.yaml", *(f"{t}.parquet" for t in ("runs", "steps", "probes", "regions"))]
+    names = [EXPERIMENT_FILE, RUNS_FILE, STEPS_FILE, PROBES_FILE, REGIONS_FILE]
     lost = owned.missing_or_changed(names)
     if lost:
         gone = [n for n in lost if not (root / n).exists()]
@@ -265,7 +272,7 @@ def load_experiments(paths: list[str | Path] | list[Path]) -> Experiment:
             ["method", "n_regions", "region"], keep="first"
         )
         if nonempty_regions
-        else pd.DataFrame(columns=list(REGION_COLUMNS))
+        else pd.DataFrame(columns=REGION_COLUMNS)
     )
     return Experiment(
         pd.concat(runs, ignore_index=True),
@@ -282,7 +289,7 @@ def weighted_probe_errors(probes: pd.DataFrame) -> pd.DataFrame:
     ``wmse`` = sum(n_points * mse) / sum(n_points), the thesis's "weighted average MSE";
     the MAE channels (cm / degrees) are weighted the same way, giving the error over all data.
     """
-    cols = ["mse", "mae_dx_cm", "mae_dy_cm", "mae_dz_cm", "mae_dphi_deg"]
+    cols = list(PROBE_METRICS)
     weights = probes["n_points"].to_numpy(dtype=float)
     weighted = (
         probes[cols]

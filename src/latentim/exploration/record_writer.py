@@ -1,7 +1,9 @@
-"""Experiment records (the edge): RunResults -> the Parquet tables of the shared contract.
+"""Experiment records (the edge): RunResults -> the Parquet tables of an experiment folder.
 
-``runs.parquet`` one row per run, ``steps.parquet`` one row per (run, step, region),
-``probes.parquet`` one row per (run, probe step, region). Shards are written to
+The writing side of the experiment folder described in :mod:`latentim.contract`;
+:mod:`latentim.analysis.record_reader` is the reading side. ``runs.parquet`` one row per
+run, ``steps.parquet`` one row per (run, step, region), ``probes.parquet`` one row per
+(run, probe step, region), their columns those of the contract. Shards are written to
 ``EXP/shards/shard_XXXX/`` and concatenated at the end.
 """
 
@@ -14,15 +16,19 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from latentim.contract import (
+    PROBE_COLUMNS,
+    PROBE_METRICS,
+    PROBES_FILE,
+    RUN_COLUMNS,
+    RUNS_FILE,
+    STEP_COLUMNS,
+    STEPS_FILE,
+)
 from latentim.errors import DataError
-from latentim.exploration.data_model import PROBE_METRICS, RunResult
+from latentim.exploration.data_model import RunResult
 
-RUN_COLUMNS = [
-    "run_id", "grid", "method", "strategy", "epsilon", "n_regions", "seed", "sgs_region",
-    "theta", "K", "kappa", "steps",
-]  # fmt: skip
-STEP_COLUMNS = ["run_id", "step", "phase", "region", "chosen", "error", "lp", "n_train"]
-PROBE_COLUMNS = ["run_id", "step", "region", "n_points", *PROBE_METRICS]
+TABLES: tuple[str, ...] = (RUNS_FILE, STEPS_FILE, PROBES_FILE)  # what a shard holds
 
 
 def runs_frame(results: Sequence[RunResult], kernel: str | None = None) -> pd.DataFrame:
@@ -91,9 +97,9 @@ def write_shard(results: Sequence[RunResult], folder: Path, kernel: str | None =
     ``kernel`` names the training kernel that made the results (runs.parquet's ``kernel``).
     """
     folder.mkdir(parents=True, exist_ok=True)
-    runs_frame(results, kernel).to_parquet(folder / "runs.parquet", index=False)
-    steps_frame(results).to_parquet(folder / "steps.parquet", index=False)
-    probes_frame(results).to_parquet(folder / "probes.parquet", index=False)
+    runs_frame(results, kernel).to_parquet(folder / RUNS_FILE, index=False)
+    steps_frame(results).to_parquet(folder / STEPS_FILE, index=False)
+    probes_frame(results).to_parquet(folder / PROBES_FILE, index=False)
     tmp = folder / "done.tmp"
     tmp.write_text(",".join(str(r.spec.run_id) for r in results) + "\n")
     tmp.replace(folder / "done")
@@ -112,26 +118,26 @@ def shard_done(folder: Path, run_ids: Sequence[int] | None = None) -> bool:
         return False
     if run_ids is not None and sorted(listed) != sorted(int(r) for r in run_ids):
         return False
-    for name in ("runs", "steps", "probes"):
+    for table in TABLES:
         try:
-            ids = pd.read_parquet(folder / f"{name}.parquet", columns=["run_id"])["run_id"]
+            ids = pd.read_parquet(folder / table, columns=["run_id"])["run_id"]
         except Exception:  # pyarrow raises several types for a damaged file
             return False
-        if set(ids.tolist()) != set(listed) or (name == "runs" and len(ids) != len(listed)):
+        if set(ids.tolist()) != set(listed) or (table == RUNS_FILE and len(ids) != len(listed)):
             return False
     return True
 
 
 def merge_shards(shard_folders: Sequence[Path], out_dir: Path) -> None:
     """Concatenate the shards' tables into ``out_dir/{runs,steps,probes}.parquet``."""
-    for name in ("runs", "steps", "probes"):
-        frames = [_read_table(f / f"{name}.parquet") for f in shard_folders]
+    for table in TABLES:
+        frames = [_read_table(f / table) for f in shard_folders]
         frame = pd.concat(frames, ignore_index=True).sort_values(
-            ["run_id", "step", "region"] if name != "runs" else ["run_id"], kind="stable"
+            ["run_id"] if table == RUNS_FILE else ["run_id", "step", "region"], kind="stable"
         )
-        tmp = out_dir / f"{name}.parquet.tmp"
+        tmp = out_dir / f"{table}.tmp"
         frame.to_parquet(tmp, index=False)
-        tmp.replace(out_dir / f"{name}.parquet")
+        tmp.replace(out_dir / table)
 
 
 def _read_table(path: Path) -> pd.DataFrame:
