@@ -8,17 +8,17 @@ from pathlib import Path
 
 import numpy as np
 
+from latentim.contract import INPUTS_FILE, REGIONS_FILE
 from latentim.errors import DataError
 from latentim.exploration.data_model import ExplorationData
 
-INPUTS_NAME = "exploration_inputs.npz"
 REQUIRED = ("state", "action", "effect", "effect_min", "effect_max")
 
 
 def inputs_file(path: Path) -> Path:
     """``MODELS`` folder or the npz itself -> the npz path (DataError if missing)."""
     path = Path(path)
-    file = path / INPUTS_NAME if path.is_dir() else path
+    file = path / INPUTS_FILE if path.is_dir() else path
     if not file.is_file():
         raise DataError(
             f"{file}: exploration inputs not found; run `latentim fit --out {path}` first"
@@ -37,11 +37,11 @@ def file_sha256(path: Path) -> str:
 def check_regions_file(file: Path) -> None:
     """The models folder's ``regions.parquet`` (copied into every experiment, it names the
     regions): readable if there; present if the folder's record says fit wrote it."""
-    regions = file.parent / "regions.parquet"
+    regions = file.parent / REGIONS_FILE
     if not regions.exists():
         from latentim.outputs import RECORD_NAME, OwnedFiles
 
-        if (file.parent / RECORD_NAME).is_file() and "regions.parquet" in OwnedFiles(
+        if (file.parent / RECORD_NAME).is_file() and REGIONS_FILE in OwnedFiles(
             file.parent, "fit"
         ).files:
             raise DataError(f"{regions}: missing; refit the models to rewrite it")

@@ -13,9 +13,9 @@ import numpy as np
 import torch
 
 from latentim.config.exploration import ExplorationConfig
+from latentim.contract import PROBE_METRICS
 from latentim.exploration.data_model import (
     N_EFFECT,
-    PROBE_METRICS,
     ExplorationData,
     RunResult,
     RunSpec,

@@ -3,7 +3,8 @@
 The true structure has bands along state feature 0: band m's effect is a smooth function
 of (state, action) whose frequency grows with m, plus noise that grows with m; with
 ``unlearnable=(m, ...)`` band m's effect is pure uniform noise. ``labels_latent_k<K>``
-follow the bands (band = floor(x0 * K)), the other formers cut other features or are random.
+follow the bands (band = floor(x0 * K)), the other built-in formers
+(``latentim.contract.BUILTIN_METHODS``) cut other features or are random.
 
 >>> d = synthetic_data(n=500, n_regions=2, seed=0)
 >>> d.x.shape, d.y.shape, sorted(d.labels)[:2]
@@ -17,10 +18,10 @@ from pathlib import Path
 
 import numpy as np
 
-from latentim.exploration.data_model import ExplorationData, labels_key
+from latentim.contract import labels_key
+from latentim.exploration.data_model import ExplorationData
 from latentim.exploration.streams import stream
 
-METHODS = ("latent", "effect", "state", "action", "random")
 EFFECT_MIN = np.array([-0.3, -0.3, -0.05, -1.0, -1.0])
 EFFECT_MAX = np.array([0.3, 0.3, 0.25, 1.0, 1.0])
 
@@ -73,7 +74,7 @@ def synthetic_data(
 def write_synthetic_inputs(
     path: Path, n: int = 40_000, region_counts: Iterable[int] = range(2, 8), seed: int = 0
 ) -> Path:
-    """Write an ``exploration_inputs.npz`` in the shared contract's layout."""
+    """Write an ``exploration_inputs.npz`` with the arrays and label keys of ``latentim fit``'s."""
     data = synthetic_data(n=n, n_regions=list(region_counts), seed=seed)
     arrays = {
         "state": data.x[:, :8],
