@@ -29,10 +29,11 @@ from latentim.cli.common import (
     start_logging,
 )
 from latentim.config import ConfigError
+from latentim.contract import BUILTIN_METHODS, PROBES_FILE, RUNS_FILE
 
 # Listed in --help; others pass to the grid, which knows the registered ones.
 GRID = Choice("--grid", ("fig8_2", "table8_1", "table8_2", "strategies"), open_=True)
-METHODS = Choice("--methods", ("latent", "effect", "state", "action", "random"), True, True)
+METHODS = Choice("--methods", BUILTIN_METHODS, many=True, open_=True)
 STRATEGIES = Choice("--strategies", ("ime", "fc", "sgs", "random"), many=True, open_=True)
 
 
@@ -83,6 +84,7 @@ def explore(
 
     import pandas as pd
 
+    from latentim.analysis.record_reader import weighted_probe_errors
     from latentim.exploration.grid import Grid, run_grid, small_regions
 
     check_backend_options(backend, scheduler)
@@ -140,13 +142,10 @@ def explore(
             log=LOG.info,
         )
     seconds = time.perf_counter() - start
-    probes = pd.read_parquet(exp / "probes.parquet")
-    runs_df = pd.read_parquet(exp / "runs.parquet")
-    last = probes[probes["step"] == probes["step"].max()]
-    weighted = (
-        last.assign(w=last["n_points"] * last["mse"]).groupby("run_id")[["w", "n_points"]].sum()
-    )
-    per_run = (weighted["w"] / weighted["n_points"]).rename("weighted_mse")
+    weighted = weighted_probe_errors(pd.read_parquet(exp / PROBES_FILE))
+    last = weighted[weighted["step"] == weighted["step"].max()]
+    per_run = last.set_index("run_id")["wmse"].rename("weighted_mse")
+    runs_df = pd.read_parquet(exp / RUNS_FILE)
     table = runs_df.set_index("run_id").join(per_run)
     summary = table.groupby(["method", "strategy", "epsilon", "n_regions"])["weighted_mse"]
     exhausted = int(runs_df["n_exhausted_regions"].sum())
