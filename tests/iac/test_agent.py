@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from latentim.config.iac import IACConfig
-from latentim.iac.agent import build_agent
+from latentim.iac.agent import LoopParams, build_agent
 from latentim.iac.evaluation import run_with_evaluation
 
 SMALL = IACConfig(
@@ -25,6 +27,26 @@ def test_seeded_run_is_identical_twice() -> None:
     assert a.regions == b.regions
     c = run_with_evaluation(SMALL, "pe", seed=4)
     assert not np.array_equal(a.sm, c.sm)
+
+
+def test_the_loop_takes_every_parameter_from_the_config() -> None:
+    config = IACConfig(
+        n_candidates=7,
+        epsilon=0.1,
+        theta=11,
+        tau=3,
+        split_threshold=50,
+        lp_divisor="window",
+        candidate_position="current",
+        pe_child_errors="empty",
+    )
+    for method, child_errors in (("pe", "empty"), ("v", "inherit")):
+        params = build_agent(config, method, seed=0).params
+        assert params.child_errors == child_errors
+        for f in dataclasses.fields(LoopParams):
+            if f.name != "child_errors":
+                assert getattr(params, f.name) == getattr(config, f.name), f.name
+            assert f.default is dataclasses.MISSING, f"{f.name}: defaults live in IACConfig"
 
 
 def test_methods_coincide_until_the_first_split() -> None:

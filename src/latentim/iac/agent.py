@@ -32,20 +32,39 @@ from latentim.iac.tree import Region, RegionTree
 
 FloatArray = NDArray[np.float64]
 Method = Literal["pe", "v"]
+METHOD_LABEL: dict[str, str] = {"pe": "PE-IAC", "v": "V-IAC"}  # as the thesis names them
+ChildErrors = Literal["inherit", "online", "empty"]
 
 
 @dataclass(frozen=True)
 class LoopParams:
-    """The parameters of the loop itself (5.3.2); the split rule carries its own."""
+    """The parameters of the loop itself (5.3.2); the split rule carries its own.
 
-    n_candidates: int = 100
-    epsilon: float = 0.3
-    theta: int = 30
-    tau: int = 5
-    split_threshold: int = 1000
-    lp_divisor: Literal["theta", "window"] = "theta"
-    candidate_position: Literal["uniform", "current"] = "uniform"
-    child_errors: Literal["inherit", "online", "empty"] = "inherit"
+    Their values, defaults included, come from :class:`IACConfig` (:meth:`from_config`).
+    """
+
+    n_candidates: int
+    epsilon: float
+    theta: int
+    tau: int
+    split_threshold: int
+    lp_divisor: Literal["theta", "window"]
+    candidate_position: Literal["uniform", "current"]
+    child_errors: ChildErrors
+
+    @classmethod
+    def from_config(cls, config: IACConfig, child_errors: ChildErrors) -> LoopParams:
+        """The loop's parameters of ``config``; ``child_errors`` depends on the method."""
+        return cls(
+            n_candidates=config.n_candidates,
+            epsilon=config.epsilon,
+            theta=config.theta,
+            tau=config.tau,
+            split_threshold=config.split_threshold,
+            lp_divisor=config.lp_divisor,
+            candidate_position=config.candidate_position,
+            child_errors=child_errors,
+        )
 
 
 class IACAgent:
@@ -213,22 +232,13 @@ def build_agent(config: IACConfig, method: Method, seed: int, root_seed: int = 0
             aggregate=config.pe_aggregate,
             max_columns=config.pe_max_neighbour_columns,
         )
-        child_errors: Literal["inherit", "online", "empty"] = config.pe_child_errors
+        child_errors: ChildErrors = config.pe_child_errors
     elif method == "v":
         rule = VarianceSplit(n_cut_values=config.n_cut_values, placement=config.cut_placement)
         child_errors = "inherit"
     else:
         raise ValueError(f"method must be 'pe' or 'v', got {method!r}")
-    params = LoopParams(
-        n_candidates=config.n_candidates,
-        epsilon=config.epsilon,
-        theta=config.theta,
-        tau=config.tau,
-        split_threshold=config.split_threshold,
-        lp_divisor=config.lp_divisor,
-        candidate_position=config.candidate_position,
-        child_errors=child_errors,
-    )
+    params = LoopParams.from_config(config, child_errors)
     agent_rng, world_rng, _ = seed_streams(root_seed, seed)
     return IACAgent(
         world,

@@ -17,10 +17,10 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from latentim.config.iac import IACConfig
+from latentim.iac.agent import METHOD_LABEL
 from latentim.iac.evaluation import SM_DIM_NAMES, RunResult
 from latentim.reporting.smoothing import moving_average
 
-METHOD_LABEL = {"pe": "PE-IAC", "v": "V-IAC"}
 METHOD_COLOUR = {"pe": "tab:blue", "v": "tab:orange"}
 
 

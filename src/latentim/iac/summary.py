@@ -16,10 +16,9 @@ import pandas as pd
 
 from latentim.config.iac import IACConfig
 from latentim.envs.playground2d import Playground2D
+from latentim.iac.agent import METHOD_LABEL
 from latentim.iac.evaluation import SM_DIM_NAMES, RunResult
 from latentim.reporting.statistics import mann_whitney, stars
-
-METHOD_LABEL = {"pe": "PE-IAC", "v": "V-IAC"}
 
 
 def error_frame(runs: dict[str, list[RunResult]]) -> pd.DataFrame:
