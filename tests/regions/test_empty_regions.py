@@ -13,6 +13,7 @@ import pytest
 import yaml
 
 from latentim.config import load_config_dict
+from latentim.config.representation import RegionsConfig
 from latentim.errors import DataError
 from latentim.exploration.grid import Grid, run_grid, small_regions
 from latentim.fit import stage as pipeline
@@ -34,7 +35,9 @@ def test_empty_regions_are_found_and_explained() -> None:
     rng = np.random.default_rng(0)
     effect = np.concatenate([rng.normal(0.2, 0.02, (50, 5)), rng.normal(0.8, 0.02, (50, 5))])
     spaces = RegionSpaces(rng.uniform(size=(100, 8)), rng.uniform(size=(100, 5)), effect)
-    former = SpaceGMMFormer("effect", 3, GMMParams(n_init=2), seed=0).fit(spaces)
+    former = SpaceGMMFormer(
+        "effect", 3, GMMParams.from_config(RegionsConfig(n_init=2)), seed=0
+    ).fit(spaces)
     assert former.gmm is not None
     # move the third Gaussian far away with a tiny weight: the most probable for no one
     former.gmm.means_[2] = 50.0

@@ -14,6 +14,7 @@ from latentim.regions import (
     make_former,
     register_former,
 )
+from latentim.regions.gmm import fit_gmm
 from latentim.representation.vae import LatentVAE
 
 N = 300
@@ -67,7 +68,7 @@ def test_space_former_finds_the_planted_groups_of_its_space() -> None:
 
 def test_latent_former_reads_state_action_and_effect() -> None:
     s, v = blobs(), vae()
-    ctx = FormerContext(seed=1, vae=v)
+    ctx = FormerContext(seed=1, latent_encoder=v.encode)
     former = make_former("latent", 3, ctx).fit(s)
     base = v.encode(s.concatenated())
     for name in ("state", "action", "effect"):
@@ -75,8 +76,22 @@ def test_latent_former_reads_state_action_and_effect() -> None:
     assert former.predict(s).shape == (N,)
 
 
+def test_latent_former_clusters_what_its_encoder_gives() -> None:
+    s = blobs()
+
+    def first_effects(sae: np.ndarray) -> np.ndarray:
+        return sae[:, 13:16]  # after the 8 state and 5 action features
+
+    ctx = FormerContext(seed=1, latent_encoder=first_effects)
+    labels = make_former("latent", 3, ctx).fit_predict(s)
+    points = s.concatenated()[:, 13:16].astype(np.float64)
+    np.testing.assert_array_equal(labels, fit_gmm(points, 3, ctx.gmm, seed=1).predict(points))
+
+
 def test_latent_former_needs_a_vae() -> None:
-    with pytest.raises(DataError, match="needs a trained VAE"):
+    with pytest.raises(
+        DataError, match=r"needs a trained VAE's encoding \(FormerContext\.latent_encoder\)"
+    ):
         make_former("latent", 3, FormerContext(seed=0))
 
 

@@ -6,9 +6,15 @@ import numpy as np
 import pytest
 from sklearn.metrics import adjusted_rand_score
 
+from latentim.config.representation import RegionsConfig
 from latentim.errors import DataError
 from latentim.regions.elbow import chord_distances, find_elbow
 from latentim.regions.gmm import GMMParams, fit_gmm, log_likelihood_curve
+
+
+def params(**fields: object) -> GMMParams:
+    """The GMM parameters of a ``representation.regions`` with ``fields`` changed."""
+    return GMMParams.from_config(RegionsConfig.model_validate(fields))
 
 
 def planted(n_per: int = 200, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
@@ -22,7 +28,7 @@ def planted(n_per: int = 200, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
 
 def test_gmm_recovers_planted_clusters_and_their_tied_covariance() -> None:
     x, truth = planted()
-    gmm = fit_gmm(x, 4, GMMParams(covariance_type="tied"), seed=0)
+    gmm = fit_gmm(x, 4, params(covariance_type="tied"), seed=0)
     assert adjusted_rand_score(truth, gmm.predict(x)) > 0.97
     assert gmm.covariances_.shape == (3, 3)  # tied: one matrix for all components
     np.testing.assert_allclose(gmm.covariances_[0, 0], 0.3, atol=0.06)
@@ -32,20 +38,20 @@ def test_gmm_recovers_planted_clusters_and_their_tied_covariance() -> None:
 
 def test_gmm_same_seed_same_labels() -> None:
     x, _ = planted(seed=3)
-    a = fit_gmm(x, 5, GMMParams(), seed=7).predict(x)
-    b = fit_gmm(x, 5, GMMParams(), seed=7).predict(x)
+    a = fit_gmm(x, 5, params(), seed=7).predict(x)
+    b = fit_gmm(x, 5, params(), seed=7).predict(x)
     np.testing.assert_array_equal(a, b)
 
 
 def test_gmm_refuses_fewer_points_than_components() -> None:
     with pytest.raises(DataError, match="3 points are too few for 4 components"):
-        fit_gmm(np.zeros((3, 2)), 4, GMMParams(), seed=0)
+        fit_gmm(np.zeros((3, 2)), 4, params(), seed=0)
 
 
 def test_log_likelihood_curve_on_planted_clusters_has_its_elbow_at_the_true_count() -> None:
     x, _ = planted(n_per=150)
     ks = list(range(1, 11))
-    scores = log_likelihood_curve(x, ks, GMMParams(), seed=0)
+    scores = log_likelihood_curve(x, ks, params(), seed=0)
     assert scores[3] - scores[0] > 10 * (scores[-1] - scores[3])  # gains stop after k = 4
     assert find_elbow(ks, scores) == 4
 

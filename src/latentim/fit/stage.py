@@ -97,16 +97,6 @@ def derive_seed(root: int, stream: str) -> int:
     return int(ss.generate_state(1)[0])
 
 
-def gmm_params(cfg: RegionsConfig) -> GMMParams:
-    return GMMParams(
-        covariance_type=cfg.covariance_type,
-        n_init=cfg.n_init,
-        max_iter=cfg.max_iter,
-        tol=cfg.tol,
-        reg_covar=cfg.reg_covar,
-    )
-
-
 def labels_key(method: str, n_regions: int) -> str:
     """Name of a label array in exploration_inputs.npz, e.g. ``labels_latent_k5``."""
     return f"labels_{method}_k{n_regions}"
@@ -876,7 +866,7 @@ def _form_regions(
     exploration grid skips that cell and says so.
     """
     rcfg = config.representation.regions
-    params = gmm_params(rcfg)
+    params = GMMParams.from_config(rcfg)
     out = _Regions()
     task = bar.task("fitting region formers", len(methods) * len(counts))
     for method in methods:
@@ -884,7 +874,7 @@ def _form_regions(
             ctx = FormerContext(
                 seed=derive_seed(config.seed, f"regions.{method}.k{k}"),
                 gmm=params,
-                vae=vae,
+                latent_encoder=vae.encode,
                 random_balanced=rcfg.random_balanced,
             )
             former = make_former(method, k, ctx)
@@ -912,7 +902,7 @@ def _elbow_scan(
     rcfg: RegionsConfig, spaces: RegionSpaces, latent: np.ndarray, seed: int, bar: _Progress
 ) -> _Elbow:
     """Section 6.4: per-sample average log-likelihood for elbow_min..elbow_max Gaussians."""
-    params = replace(gmm_params(rcfg), n_init=rcfg.elbow_n_init)
+    params = replace(GMMParams.from_config(rcfg), n_init=rcfg.elbow_n_init)
     counts = [k for k in range(rcfg.elbow_min, rcfg.elbow_max + 1) if k <= len(latent)]
     methods = [m for m in rcfg.elbow_methods if m != "random"]
     rows: list[dict[str, Any]] = []
@@ -1232,7 +1222,7 @@ def load_fitted(models_dir: str | Path) -> FittedModels:
     )
     gmms = _load_npz(d / "gmms.npz")
     inputs = _load_npz(d / INPUTS_FILE)
-    params = gmm_params(rcfg)
+    params = GMMParams.from_config(rcfg)
     formers: dict[tuple[str, int], RegionFormer] = {}
     for method in manifest["methods"]:
         for k in manifest["region_counts"]:
@@ -1241,7 +1231,7 @@ def load_fitted(models_dir: str | Path) -> FittedModels:
                 formers[(method, k)] = RandomFormer(k, s, rcfg.random_balanced)
                 continue
             gmm_former: GMMFormer = (
-                LatentGMMFormer(vae, k, params, s)
+                LatentGMMFormer(vae.encode, k, params, s)
                 if method == "latent"
                 else SpaceGMMFormer(method, k, params, s)
             )

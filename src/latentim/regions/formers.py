@@ -1,7 +1,8 @@
 """The five region formers of Section 8: LatentIM and the Effect/State/Action/Random baselines.
 
-``latent`` clusters the VAE's latent space mu(z) of (S, A, E); ``effect``, ``state``
-and ``action`` cluster that space alone with the same GMM and the same parameters;
+``latent`` clusters the VAE's latent space mu(z) of (S, A, E), given as an encoder
+callable (:data:`LatentEncoding`); ``effect``, ``state`` and ``action`` cluster that space
+alone with the same GMM and the same parameters;
 ``random`` assigns regions at random. :func:`make_former` builds one by name and
 :func:`register_former` adds a user's own.
 
@@ -23,10 +24,13 @@ from dataclasses import dataclass, field
 import numpy as np
 from sklearn.mixture import GaussianMixture
 
+from latentim.config.representation import RegionsConfig
 from latentim.errors import DataError
 from latentim.regions.base import RegionFormer, RegionSpaces, SpaceName
 from latentim.regions.gmm import GMMParams, fit_gmm
-from latentim.representation.vae import LatentVAE
+
+# The trained VAE's encoding: the scaled (S, A, E) [N, 18] -> the latent mean mu(z) [N, d].
+LatentEncoding = Callable[[np.ndarray], np.ndarray]
 
 
 class GMMFormer(RegionFormer):
@@ -70,17 +74,19 @@ class LatentGMMFormer(GMMFormer):
     """LatentIM (Sections 6.3-6.4): GMM regions of the VAE latent points mu(z) of (S, A, E).
 
     The VAE is trained beforehand (it is shared by every region count); this former
-    only encodes and clusters.
+    only encodes, with ``encode`` (e.g. ``LatentVAE.encode``), and clusters.
     """
 
     name = "latent"
 
-    def __init__(self, vae: LatentVAE, n_regions: int, params: GMMParams, seed: int) -> None:
+    def __init__(
+        self, encode: LatentEncoding, n_regions: int, params: GMMParams, seed: int
+    ) -> None:
         super().__init__(n_regions, params, seed)
-        self.vae = vae
+        self.encode = encode
 
     def features(self, spaces: RegionSpaces) -> np.ndarray:
-        return self.vae.encode(spaces.concatenated()).astype(np.float64)
+        return np.asarray(self.encode(spaces.concatenated())).astype(np.float64)
 
 
 class RandomFormer(RegionFormer):
@@ -128,11 +134,14 @@ def empty_region_reason(former: RegionFormer, regions: list[int]) -> str:
 
 @dataclass(frozen=True)
 class FormerContext:
-    """What a former factory may use: clustering parameters, a seed, the trained VAE."""
+    """What a former factory may use: clustering parameters, a seed, the VAE's encoding.
+
+    ``gmm`` defaults to the parameters of a default ``representation.regions``.
+    """
 
     seed: int
-    gmm: GMMParams = field(default_factory=GMMParams)
-    vae: LatentVAE | None = None
+    gmm: GMMParams = field(default_factory=lambda: GMMParams.from_config(RegionsConfig()))
+    latent_encoder: LatentEncoding | None = None
     random_balanced: bool = True
 
 
@@ -140,9 +149,11 @@ FormerFactory = Callable[[int, FormerContext], RegionFormer]
 
 
 def _latent(n_regions: int, ctx: FormerContext) -> RegionFormer:
-    if ctx.vae is None:
-        raise DataError("the latent region former needs a trained VAE (FormerContext.vae)")
-    return LatentGMMFormer(ctx.vae, n_regions, ctx.gmm, ctx.seed)
+    if ctx.latent_encoder is None:
+        raise DataError(
+            "the latent region former needs a trained VAE's encoding (FormerContext.latent_encoder)"
+        )
+    return LatentGMMFormer(ctx.latent_encoder, n_regions, ctx.gmm, ctx.seed)
 
 
 def _space(space: SpaceName) -> FormerFactory:

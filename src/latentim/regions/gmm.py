@@ -3,7 +3,8 @@
 >>> import numpy as np
 >>> rng = np.random.default_rng(0)
 >>> x = np.concatenate([rng.normal(0, .1, (50, 2)), rng.normal(3, .1, (50, 2))])
->>> gmm = fit_gmm(x, 2, GMMParams(), seed=0)
+>>> from latentim.config.representation import RegionsConfig
+>>> gmm = fit_gmm(x, 2, GMMParams.from_config(RegionsConfig()), seed=0)
 >>> len(set(gmm.predict(x[:50]))), len(set(gmm.predict(x[50:])))
 (1, 1)
 """
@@ -18,6 +19,7 @@ import numpy as np
 from sklearn.exceptions import ConvergenceWarning
 from sklearn.mixture import GaussianMixture
 
+from latentim.config.representation import RegionsConfig
 from latentim.errors import DataError
 
 
@@ -27,13 +29,26 @@ class GMMParams:
 
     ``n_init`` k-means starts are each run to convergence and the fit with the highest
     log-likelihood is kept (scikit-learn's ``GaussianMixture(n_init=...)``, whose default is 1).
+    The defaults live in :class:`~latentim.config.representation.RegionsConfig`: build the
+    parameters with :meth:`from_config`.
     """
 
-    covariance_type: Literal["full", "tied", "diag", "spherical"] = "tied"
-    n_init: int = 10
-    max_iter: int = 100
-    tol: float = 1e-3
-    reg_covar: float = 1e-6
+    covariance_type: Literal["full", "tied", "diag", "spherical"]
+    n_init: int
+    max_iter: int
+    tol: float
+    reg_covar: float
+
+    @classmethod
+    def from_config(cls, config: RegionsConfig) -> GMMParams:
+        """The GMM parameters of ``representation.regions``."""
+        return cls(
+            covariance_type=config.covariance_type,
+            n_init=config.n_init,
+            max_iter=config.max_iter,
+            tol=config.tol,
+            reg_covar=config.reg_covar,
+        )
 
 
 def fit_gmm(x: np.ndarray, n_components: int, params: GMMParams, seed: int) -> GaussianMixture:

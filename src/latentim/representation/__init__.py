@@ -1,15 +1,14 @@
 """State, action and effect representations (Sections 6.1, 6.3): depth autoencoder, scaling, VAE.
 
-``latentim.fit.stage`` (fit everything, save, load) is imported on demand.
+The fit stage (:mod:`latentim.fit`) trains them on a data set, saves and loads them.
 """
 
 from latentim.representation.autoencoder import DepthAutoencoder, StateEncoder
 from latentim.representation.scaling import MinMaxScaling, SAEScaling
-from latentim.representation.vae import LatentEncoder, LatentVAE, vae_loss
+from latentim.representation.vae import LatentVAE, vae_loss
 
 __all__ = [
     "DepthAutoencoder",
-    "LatentEncoder",
     "LatentVAE",
     "MinMaxScaling",
     "SAEScaling",

@@ -27,7 +27,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
-from typing import Any, Protocol, get_args
+from typing import Any, get_args
 
 import numpy as np
 import torch
@@ -39,14 +39,6 @@ from latentim.errors import DataError
 VAE_VARIANTS: tuple[VAEVariant, ...] = get_args(VAEVariant)
 KERAS_EPSILON = 1e-7  # keras.backend.epsilon(): Adam's epsilon and the BCE clip
 ACTIVE_KL_NATS = 0.01  # a latent dimension with mean KL above this is active
-
-
-class LatentEncoder(Protocol):
-    """What a latent region former needs: fit on scaled [N, 18], encode to [N, d]."""
-
-    def fit(self, x: np.ndarray, **kwargs: Any) -> list[float]: ...
-
-    def encode(self, x: np.ndarray) -> np.ndarray: ...
 
 
 class VAENet(nn.Module):
