@@ -12,7 +12,6 @@ prints the held-out reconstruction error on the object (pixels above the table).
 
 from __future__ import annotations
 
-import json
 import tempfile
 import time
 from pathlib import Path
@@ -63,7 +62,7 @@ def ae_compare(data_path: str, n_images: int, epochs: int, allow_partial: bool) 
     """Held-out foreground RMSE of the autoencoder variants after each epoch."""
     import numpy as np
 
-    from latentim.fit.stage import read_interactions
+    from latentim.fit import read_interactions
     from latentim.representation.autoencoder import DepthAutoencoder
 
     data = read_interactions(data_path, allow_partial=allow_partial)
@@ -105,7 +104,7 @@ def main(argv: list[str]) -> None:
     if "--ae-speed" in argv:
         ae_speed(int(_option(argv, "threads", "1")))
         return
-    from latentim.fit.stage import fit_all, read_interactions
+    from latentim.fit import fit_all, read_interactions, read_manifest
 
     data_path = _option(argv, "data", "data/tabletop.zarr")
     config = _option(argv, "config", "thesis")
@@ -121,7 +120,7 @@ def main(argv: list[str]) -> None:
         t0 = time.perf_counter()
         out = fit_all(cfg, data, target, progress=False, data_path=data_path)
         total = time.perf_counter() - t0
-        manifest = json.loads((out / "manifest.json").read_text())
+        manifest = read_manifest(out)
     print(f"{'stage':<22}{'seconds':>10}")
     for stage, seconds in manifest["timings_s"].items():
         print(f"{stage:<22}{seconds:>10.1f}")

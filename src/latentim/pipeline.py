@@ -130,7 +130,7 @@ def _run_stages(config: LatentIMConfig, plan: PipelinePlan, out: Path) -> dict[s
         )
     if "fit" in plan.stages:
         from latentim.data.store import open_interactions
-        from latentim.fit.stage import fit_all
+        from latentim.fit import fit_all
 
         plan.log("[3/5] Chapter 6: depth encoder, VAE latent space, GMM regions")
         from latentim.resume import fit_inputs, fit_is_current

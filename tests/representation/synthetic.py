@@ -1,4 +1,4 @@
-"""Synthetic interactions with a known structure, for the representation and region tests.
+"""Synthetic interactions with a known structure, for the representation, region and fit tests.
 
 Depth: a 1.0 m table with a disc (the object) whose radius and height depend on the
 object type. Effects: closed apertures push (dz = 0); open / half-open ones lift

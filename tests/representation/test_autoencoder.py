@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from synthetic import make_interactions
 
 from latentim.errors import DataError
 from latentim.representation.autoencoder import ConvAutoencoderNet, DepthAutoencoder
+
+from .synthetic import make_interactions
 
 
 def test_thesis_sizes_128_to_8_to_128() -> None:

@@ -5,15 +5,12 @@ from __future__ import annotations
 import hashlib
 import math
 from collections.abc import Iterator
-from pathlib import Path
 
 import numpy as np
 import pytest
 import torch
-from synthetic import make_interactions, small_config_dict
 
 from latentim.config import load_config_dict
-from latentim.fit.stage import fit_all
 from latentim.representation.vae import (
     KERAS_EPSILON,
     KerasAdam,
@@ -55,9 +52,6 @@ def one_thread() -> Iterator[None]:
 # Computed with the code before the variants existed (commit 3c002a1, torch 2.13.0+cpu,
 # x86-64): the same calls must still give these bytes.
 REF_VAE = "8aa26a3690df4efae6e7244af2b2b6dbf87a2df5bbe9667e67f8fe96e805823c"
-REF_LABELS = "7c39111d9bd5deeef346db68b48d677f28ef1f1285f8db32b826708f66b5e0ab"
-REF_LATENT = "3fb3d2457e366922d962904b2abe657757590e80545a02de37bca1616f8334d5"
-REF_VAE_WEIGHTS = "95c63ddc5ca43c70201faab45e697cbedba82c0d77301ae39950ac78fb452b7b"
 needs_reference_torch = pytest.mark.skipif(
     not torch.__version__.startswith("2.13.0"),
     reason="reference bytes were computed with torch 2.13.0",
@@ -71,29 +65,6 @@ def test_torch_default_vae_gives_the_weights_of_the_code_before(one_thread: None
     vae.fit(x, epochs=5, batch_size=100, learning_rate=1e-3, seed=0)
     weights = [v.numpy() for v in vae.net.state_dict().values()]
     assert digest([*weights, vae.encode(x)]) == REF_VAE
-
-
-@needs_reference_torch
-def test_torch_default_fit_gives_the_labels_of_the_code_before(
-    one_thread: None, tmp_path: Path
-) -> None:
-    cfg = small_config_dict()
-    cfg["representation"]["vae"]["variant"] = "torch_default"
-    cfg["representation"]["regions"]["n_init"] = 1  # the GMM default before
-    out = fit_all(
-        load_config_dict(cfg),
-        make_interactions(n=240, n_invalid=12, seed=0),
-        tmp_path / "m",
-        progress=False,
-        figures=False,
-    )
-    z = np.load(out / "exploration_inputs.npz")
-    keys = sorted(k for k in z.files if k.startswith("labels_"))
-    assert len(keys) == 10
-    assert digest([z[k] for k in keys]) == REF_LABELS
-    assert digest([z["latent"]]) == REF_LATENT
-    weights = torch.load(out / "vae.pt", weights_only=True)["weights"]
-    assert digest([v.numpy() for v in weights.values()]) == REF_VAE_WEIGHTS
 
 
 def test_keras_initialisation_is_glorot_uniform_with_zero_biases() -> None:
@@ -262,21 +233,3 @@ def test_the_thesis_config_uses_the_keras_variant() -> None:
     assert cfg.representation.vae.variant == "keras"
     assert cfg.representation.vae.seed_index == 0
     assert cfg.representation.regions.n_init == 10
-
-
-def test_the_fit_records_the_latent_usage(tmp_path: Path) -> None:
-    import json
-
-    data = make_interactions(n=240, seed=1)
-    cfg = small_config_dict()
-    cfg["representation"]["regions"]["methods"] = ["latent", "random"]
-    cfg["representation"]["regions"]["elbow_methods"] = []
-    out = fit_all(load_config_dict(cfg), data, tmp_path / "m", progress=False, figures=False)
-    usage = json.loads((out / "manifest.json").read_text())["vae"]["latent_usage"]
-    vae = LatentVAE.from_state(torch.load(out / "vae.pt", weights_only=True))
-    z = np.load(out / "exploration_inputs.npz")
-    sae = np.concatenate([z["state"], z["action"], z["effect"]], axis=1)
-    expected = vae.latent_usage(sae)
-    assert usage["kl_per_dim_nats"] == list(expected.kl_per_dim)
-    assert usage["n_active"] == expected.n_active == sum(k > 0.01 for k in expected.kl_per_dim)
-    assert vae.variant == "keras"

@@ -21,11 +21,12 @@ from latentim.cli.common import (
     result,
     start_logging,
 )
+from latentim.contract import MANIFEST_FILE, VAE_SEEDS_DIR, VAE_SEEDS_FILE, VAE_SEEDS_SUMMARY
 
 
 def _models_folder(log: Path) -> bool:
     # fit refuses a non-empty folder that is no models folder: log only into a real one
-    return (log.parent / "manifest.json").is_file()
+    return (log.parent / MANIFEST_FILE).is_file()
 
 
 def fit(
@@ -53,8 +54,9 @@ def fit(
         int,
         typer.Option(
             "--vae-seeds",
-            help="also train VAE seeds 0..N-1 on the same state codes: MODELS/vae_seeds.json,"
-            " vae_seeds.md and a models folder MODELS/vae_seeds/seed_<k> per seed",
+            help="also train VAE seeds 0..N-1 on the same state codes:"
+            f" MODELS/{VAE_SEEDS_FILE}, {VAE_SEEDS_SUMMARY} and a models folder"
+            f" MODELS/{VAE_SEEDS_DIR}/seed_<k> per seed",
         ),
     ] = 0,
     quiet: QuietOpt = False,
@@ -66,7 +68,7 @@ def fit(
 ) -> None:
     """Fit the depth autoencoder, the VAE and every region former; write MODELS."""
     start_logging(verbose, quiet, log_file, out / LOG_NAME, ready=_models_folder)
-    from latentim.fit.stage import fit_all, read_interactions
+    from latentim.fit import fit_all, read_interactions
     from latentim.outputs import FIT, writing_folder
     from latentim.resume import fit_inputs, fit_is_current
 
@@ -125,13 +127,10 @@ def _note_world(cfg: Any, data: Path) -> None:
 
 def _summary(out_dir: Path, n_regions: int) -> None:
     """A few lines for the user: reconstruction error, elbow, the latent regions."""
-    import json
-
-    import pandas as pd
-
+    from latentim.fit import read_manifest, read_regions, read_seed_study
     from latentim.fit.figures import purity_table_markdown
 
-    manifest = json.loads((out_dir / "manifest.json").read_text())
+    manifest = read_manifest(out_dir)
     ae = manifest["autoencoder"]
     result(
         f"autoencoder: reconstruction RMSE {100 * ae['recon_rmse_m_all']:.2f} cm"
@@ -149,19 +148,19 @@ def _summary(out_dir: Path, n_regions: int) -> None:
     )
     for e in manifest["empty_regions"]:
         result(f"note: {e['method']} k = {e['n_regions']}: empty region(s), {e['reason']}")
-    regions = pd.read_parquet(out_dir / "regions.parquet")
-    if "latent" in set(regions["method"]):
+    regions = read_regions(out_dir)
+    if not regions.empty and "latent" in set(regions["method"]):
         result(purity_table_markdown(regions, "latent", n_regions))
-    if "vae_seed_study" in manifest:
-        study = json.loads((out_dir / manifest["vae_seed_study"]["file"]).read_text())
+    study = read_seed_study(out_dir, manifest)
+    if study is not None:
         active = ", ".join(str(s["latent_usage"]["n_active"]) for s in study["seeds"])
         ari = study["ari"][str(n_regions)]
         result(
             f"VAE seed study, {study['n_seeds']} seeds: active dimensions {active};"
             f" ARI of the {n_regions} latent regions between seeds: mean {ari['mean']:.3f},"
-            f" min {ari['min']:.3f}, max {ari['max']:.3f} (vae_seeds.md)"
+            f" min {ari['min']:.3f}, max {ari['max']:.3f} ({VAE_SEEDS_SUMMARY})"
         )
-    LOG.debug(f"manifest: {out_dir / 'manifest.json'}")
+    LOG.debug(f"manifest: {out_dir / MANIFEST_FILE}")
 
 
 def register(app: typer.Typer) -> None:

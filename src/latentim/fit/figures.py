@@ -1,5 +1,6 @@
-"""Figures and tables of the representation stage: elbow, 3D latent scatters, AE reconstructions,
-region purity tables (Markdown). Reads arrays / DataFrames; writes PNGs.
+"""Figures and tables of a fit: elbow, 3D latent scatters, AE reconstructions, region purity
+tables (Markdown). Reads arrays / DataFrames; writes PNGs. The models folder's writer
+(:mod:`latentim.fit.artifacts`) calls these; they read no file themselves.
 """
 
 from __future__ import annotations
@@ -13,17 +14,29 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
+import torch
 from matplotlib.figure import Figure
 
+from latentim.contract import BUILTIN_METHODS
+from latentim.envs.tabletop.names import OBJECT_NAMES
 from latentim.regions.elbow import chord_distances
+from latentim.representation.vae import LatentVAE
 
-METHOD_TITLES = {
-    "latent": "LatentIM (latent space)",
-    "effect": "EffectIM (effect space)",
-    "state": "StateIM (state space)",
-    "action": "ActionIM (action space)",
-    "random": "RandomIM",
-}
+METHOD_TITLES = dict(
+    zip(
+        BUILTIN_METHODS,
+        (
+            "LatentIM (latent space)",
+            "EffectIM (effect space)",
+            "StateIM (state space)",
+            "ActionIM (action space)",
+            "RandomIM",
+        ),
+        strict=True,
+    )
+)
+# The methods whose regions are clusters of a space (random regions have no purity to show).
+CLUSTERED_METHODS = tuple(m for m in BUILTIN_METHODS if m != "random")
 
 
 def plot_elbow(elbow: pd.DataFrame, found: dict, path: Path, used: int | None = None) -> Path:
@@ -200,7 +213,7 @@ def purity_table_markdown(regions: pd.DataFrame, method: str, n_regions: int) ->
 def purity_tables_markdown(
     regions: pd.DataFrame,
     n_regions: int,
-    methods: Sequence[str] = ("latent", "effect", "state", "action"),
+    methods: Sequence[str] = CLUSTERED_METHODS,
 ) -> str:
     """The purity tables of several methods, one after the other."""
     present = set(regions["method"])
@@ -209,13 +222,12 @@ def purity_tables_markdown(
     )
 
 
-def fit_summary_markdown(models_dir: Path, n_regions: int | None = None) -> str:
-    """A Markdown summary of a models folder: AE error, elbow, purity tables of every method."""
-    import json
-
-    models_dir = Path(models_dir)
-    manifest = json.loads((models_dir / "manifest.json").read_text())
-    regions = pd.read_parquet(models_dir / "regions.parquet")
+def fit_summary_markdown(
+    manifest: dict, regions: pd.DataFrame, n_regions: int | None = None
+) -> str:
+    """A Markdown summary of a models folder, from its manifest and region profiles
+    (``latentim.fit.read_manifest``, ``read_regions``): AE error, elbow, purity tables of
+    every method."""
     k = n_regions or manifest["n_regions"]
     ae = manifest["autoencoder"]
     elbow = manifest["elbow"]
@@ -229,9 +241,7 @@ def fit_summary_markdown(models_dir: Path, n_regions: int | None = None) -> str:
         f"- elbow over k = {elbow['counts'][0]}..{elbow['counts'][-1]}: "
         + ", ".join(f"{m} {v}" for m, v in elbow["found"].items()),
         "",
-        purity_tables_markdown(
-            regions, k, methods=("latent", "effect", "state", "action", "random")
-        ),
+        purity_tables_markdown(regions, k, methods=BUILTIN_METHODS),
     ]
     return "\n".join(lines)
 
@@ -251,8 +261,6 @@ def state_decodability(
     """
     from sklearn.model_selection import KFold, cross_val_score
     from sklearn.neighbors import KNeighborsRegressor
-
-    from latentim.envs.tabletop.names import OBJECT_NAMES
 
     rows = []
     folds = KFold(3, shuffle=True, random_state=seed)
@@ -276,20 +284,15 @@ def state_decodability(
     return pd.DataFrame(rows)
 
 
-def vae_latent_usage(models_dir: Path) -> pd.DataFrame:
-    """Per latent dimension of a fitted VAE, over all interactions: how much it is used.
+def vae_latent_usage(vae: LatentVAE, sae: np.ndarray) -> pd.DataFrame:
+    """Per latent dimension of a fitted VAE, over the scaled (S, A, E) rows ``sae`` [N, 18]
+    (e.g. ``load_fitted(folder).stored_spaces().concatenated()``): how much it is used.
 
     Columns: mean posterior sigma, mean KL to N(0, 1) in nats, standard deviation of mu(z).
     A dimension with sigma ~ 1 and KL ~ 0 is inactive (posterior collapse).
     """
-    import torch
-
-    from latentim.fit.stage import load_fitted
-
-    models = load_fitted(models_dir)
-    x = np.concatenate([models.inputs[k] for k in ("state", "action", "effect")], axis=1)
     with torch.no_grad():
-        mu, log_sigma = models.vae.net.encode(torch.from_numpy(x.astype(np.float32)))
+        mu, log_sigma = vae.net.encode(torch.from_numpy(sae.astype(np.float32)))
     kl = -0.5 * (1 + 2 * log_sigma - mu.pow(2) - torch.exp(2 * log_sigma))
     return pd.DataFrame(
         {

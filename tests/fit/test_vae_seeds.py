@@ -13,25 +13,23 @@ import pandas as pd
 import pytest
 import yaml
 from sklearn.metrics import adjusted_rand_score
-from synthetic import make_interactions, small_config_dict
 
 from latentim.cli import main
 from latentim.config import ConfigError, load_config_dict
+from latentim.contract import (
+    INPUTS_FILE,
+    REGIONS_FILE,
+    STATE_CODES_FILE,
+    VAE_SEEDS_FILE,
+    VAE_SEEDS_SUMMARY,
+    labels_key,
+)
 from latentim.errors import DataError
 from latentim.exploration.grid import Grid, run_grid
 from latentim.exploration.inputs import load_inputs
-from latentim.fit.stage import (
-    INPUTS_FILE,
-    REGIONS_FILE,
-    SEEDS_FILE,
-    SEEDS_SUMMARY,
-    STATE_CODES_FILE,
-    fit_all,
-    labels_key,
-    load_fitted,
-    with_vae_seed,
-)
+from latentim.fit import fit_all, load_fitted, with_vae_seed
 from latentim.representation.autoencoder import DepthAutoencoder
+from representation.synthetic import make_interactions, small_config_dict
 
 N_SEEDS = 3
 COUNTS = (2, 3)
@@ -80,7 +78,7 @@ def test_the_autoencoder_is_trained_once_for_all_seeds(study) -> None:
 
 def test_study_records_usage_regions_and_ari_of_every_seed(study, data) -> None:
     out, _ = study
-    rec = json.loads((out / SEEDS_FILE).read_text())
+    rec = json.loads((out / VAE_SEEDS_FILE).read_text())
     assert rec["n_seeds"] == N_SEEDS and rec["variant"] == "keras"
     assert [s["seed_index"] for s in rec["seeds"]] == list(range(N_SEEDS))
     assert len({s["streams"]["init"] for s in rec["seeds"]}) == N_SEEDS
@@ -108,10 +106,10 @@ def test_study_records_usage_regions_and_ari_of_every_seed(study, data) -> None:
                 )
         pairs = matrix[np.triu_indices(N_SEEDS, 1)]
         assert rec["ari"][str(k)]["mean"] == pytest.approx(pairs.mean())
-    md = (out / SEEDS_SUMMARY).read_text()
+    md = (out / VAE_SEEDS_SUMMARY).read_text()
     assert "Adjusted Rand index" in md and md.count("\n| 2 |") >= 1
     manifest = json.loads((out / "manifest.json").read_text())
-    assert manifest["vae_seed_study"] == {"n_seeds": N_SEEDS, "file": SEEDS_FILE}
+    assert manifest["vae_seed_study"] == {"n_seeds": N_SEEDS, "file": VAE_SEEDS_FILE}
 
 
 def test_seed_folders_are_complete_models_folders(study, data) -> None:

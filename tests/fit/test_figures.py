@@ -1,4 +1,4 @@
-"""Representation figures and purity tables."""
+"""The fit's figures and purity tables."""
 
 from __future__ import annotations
 

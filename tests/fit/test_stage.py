@@ -8,19 +8,20 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-from synthetic import make_interactions, small_config_dict
 
 from latentim.cli import main
 from latentim.config import load_config_dict
-from latentim.errors import DataError
-from latentim.fit.stage import (
+from latentim.contract import (
     INPUTS_FILE,
+    INTERACTION_FIELDS,
+    MANIFEST_FILE,
     REGION_COLUMNS,
     REGIONS_FILE,
-    fit_all,
     labels_key,
-    load_fitted,
 )
+from latentim.errors import DataError
+from latentim.fit import fit_all, load_fitted
+from representation.synthetic import make_interactions, small_config_dict
 
 METHODS = ("latent", "effect", "state", "action", "random")
 COUNTS = (2, 3)
@@ -62,7 +63,7 @@ def test_exploration_inputs_follow_the_contract(fitted: Path, data) -> None:
 
 def test_regions_table_follows_the_contract(fitted: Path, data) -> None:
     df = pd.read_parquet(fitted / REGIONS_FILE)
-    assert list(df.columns) == REGION_COLUMNS
+    assert tuple(df.columns) == REGION_COLUMNS
     assert set(df["method"]) == set(METHODS)
     sizes = df.groupby(["method", "n_regions"])["n_points"].sum()
     assert (sizes == int((data.flags == 0).sum())).all()
@@ -81,7 +82,7 @@ def test_models_folder_has_models_config_hash_and_figures(fitted: Path) -> None:
         "gmms.npz",
         "scaling.npz",
         "config.yaml",
-        "manifest.json",
+        MANIFEST_FILE,
         "elbow.csv",
     ):
         assert (fitted / name).is_file(), name
@@ -185,11 +186,7 @@ def test_corrupted_models_folder(fitted: Path, tmp_path) -> None:
 
 
 def _save_npz(data, path: Path, drop: str | None = None) -> Path:
-    fields = {
-        f: getattr(data, f)
-        for f in ("depth", "object_type", "object_params", "action", "effect", "flags", "index")
-        if f != drop
-    }
+    fields = {f: getattr(data, f) for f in INTERACTION_FIELDS if f != drop}
     np.savez(path, **fields)
     return path
 
@@ -245,8 +242,21 @@ def test_cli_fit_writes_models_and_reports_bad_data_in_one_line(data, tmp_path, 
 def test_vae_latent_usage_reports_every_dimension(fitted: Path) -> None:
     from latentim.fit.figures import vae_latent_usage
 
-    usage = vae_latent_usage(fitted)
+    models = load_fitted(fitted)
+    usage = vae_latent_usage(models.vae, models.stored_spaces().concatenated())
     assert list(usage["dim"]) == [1, 2, 3]
     assert (usage["mean_sigma"] > 0).all() and (usage["mean_kl_nats"] >= -1e-6).all()
     latent = np.load(fitted / INPUTS_FILE)["latent"]
     np.testing.assert_allclose(usage["std_mu"], latent.std(axis=0, ddof=1), rtol=1e-3)
+
+
+def test_fit_summary_is_made_of_the_manifest_and_the_regions(fitted: Path) -> None:
+    from latentim.fit import read_manifest, read_regions
+    from latentim.fit.figures import fit_summary_markdown
+
+    summary = fit_summary_markdown(read_manifest(fitted), read_regions(fitted))
+    n_valid = read_manifest(fitted)["n_valid"]
+    assert f"- data: {n_valid} valid of 240 interactions" in summary
+    for title in ("LatentIM (latent space), 3 regions", "RandomIM, 3 regions"):
+        assert f"**{title}**" in summary
+    assert "elbow over k = 2..6: latent " in summary

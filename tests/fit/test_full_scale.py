@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from latentim.config import load_config
-from latentim.fit.stage import fit_all, load_fitted, read_interactions
+from latentim.fit import fit_all, load_fitted, read_interactions
 
 ROOT = Path(__file__).resolve().parents[2]
 pytestmark = pytest.mark.slow
