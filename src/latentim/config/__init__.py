@@ -21,6 +21,7 @@ from pydantic import Field, ValidationError
 from latentim.config.base import ConfigError, StrictModel, format_validation_error
 from latentim.config.exploration import ExplorationConfig
 from latentim.config.iac import IACConfig
+from latentim.config.report import ReportConfig
 from latentim.config.representation import RepresentationConfig
 from latentim.config.tabletop import TableTopConfig
 
@@ -52,6 +53,7 @@ class LatentIMConfig(StrictModel):
     tabletop: TableTopConfig = Field(default_factory=TableTopConfig)
     representation: RepresentationConfig = Field(default_factory=RepresentationConfig)
     exploration: ExplorationConfig = Field(default_factory=ExplorationConfig)
+    report: ReportConfig = Field(default_factory=ReportConfig)
 
 
 # A bare name (letters, digits, '_', '-') always means a bundled config, whatever the

@@ -10,12 +10,11 @@ padding, so the first and last steps are averages of fewer values.
 
 from __future__ import annotations
 
-from typing import Literal
-
 import numpy as np
 import pandas as pd
 
-SmoothingMode = Literal["centred", "trailing"]
+from latentim.config.report import SmoothingMode
+
 THESIS_WINDOW = 16
 
 
