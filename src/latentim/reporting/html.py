@@ -12,6 +12,8 @@ from collections.abc import Callable, Mapping, Sequence
 import pandas as pd
 from matplotlib.figure import Figure
 
+from latentim.reporting.claims import Claim
+
 CSS = """
 :root { --ink:#1d2330; --muted:#5b6474; --line:#e3e7ee; --bg:#f6f7fa; --card:#fff;
         --ok:#1e8e4f; --ok-bg:#e4f5ea; --bad:#b3361f; --bad-bg:#fbe9e5;
@@ -192,6 +194,23 @@ class UndefinedNotes:
 def badge(verdict: str) -> str:
     """A coloured verdict label: reproduced / differs / missing."""
     return f'<span class="badge {esc(verdict)}">{esc(verdict)}</span>'
+
+
+def claims_table(claims: Sequence[Claim]) -> str:
+    """The thesis's claims beside ours, one row each, the verdict as a badge."""
+    df = pd.DataFrame(
+        [
+            dict(
+                where=esc(c.where),
+                claim=esc(c.claim),
+                thesis=esc(c.thesis),
+                ours=esc(c.ours),
+                verdict=badge(c.verdict),
+            )
+            for c in claims
+        ]
+    )
+    return table_html(df, left=["where", "claim", "thesis", "ours"], raw=list(df.columns))
 
 
 def section(anchor: str, title: str, inner: str) -> str:
