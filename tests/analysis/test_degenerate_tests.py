@@ -14,8 +14,9 @@ import pingouin as pg
 import pytest
 from scipy import stats as sps
 
-from latentim.analysis import ch8_tables as T
-from latentim.analysis.report import ReportSettings, build_report
+from latentim.analysis import ch8_tables
+from latentim.analysis.report import build_report
+from latentim.config.report import ReportConfig
 from latentim.reporting.statistics import (
     kruskal_wallis,
     levene,
@@ -168,10 +169,12 @@ def _wmse(per_method: dict[str, list[float]], epsilon: float = 0.0) -> pd.DataFr
 
 def test_table8_1_rows_carry_the_reason_and_no_zero_p():
     wmse = _wmse({"latent": [0.1, 0.2], "effect": [0.3, 0.5], "random": [0.6, 0.9]})
-    row = T.table8_1(wmse).iloc[0]
+    row = ch8_tables.table8_1(wmse).iloc[0]
     assert np.isnan(row["levene_p"]) and row["levene_reason"].startswith("2 values per group")
     assert row["anova_reason"] == "" and np.isfinite(row["F"])
-    const = T.table8_1(_wmse({"latent": [0.1, 0.1], "effect": [0.3, 0.3], "random": [0.6, 0.6]}))
+    const = ch8_tables.table8_1(
+        _wmse({"latent": [0.1, 0.1], "effect": [0.3, 0.3], "random": [0.6, 0.6]})
+    )
     assert const["anova_reason"].iloc[0].startswith("no variance")
     assert const["reason_L_E"].iloc[0].startswith("no variance")
     assert np.isnan(const["p_L_E"].iloc[0]) and const["stars_L_E"].iloc[0] == "n/a"
@@ -179,7 +182,7 @@ def test_table8_1_rows_carry_the_reason_and_no_zero_p():
 
 def test_report_at_two_runs_shows_levene_undefined_with_the_reason(make_experiment, tmp_path):
     folder = make_experiment("table8_1", n_runs=2, steps=31)
-    out = build_report([folder], tmp_path / "r", ReportSettings(dpi=50))
+    out = build_report([folder], tmp_path / "r", ReportConfig(dpi=50))
     text = out.read_text()
     section = text[
         text.index('id="table8_1"') : text.index("</section>", text.index('id="table8_1"'))
@@ -222,9 +225,10 @@ def test_point_orderings_say_when_no_ordering_can_be_significant(
 ):
     from latentim.analysis.record_reader import load_experiment
     from latentim.analysis.report import compute_report
+    from latentim.analysis.report.page import section_body
 
     rep = compute_report(load_experiment(make_experiment("fig8_2", n_runs=n_runs, steps=61)))
-    body = next(make for anchor, _, make in rep.sections if anchor == "sec8_3")({})
+    body = section_body(next(s.content for s in rep.sections if s.anchor == "sec8_3"), {})
     tests = rep.tables["fig8_4_point_tests"]
     assert np.allclose(tests["min_p"], 2 / math.comb(2 * n_runs, n_runs))
     assert (f"With {n_runs} runs no ordering can be significant" in body) is powerless

@@ -7,8 +7,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from latentim.analysis import ch8_figures as F
-from latentim.analysis import thesis_values as TV
+from latentim.analysis import ch8_figures, thesis_values
 from latentim.analysis.record_reader import load_experiments
 from latentim.analysis.report import compute_report
 from latentim.fit.figures import elbow_figure, reconstructions_figure
@@ -31,7 +30,7 @@ def small_report(tmp_path_factory):
 def test_every_report_figure_fits_the_column_unscaled(small_report):
     assert {"fig8_2a", "fig8_3", "fig8_5"} <= set(small_report.figures)
     for name, fig in small_report.figures.items():
-        assert fig.get_size_inches()[0] <= F.MAX_WIDTH_IN, name
+        assert fig.get_size_inches()[0] <= ch8_figures.MAX_WIDTH_IN, name
     # 3 and 4 panels: two a row, every panel keeps its legend
     assert len(small_report.figures["fig8_3"].axes) == 3
     assert all(ax.get_legend() is not None for ax in small_report.figures["fig8_5"].axes)
@@ -41,11 +40,11 @@ def test_fig8_2a_marks_the_thesis_last_step_means(small_report):
     ax = small_report.figures["fig8_2a"].axes[0]
     diamonds = [ln for ln in ax.get_lines() if ln.get_marker() == "D"]
     marked = sorted(float(ln.get_ydata()[0]) for ln in diamonds)
-    assert marked == pytest.approx(sorted(TV.FIG8_2A_END.values()))
+    assert marked == pytest.approx(sorted(thesis_values.FIG8_2A_END.values()))
     assert {float(ln.get_xdata()[0]) for ln in diamonds} == {40.0}  # the last probe step
     labels = [t.get_text() for t in ax.get_legend().get_texts()]
     assert "thesis, last step (Table 8.2, 5 clusters)" in labels
-    assert TV.FIG8_2A_END["latent"] == TV.TABLE8_2[5][0]
+    assert thesis_values.FIG8_2A_END["latent"] == thesis_values.TABLE8_2[5][0]
 
 
 def test_elbow_figure_says_which_k_is_used_and_why():

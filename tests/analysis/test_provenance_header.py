@@ -8,7 +8,7 @@ import pytest
 
 from latentim import __version__
 from latentim.analysis.record_reader import load_experiment
-from latentim.analysis.report_provenance import (
+from latentim.analysis.report.provenance import (
     GridScale,
     config_name,
     grid_scales,

@@ -6,15 +6,16 @@ import pandas as pd
 import pytest
 
 from latentim.analysis.record_reader import load_experiment
-from latentim.analysis.report import ReportSettings, build_report, compute_report
+from latentim.analysis.report import build_report, compute_report
 from latentim.cli import main
+from latentim.config.report import ReportConfig
 from latentim.errors import DataError
 
 
 @pytest.fixture(scope="module")
 def full_report(all_grids, tmp_path_factory):
     out = tmp_path_factory.mktemp("report") / "rep"
-    return build_report(all_grids, out, ReportSettings(dpi=60))
+    return build_report(all_grids, out, ReportConfig(dpi=60))
 
 
 def test_full_report_has_every_section_figure_and_table(full_report):
@@ -68,7 +69,7 @@ def test_verdict_flips_when_latent_is_not_best(make_experiment):
 def test_failed_report_keeps_the_previous_one(make_experiment, tmp_path):
     folder = make_experiment("fig8_2", n_runs=3, steps=21)
     out = tmp_path / "r"
-    first = build_report([folder], out, ReportSettings(dpi=50)).read_text()
+    first = build_report([folder], out, ReportConfig(dpi=50)).read_text()
     probes = pd.read_parquet(folder / "probes.parquet")
     probes.loc[0, "n_points"] = float("nan")
     probes.to_parquet(folder / "probes.parquet")

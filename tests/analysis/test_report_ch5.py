@@ -5,9 +5,10 @@ from __future__ import annotations
 import pandas as pd
 import pytest
 
-from latentim.analysis.report import ReportSettings, build_report
+from latentim.analysis.report import build_report
 from latentim.cli import main
 from latentim.config import load_config_dict
+from latentim.config.report import ReportConfig
 from latentim.iac.experiment import compare_methods
 
 TINY = {
@@ -30,7 +31,7 @@ def iac_folder(tmp_path_factory):
 
 def test_report_gets_a_chapter5_section_and_its_tables(make_experiment, iac_folder, tmp_path):
     folder = make_experiment("strategies", n_runs=3, steps=21)
-    path = build_report([folder], tmp_path / "r", ReportSettings(dpi=50), iac_dir=iac_folder)
+    path = build_report([folder], tmp_path / "r", ReportConfig(dpi=50), iac_dir=iac_folder)
     text = path.read_text()
     assert 'id="ch5"' in text and 'href="#ch5">Chapter 5<' in text
     assert text.index('id="ch5"') < text.index('id="sec8_4_3"')  # chapters in order

@@ -17,13 +17,7 @@ import yaml
 from scipy import stats
 
 from latentim.analysis.record_reader import load_experiment
-from latentim.analysis.report import (
-    DIFFERS,
-    REPRODUCED,
-    UNTESTABLE,
-    ReportSettings,
-    compute_report,
-)
+from latentim.analysis.report import compute_report
 from latentim.analysis.sensitivity import (
     DEPENDS,
     FAILS,
@@ -38,7 +32,9 @@ from latentim.analysis.sensitivity import (
 )
 from latentim.cli import main
 from latentim.config.base import ConfigError
+from latentim.config.report import ReportConfig
 from latentim.errors import DataError
+from latentim.reporting.claims import DIFFERS, REPRODUCED, UNTESTABLE
 
 from .conftest import write_experiment
 
@@ -84,7 +80,7 @@ def variants_file(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 @pytest.fixture(scope="module")
 def result(variants_file: Path):
-    return compute_sensitivity(load_variants(variants_file), ReportSettings(dpi=50))
+    return compute_sensitivity(load_variants(variants_file), ReportConfig(dpi=50))
 
 
 def _claim_row(result, text: str) -> dict:
@@ -117,7 +113,7 @@ def test_numbers_are_those_of_the_variants_own_report(result, variants_file):
     """Same functions as the report: its claims, its Kruskal-Wallis, its last-step means."""
     for r in result.variants:
         exp = load_experiment(variants_file.parent / r.name / "experiments" / "fig8_2")
-        rep = compute_report(exp, ReportSettings(dpi=50))
+        rep = compute_report(exp, ReportConfig(dpi=50))
         theirs = {(c.where, c.claim): c.verdict for c in rep.claims}
         for c in r.claims:
             if c.where != "Sec. 8.1":

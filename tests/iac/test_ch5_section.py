@@ -4,7 +4,11 @@ from __future__ import annotations
 
 import copy
 import json
+import os
 import re
+import subprocess
+import sys
+from pathlib import Path
 
 import pytest
 
@@ -57,6 +61,11 @@ def test_section_shows_every_claim_with_a_verdict_and_the_figures(iac_folder) ->
     assert html.count("data:image/png;base64,") == 4 + 3
     for n in ("5.2", "5.3", "5.4", "5.5"):
         assert f"Figure {n}" in html
+    # the parameters the thesis states beside ours, the playground's from the config
+    assert (
+        '<td class="l">f bands (reverse below, keep from)</td><td class="l">0.33, 0.66</td>' in html
+    )
+    assert "in the 8×8 playground" in html
     # the identical runs before the first split are recognised; 10000 iterations cannot be
     first = claims[0]
     assert first.claim.startswith("No difference") and first.verdict == "reproduced"
@@ -152,3 +161,15 @@ def test_folder_without_results_is_one_clear_error(tmp_path) -> None:
     (tmp_path / "summary.json").write_text(json.dumps({"n_seeds": {}, "trees": {"pe": {}}}))
     with pytest.raises(DataError, match="older latentim"):
         load_chapter5(tmp_path)
+
+
+def test_chapter5_section_needs_nothing_of_chapter8() -> None:
+    """Chapter 5 comes before Chapter 8 in the data flow: its section imports no analysis."""
+    code = (
+        "import sys, latentim.iac.report_section; "
+        "print([m for m in sys.modules if m.startswith('latentim.analysis')])"
+    )
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[2] / "src")}
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
+    assert run.returncode == 0, run.stderr
+    assert run.stdout.strip() == "[]"

@@ -14,6 +14,7 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
 from latentim.analysis.ch8_tables import SHORT, LPCube
+from latentim.analysis.thesis_values import N_REGIONS
 from latentim.reporting.smoothing import THESIS_WINDOW, SmoothingMode, moving_average
 
 METHOD_COLOURS = {
@@ -113,7 +114,7 @@ def fig8_2a(summary: pd.DataFrame, thesis_end: dict[str, float] | None = None) -
         [m for m in METHOD_COLOURS if m in set(summary["method"])],
         title="Weighted MSE through exploration (shaded: ± 1 std over runs)",
         thesis_end=thesis_end,
-        thesis_end_label="thesis, last step (Table 8.2, 5 clusters)",
+        thesis_end_label=f"thesis, last step (Table 8.2, {N_REGIONS} clusters)",
     )
 
 
@@ -231,6 +232,6 @@ def fig_strategies(summary: pd.DataFrame) -> Figure:
     return error_over_steps(
         summary,
         "strategy",
-        [s for s in STRATEGY_COLOURS if s in set(summary["strategy"])],
+        [name for name in STRATEGY_COLOURS if name in set(summary["strategy"])],
         title="Exploration strategies in the latent space",
     )

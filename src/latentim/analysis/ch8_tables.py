@@ -17,8 +17,10 @@ import numpy as np
 import pandas as pd
 
 from latentim.analysis.record_reader import region_labels
+from latentim.analysis.thesis_values import FIG8_2B_ALPHA, KRUSKAL_INTERVAL
 from latentim.reporting.smoothing import THESIS_WINDOW, SmoothingMode, moving_average
 from latentim.reporting.statistics import (
+    LEVENE_ALPHA,
     PosthocChoice,
     compare_groups,
     kendalls_w,
@@ -29,6 +31,9 @@ from latentim.reporting.statistics import (
 
 TRIO: tuple[str, ...] = ("latent", "effect", "random")
 SHORT = {"latent": "L", "effect": "E", "state": "S", "action": "A", "random": "R"}
+# Our level where the thesis says "significant" or "not significant" without one (Table 8.2's
+# italics, Sections 8.4.1 and 8.4.3's first step).
+SIGNIFICANCE_LEVEL = 0.05
 
 
 def last_step(wmse: pd.DataFrame) -> pd.DataFrame:
@@ -48,9 +53,14 @@ def _pair_key(a: str, b: str) -> str:
 
 
 def significance_over_steps(
-    wmse: pd.DataFrame, methods: Sequence[str] = TRIO, test: PosthocChoice = "auto"
+    wmse: pd.DataFrame,
+    methods: Sequence[str] = TRIO,
+    test: PosthocChoice = "auto",
+    levene_alpha: float = LEVENE_ALPHA,
 ) -> pd.DataFrame:
-    """Figure 8.2(b): at every probe step, ANOVA over ``methods`` then the post-hoc pairs.
+    """Figure 8.2(b): at every probe step, ANOVA over ``methods`` then the post-hoc pairs
+    (``test="auto"``: Tukey HSD unless Levene's p is below ``levene_alpha``, then
+    Games-Howell).
 
     One row per step: step, F, p_anova, levene_p, test (tukey / games-howell), and for
     each pair (a, b) ``diff_<A>_<B>`` (mean_a - mean_b) and ``p_<A>_<B>``; ``*_reason``
@@ -60,7 +70,7 @@ def significance_over_steps(
     for step, sub in wmse[wmse["method"].isin(methods)].groupby("step", sort=True):
         if step < 0:
             continue
-        cmp = compare_groups(sub, "wmse", "method", list(methods), test)
+        cmp = compare_groups(sub, "wmse", "method", list(methods), test, levene_alpha)
         row: dict[str, object] = {
             "step": int(step),
             "F": cmp.anova.f,
@@ -82,7 +92,7 @@ def significance_over_steps(
 def first_step_staying_significant(
     significance: pd.DataFrame,
     pair: tuple[str, str] = ("latent", "effect"),
-    alpha: float = 0.001,
+    alpha: float = FIG8_2B_ALPHA,
 ) -> int | None:
     """The first probe step from which ``pair[0]`` stays significantly below ``pair[1]``.
 
@@ -106,8 +116,10 @@ def first_step_staying_significant(
     return int(sig["step"].iloc[start])
 
 
-def _comparison_row(final: pd.DataFrame, methods: Sequence[str], test: PosthocChoice) -> dict:
-    cmp = compare_groups(final, "wmse", "method", list(methods), test)
+def _comparison_row(
+    final: pd.DataFrame, methods: Sequence[str], test: PosthocChoice, levene_alpha: float
+) -> dict:
+    cmp = compare_groups(final, "wmse", "method", list(methods), test, levene_alpha)
     row: dict[str, object] = {
         "F": cmp.anova.f,
         "df_between": cmp.anova.df_between,
@@ -140,7 +152,7 @@ def _first_reason(pairs: pd.DataFrame) -> str:
 
 
 def lowest_significant(
-    pairs: pd.DataFrame, means: dict, methods: Sequence[str], alpha: float = 0.05
+    pairs: pd.DataFrame, means: dict, methods: Sequence[str], alpha: float = SIGNIFICANCE_LEVEL
 ) -> str | None:
     """The method with the lowest mean if it differs from every other one at ``alpha``
     (Table 8.2's italics), else None."""
@@ -156,29 +168,37 @@ def lowest_significant(
 
 
 def table8_1(
-    wmse: pd.DataFrame, methods: Sequence[str] = TRIO, test: PosthocChoice = "tukey"
+    wmse: pd.DataFrame,
+    methods: Sequence[str] = TRIO,
+    test: PosthocChoice = "tukey",
+    levene_alpha: float = LEVENE_ALPHA,
 ) -> pd.DataFrame:
     """Table 8.1: per epsilon, ANOVA F over ``methods`` at the last step, means, Tukey pairs.
 
     The thesis applies Tukey's HSD here; ``levene_p`` is reported so that the reader sees
-    whether its equal-variance assumption holds (``test="auto"`` switches as in 8.2).
+    whether its equal-variance assumption holds (``test="auto"`` switches as in 8.2, at
+    ``levene_alpha``).
     """
     final = last_step(wmse)
     rows = []
     for eps, sub in final.groupby("epsilon", sort=True):
-        rows.append({"epsilon": float(eps), **_comparison_row(sub, methods, test)})
+        rows.append({"epsilon": float(eps), **_comparison_row(sub, methods, test, levene_alpha)})
     return pd.DataFrame(rows)
 
 
 def table8_2(
-    wmse: pd.DataFrame, methods: Sequence[str] = TRIO, test: PosthocChoice = "tukey"
+    wmse: pd.DataFrame,
+    methods: Sequence[str] = TRIO,
+    test: PosthocChoice = "tukey",
+    levene_alpha: float = LEVENE_ALPHA,
 ) -> pd.DataFrame:
     """Table 8.2: per region count, mean / std of the last-step weighted MSE, pairwise
-    differences with stars (ANOVA + Tukey HSD), and the lowest significant mean."""
+    differences with stars (ANOVA + Tukey HSD, or as in 8.2 with ``test="auto"``), and the
+    lowest significant mean."""
     final = last_step(wmse)
     rows = []
     for k, sub in final.groupby("n_regions", sort=True):
-        rows.append({"n_regions": int(k), **_comparison_row(sub, methods, test)})
+        rows.append({"n_regions": int(k), **_comparison_row(sub, methods, test, levene_alpha)})
     return pd.DataFrame(rows)
 
 
@@ -288,7 +308,7 @@ def mean_lp(
 
 
 def lp_kruskal(
-    cube: LPCube, interval: tuple[int, int] = (0, 139)
+    cube: LPCube, interval: tuple[int, int] = KRUSKAL_INTERVAL
 ) -> tuple[float, float, int, pd.DataFrame]:
     """Section 8.3's Kruskal-Wallis over the regions' LP on steps in ``interval`` (inclusive).
 

@@ -40,28 +40,22 @@ from matplotlib.figure import Figure
 from pydantic import ConfigDict, Field, TypeAdapter, ValidationError, field_validator
 from scipy import stats
 
-from latentim.analysis import ch8_figures as F
-from latentim.analysis import thesis_values as TV
+from latentim.analysis import thesis_values
+from latentim.analysis.ch8_figures import METHOD_COLOURS, METHOD_NAMES
 from latentim.analysis.record_reader import Experiment, load_experiments
-from latentim.analysis.report import (
-    DIFFERS,
-    MISSING,
-    REPRODUCED,
-    UNTESTABLE,
-    Claim,
-    Report,
-    ReportSettings,
-    compute_report,
-)
+from latentim.analysis.report.compute import Chapter8Report, compute_report
 from latentim.config.base import ConfigError, StrictModel, format_validation_error
+from latentim.config.report import ReportConfig
 from latentim.errors import DataError
+from latentim.reporting.claims import DIFFERS, MISSING, REPRODUCED, UNTESTABLE, Claim
 from latentim.reporting.html import badge, esc, figure_html, figure_png, fmt_p, page, table_html
+from latentim.reporting.report import Report, SectionContent
 
 GRID = "fig8_2"
 TITLE = "How robust is each claim?"
 ANCHOR = "sensitivity"
 # Section 8.1 names the five kinds of latent region that Section 8.3 then orders.
-THESIS_KINDS: tuple[str, ...] = tuple(sorted(TV.DEVELOPMENTAL_ORDER))
+THESIS_KINDS: tuple[str, ...] = tuple(sorted(thesis_values.DEVELOPMENTAL_ORDER))
 # The report's claims that this section follows (their `where`), after Section 8.1's own.
 FOLLOWED = ("Fig. 8.2(a)", "Fig. 8.2(b)", "Sec. 8.3")
 HOLDS, FAILS, DEPENDS = "holds in every variant", "fails in every variant", "depends on the variant"
@@ -121,7 +115,7 @@ def load_variants(path: Path) -> list[Variant]:
         specs = TypeAdapter(list[VariantSpec]).validate_python(raw)
     except ValidationError as err:
         raise ConfigError(f"{path}: {format_validation_error(err, 'variants')}") from None
-    names = [s.name for s in specs]
+    names = [spec.name for spec in specs]
     reserved = next((n for n in names if n in RESERVED_NAMES), None)
     if reserved is not None:
         raise ConfigError(f"{path}: variant name {reserved!r} is reserved; choose another")
@@ -130,14 +124,14 @@ def load_variants(path: Path) -> list[Variant]:
         raise ConfigError(f"{path}: variant name {dup!r} appears more than once")
     base = path.parent
     variants = []
-    for s in specs:
-        models = base / s.models
-        experiments = tuple(base / e for e in s.experiments)
+    for spec in specs:
+        models = base / spec.models
+        experiments = tuple(base / e for e in spec.experiments)
         for what, folder in (("models", models), *(("experiments", e) for e in experiments)):
             if not folder.is_dir():
-                raise DataError(f"{path}: variant {s.name!r}: {what} folder {str(folder)!r} "
+                raise DataError(f"{path}: variant {spec.name!r}: {what} folder {str(folder)!r} "
                                 "does not exist")  # fmt: skip
-        variants.append(Variant(s.name, s.description, models, experiments))
+        variants.append(Variant(spec.name, spec.description, models, experiments))
     return variants
 
 
@@ -172,7 +166,7 @@ class SensitivityResult:
     """Every variant's result and, per claim, its verdict in each variant."""
 
     variants: list[VariantResult]
-    settings: ReportSettings
+    settings: ReportConfig
     # where, claim, thesis, one verdict column per variant (by name), across
     claims: pd.DataFrame = field(default_factory=pd.DataFrame)
 
@@ -251,9 +245,8 @@ def _final_with_ci(last: pd.DataFrame, level: float = CI_LEVEL) -> pd.DataFrame:
     )
 
 
-def variant_result(variant: Variant, settings: ReportSettings | None = None) -> VariantResult:
+def variant_result(variant: Variant, settings: ReportConfig | None = None) -> VariantResult:
     """Load one variant and compute what the section shows (through :func:`compute_report`)."""
-    s = settings or ReportSettings()
     folders = [f for e in variant.experiments for f in experiment_folders(e)]
     exp = _grid_only(load_experiments(folders), GRID)
     if exp.runs.empty:
@@ -269,7 +262,7 @@ def variant_result(variant: Variant, settings: ReportSettings | None = None) -> 
             "give each method's runs once (e.g. `explore --methods latent` for a seed variant)"
         )
     _check_inputs(variant, exp)
-    rep: Report = compute_report(exp, s)
+    rep: Chapter8Report = compute_report(exp, settings)
     final = _final_with_ci(rep.tables["fig8_2a_last_step"])
     sig = rep.tables.get("fig8_2b_significance", pd.DataFrame())
     last_sig = sig.sort_values("step").iloc[-1] if len(sig) else pd.Series(dtype=object)
@@ -341,21 +334,21 @@ def claims_table(results: Sequence[VariantResult]) -> pd.DataFrame:
 
 
 def compute_sensitivity(
-    variants: Sequence[Variant], settings: ReportSettings | None = None
+    variants: Sequence[Variant], settings: ReportConfig | None = None
 ) -> SensitivityResult:
     """Every variant's Fig. 8.2 / Section 8.1 / 8.3 results and each claim across them."""
     if not variants:
         raise ConfigError("variants: the list is empty; give at least one variant")
-    s = settings or ReportSettings()
-    results = [variant_result(v, s) for v in variants]
-    return SensitivityResult(results, s, claims_table(results))
+    settings = settings or ReportConfig()
+    results = [variant_result(v, settings) for v in variants]
+    return SensitivityResult(results, settings, claims_table(results))
 
 
 # ------------------------------------------------------------------ rendering
 
 
 def _order_text(r: VariantResult) -> str:
-    return " < ".join(F.METHOD_NAMES.get(m, m) for m in r.order)
+    return " < ".join(METHOD_NAMES.get(m, m) for m in r.order)
 
 
 def _p(p: float) -> str:
@@ -423,7 +416,7 @@ def sensitivity_figure(result: SensitivityResult) -> Figure:
     n = len(result.variants)
     cols = min(n, 4)
     rows = int(np.ceil(n / cols))
-    methods = [m for m in F.METHOD_COLOURS if any(m in r.order for r in result.variants)]
+    methods = [m for m in METHOD_COLOURS if any(m in r.order for r in result.variants)]
     fig = Figure(figsize=(max(3.2 * cols, 5.0), 3.3 * rows + 0.5), layout="constrained")
     for i, r in enumerate(result.variants):
         ax = fig.add_subplot(rows, cols, i + 1)
@@ -434,9 +427,9 @@ def sensitivity_figure(result: SensitivityResult) -> Figure:
             row = final.loc[m]
             err = np.array([[row["mean"] - row["ci_low"]], [row["ci_high"] - row["mean"]]])
             ax.errorbar([x], [row["mean"]], yerr=np.nan_to_num(err), fmt="o", ms=6, capsize=4,
-                        color=F.METHOD_COLOURS[m], label=F.METHOD_NAMES[m])  # fmt: skip
+                        color=METHOD_COLOURS[m], label=METHOD_NAMES[m])  # fmt: skip
         ax.set_xticks(range(len(methods)))
-        ax.set_xticklabels([F.METHOD_NAMES[m].removesuffix("IM") for m in methods], fontsize=8.5)
+        ax.set_xticklabels([METHOD_NAMES[m].removesuffix("IM") for m in methods], fontsize=8.5)
         ax.set_xlim(-0.6, len(methods) - 0.4)
         ax.set_title(f"{r.name} (N = {_runs_text(r)})", fontsize=10.5)
         ax.grid(True, axis="y", alpha=0.3, linewidth=0.6)
@@ -534,11 +527,24 @@ def tables(result: SensitivityResult) -> dict[str, pd.DataFrame]:
     }
 
 
-def add_to_report(rep: Report, result: SensitivityResult) -> None:
+@dataclass(kw_only=True)
+class SensitivitySection(SectionContent):
+    """The section inside a report: the result, its table(s) and its figure."""
+
+    result: SensitivityResult
+
+
+def add_to_report(report: Report, result: SensitivityResult) -> None:
     """Append the section, its figure and tables to a computed :class:`Report`."""
-    rep.figures[ANCHOR] = sensitivity_figure(result)
-    rep.tables.update(tables(result))
-    rep.sections.append((ANCHOR, TITLE, lambda png: section_html(result, png[ANCHOR])))
+    content = SensitivitySection(
+        tables=tables(result), figures={ANCHOR: sensitivity_figure(result)}, result=result
+    )
+    report.add(ANCHOR, TITLE, content)
+
+
+def render_section(content: SensitivitySection, png: dict[str, bytes]) -> str:
+    """The section's HTML inside a report; ``png`` holds the report's rendered figures."""
+    return section_html(content.result, png[ANCHOR])
 
 
 def build_sensitivity(result: SensitivityResult, out_dir: Path) -> Path:

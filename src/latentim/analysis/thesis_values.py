@@ -4,6 +4,8 @@ from __future__ import annotations
 
 # Table 8.1: epsilon -> (F, mu LatentIM, mu EffectIM, mu RandomIM); F(2, 87), N = 30 per method;
 # "each pair is different with p < 0.001" (Tukey HSD).
+TABLE8_1_DF: tuple[int, int] = (2, 87)
+TABLE8_1_PAIR_P = 0.001
 TABLE8_1: dict[float, tuple[float, float, float, float]] = {
     0.0: (1680.05, 0.007121, 0.009238, 0.011895),
     0.5: (3635.97, 0.006753, 0.009065, 0.011748),
@@ -43,22 +45,28 @@ STRATEGY_DPHI_P = {("ime", "fc"): 0.001, ("ime", "sgs"): 0.001, ("fc", "sgs"): 0
 # "after t = 50, LatentIM and EffectIM differ significantly, p < 0.001".
 FIG8_2B_STEP = 50
 FIG8_2B_ALPHA = 0.001
-# Figure 8.2(a): the ranking of the methods read from the text (lowest error first);
-# "EffectIM and StateIM perform similarly", so only latent first and random last are claims.
+# Figure 8.2(a): the five methods it compares, and their ranking read from the text (lowest
+# error first); "EffectIM and StateIM perform similarly", so only latent first and random
+# last are claims.
+FIG8_2_METHODS: tuple[str, ...] = ("latent", "effect", "state", "action", "random")
 FIG8_2A_BEST = "latent"
 FIG8_2A_WORST = "random"
+# The number of regions (clusters) of every experiment but Table 8.2's: "5 by default".
+N_REGIONS = 5
 # Where Figure 8.2(a)'s curves end: the thesis gives no number in Section 8.2, but Table 8.2's
 # 5-cluster row is the same setting ("the given hyper-parameters except for the number of
-# clusters", 5 by default; 30 runs instead of 40), last exploration step.
+# clusters"; 30 runs instead of 40), last exploration step.
 FIG8_2A_END: dict[str, float] = {
-    "latent": TABLE8_2[5][0],
-    "effect": TABLE8_2[5][2],
-    "random": TABLE8_2[5][4],
+    "latent": TABLE8_2[N_REGIONS][0],
+    "effect": TABLE8_2[N_REGIONS][2],
+    "random": TABLE8_2[N_REGIONS][4],
 }
 
-# Section 8.3 / Figure 8.4: the developmental order, and Kruskal-Wallis on t in [0, 139].
+# Section 8.3 / Figure 8.4: the developmental order, and Kruskal-Wallis on t in [0, 139]:
+# "H(4), p < 0.01" over the five regions.
 DEVELOPMENTAL_ORDER: tuple[str, ...] = ("l_pinch", "l_power", "n_pinch", "n_push", "n_power")
 KRUSKAL_INTERVAL: tuple[int, int] = (0, 139)
+KRUSKAL_DF = len(DEVELOPMENTAL_ORDER) - 1
 KRUSKAL_P = 0.01
 # Points A-D of Figure 8.4 as the thesis states them: (leader, statement).
 POINTS: dict[str, tuple[str, str]] = {

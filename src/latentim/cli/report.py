@@ -3,24 +3,54 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 from pydantic import ValidationError
 
 from latentim.cli.common import (
     LOG_NAME,
+    ConfigOpt,
     LogFileOpt,
     QuietOpt,
+    SetOpt,
     VerboseOpt,
     out_option,
+    resolve_config,
     result,
     start_logging,
 )
 from latentim.config.base import ConfigError, format_validation_error
 
 if TYPE_CHECKING:
-    from latentim.analysis.report import ReportSettings
+    from latentim.config.report import ReportConfig
+
+# The report's own flags override the config's ``report:`` section (their defaults).
+SmoothingWindowOpt = Annotated[
+    int | None,
+    typer.Option(
+        help="alpha of the LP moving average [default: the config's report.smoothing_window]"
+    ),
+]
+SmoothingModeOpt = Annotated[
+    str | None,
+    typer.Option(
+        help="centred (peaks stay in place) or trailing (causal) "
+        "[default: the config's report.smoothing_mode]"
+    ),
+]
+KruskalFromOpt = Annotated[
+    int | None,
+    typer.Option(
+        help="first step of the Kruskal-Wallis test [default: the config's report.kruskal_from]"
+    ),
+]
+KruskalToOpt = Annotated[
+    int | None,
+    typer.Option(
+        help="last step of the Kruskal-Wallis test [default: the config's report.kruskal_to]"
+    ),
+]
 
 
 def report(
@@ -28,15 +58,16 @@ def report(
         list[Path], typer.Argument(help="experiment folders written by `latentim explore`")
     ],
     out: Annotated[Path, out_option("report folder (index.html, tables/, figures/)")],
-    smoothing_window: Annotated[
-        int, typer.Option(help="alpha of the LP moving average (thesis: 16)")
-    ] = 16,
-    smoothing_mode: Annotated[
-        str, typer.Option(help="centred (peaks stay in place) or trailing (causal)")
-    ] = "centred",
-    kruskal_from: Annotated[int, typer.Option(help="first step of the Kruskal-Wallis test")] = 0,
-    kruskal_to: Annotated[int, typer.Option(help="last step of the Kruskal-Wallis test")] = 139,
-    dpi: Annotated[int, typer.Option(help="resolution of the PNG figures")] = 110,
+    config: ConfigOpt = "thesis",
+    set_: SetOpt = None,
+    smoothing_window: SmoothingWindowOpt = None,
+    smoothing_mode: SmoothingModeOpt = None,
+    kruskal_from: KruskalFromOpt = None,
+    kruskal_to: KruskalToOpt = None,
+    dpi: Annotated[
+        int | None,
+        typer.Option(help="resolution of the PNG figures [default: the config's report.dpi]"),
+    ] = None,
     iac: Annotated[
         Path | None,
         typer.Option("--iac", help="add Chapter 5 from a `latentim iac-compare` folder"),
@@ -52,13 +83,14 @@ def report(
     """Write OUT/index.html (figures embedded), OUT/tables/*.csv and OUT/figures/*.png.
 
     Several folders (e.g. one per grid) are combined; whatever grids are present are
-    reported and the missing ones listed.
+    reported and the missing ones listed. The analysis choices are the config's
+    ``report:`` section; the flags override them.
     """
     start_logging(verbose, quiet, log_file, out / LOG_NAME)
     from latentim.analysis.report import build_report
 
     settings = report_settings(
-        "report", smoothing_window, smoothing_mode, kruskal_from, kruskal_to, dpi
+        "report", config, set_, smoothing_window, smoothing_mode, kruskal_from, kruskal_to, dpi
     )
     sensitivity = None
     if variants is not None:  # computed first: a bad variant leaves no half-written report
@@ -71,22 +103,29 @@ def report(
 
 def report_settings(
     command: str,
-    smoothing_window: int,
-    smoothing_mode: str,
-    kruskal_from: int,
-    kruskal_to: int,
-    dpi: int,
-) -> ReportSettings:
-    """The report's settings from its options; ConfigError (one line) if one is refused."""
-    from latentim.analysis.report import ReportSettings
+    config: str,
+    overrides: list[str] | None,
+    smoothing_window: int | None,
+    smoothing_mode: str | None,
+    kruskal_from: int | None,
+    kruskal_to: int | None,
+    dpi: int | None,
+) -> ReportConfig:
+    """The config's ``report:`` section (``--config``, ``--set``), then the command's flags
+    over it; ConfigError (one line) if a value is refused."""
+    from latentim.config.report import ReportConfig
 
+    section = resolve_config(config, overrides).report
+    flags: dict[str, Any] = {
+        "smoothing_window": smoothing_window,
+        "smoothing_mode": smoothing_mode,
+        "kruskal_from": kruskal_from,
+        "kruskal_to": kruskal_to,
+        "dpi": dpi,
+    }
+    given = {k: v for k, v in flags.items() if v is not None}
     try:
-        return ReportSettings(
-            smoothing_window=smoothing_window,
-            smoothing_mode=smoothing_mode,  # type: ignore[arg-type]  # validated here
-            kruskal_interval=(kruskal_from, kruskal_to),
-            dpi=dpi,
-        )
+        return ReportConfig.model_validate({**section.model_dump(), **given})
     except ValidationError as err:
         raise ConfigError(f"{command} options: {format_validation_error(err)}") from None
 

@@ -3,11 +3,13 @@
 Reads an IAC results folder — one written by ``latentim iac-compare`` (``summary.json``,
 ``figures/*.png``) or by ``latentim iac-readings`` (``readings.json`` and one such folder
 per reading of PE-IAC's split rule) — and judges each claim of Sections 5.4.1-5.4.3 with
-the Chapter 8 report's verdicts and badges.
+the verdicts and badges every report uses (:mod:`latentim.reporting`).
 
 :func:`chapter5_claims` is pure (a ``summary.json`` in, claims out);
-:func:`load_chapter5` reads a folder; :func:`add_chapter5` adds the section to a
-:class:`~latentim.analysis.report.Report`; :func:`render_section` gives the section alone.
+:func:`load_chapter5` reads a folder, :func:`compute_chapter5` computes the section's
+content from it and :func:`chapter5_body` draws that as HTML; :func:`add_chapter5` adds the
+section to a :class:`~latentim.reporting.report.Report`; :func:`render_section` gives the
+section alone.
 """
 
 from __future__ import annotations
@@ -22,19 +24,30 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
-from latentim.analysis.report import (
+from latentim.errors import DataError
+from latentim.iac import thesis_values
+from latentim.iac.readings_figure import readings_figure
+from latentim.reporting.claims import (
     DIFFERS,
     MISSING,
     REPRODUCED,
     UNTESTABLE,
     Claim,
-    Report,
-    _verdict,
+    claims_frame,
+    count_verdicts,
+    verdict_for,
 )
-from latentim.errors import DataError
-from latentim.iac import thesis_values as TV5
-from latentim.iac.readings_figure import readings_figure
-from latentim.reporting.html import badge, esc, figure_html, figure_png, fmt_p, section, table_html
+from latentim.reporting.html import (
+    badge,
+    claims_table,
+    esc,
+    figure_html,
+    figure_png,
+    fmt_p,
+    section,
+    table_html,
+)
+from latentim.reporting.report import Report, SectionContent
 from latentim.reporting.statistics import mann_whitney
 
 ANCHOR = "ch5"
@@ -99,7 +112,7 @@ def chapter5_claims(summary: dict[str, Any]) -> list[Claim]:
     n = summary["n_seeds"]
     claims: list[Claim] = []
     both = "pe" in trees and "v" in trees
-    q = TV5.QUOTES
+    q = thesis_values.QUOTES
 
     def missing(where: str, claim: str, key: str, what: str) -> None:
         claims.append(Claim(where, claim, q[key], what, MISSING))
@@ -121,7 +134,7 @@ def chapter5_claims(summary: dict[str, Any]) -> list[Claim]:
                 q["no_split"],
                 f"PE-IAC {_f3(first['pe']['mean'])}, V-IAC {_f3(first['v']['mean'])} "
                 f"(|difference| = {diff:.2g}; split at {cfg['split_threshold']})",
-                _verdict(
+                verdict_for(
                     diff <= 1e-12 * max(1.0, abs(first["v"]["mean"])), 1.0 if no_split else np.nan
                 ),
             )
@@ -137,7 +150,7 @@ def chapter5_claims(summary: dict[str, Any]) -> list[Claim]:
                     f"PE-IAC {_f3(row['pe']['mean'])} ± {row['pe']['sd']:.3f}, V-IAC "
                     f"{_f3(row['v']['mean'])} ± {row['v']['sd']:.3f}; Mann-Whitney "
                     f"p(PE < V) = {fmt_p(mw['p_pe_less'])} ({n['pe']} + {n['v']} seeds)",
-                    _verdict(bool(mw["p_pe_less"] < ALPHA), p),
+                    verdict_for(bool(mw["p_pe_less"] < ALPHA), p),
                 )
             )
 
@@ -153,7 +166,7 @@ def chapter5_claims(summary: dict[str, Any]) -> list[Claim]:
                 q["pe_cuts_f"],
                 f"{round(share * n['pe'])} of {n['pe']} PE-IAC trees "
                 f"({len(pe['f_cut_values'])} f cuts)",
-                _verdict(share > MAJORITY),
+                verdict_for(share > MAJORITY),
             )
         )
         f = np.asarray(pe["f_cut_values"], dtype=np.float64)
@@ -177,7 +190,7 @@ def chapter5_claims(summary: dict[str, Any]) -> list[Claim]:
                 f"{hi}{rest}"
                 if f.size
                 else "no PE-IAC tree cuts on f",
-                _verdict(bool(f.size) and float(near.mean()) > MAJORITY),
+                verdict_for(bool(f.size) and float(near.mean()) > MAJORITY),
             )
         )
         claims.append(_border_claim(pe["per_seed"], cfg, q["border_cuts"]))
@@ -192,19 +205,19 @@ def chapter5_claims(summary: dict[str, Any]) -> list[Claim]:
                 "V-IAC never cuts on f",
                 q["v_no_f"],
                 f"{n_f} of {n['v']} V-IAC trees cut on f ({cfg['n_iterations']} iterations)",
-                _verdict(n_f == 0),
+                verdict_for(n_f == 0),
             )
         )
-        long_enough = cfg["n_iterations"] >= TV5.V_IAC_NO_F_AFTER
+        long_enough = cfg["n_iterations"] >= thesis_values.V_IAC_NO_F_AFTER
         claims.append(
             Claim(
                 where,
-                f"V-IAC still does not cut on f after {TV5.V_IAC_NO_F_AFTER} iterations",
+                f"V-IAC still does not cut on f after {thesis_values.V_IAC_NO_F_AFTER} iterations",
                 q["v_no_f_10000"],
                 f"{n_f} of {n['v']} trees"
                 if long_enough
                 else f"our runs stop at {cfg['n_iterations']} iterations",
-                _verdict(n_f == 0, 1.0 if long_enough else np.nan),
+                verdict_for(n_f == 0, 1.0 if long_enough else np.nan),
             )
         )
     else:
@@ -222,7 +235,7 @@ def chapter5_claims(summary: dict[str, Any]) -> list[Claim]:
                 f"(n = {len(a3)}) vs {_f3(float(np.mean(other)))} for the other leaves "
                 f"(n = {len(other)}); Mann-Whitney p(A3 > other) = {fmt_p(mw.p)}"
             )
-            verdict = _verdict(mw.p < ALPHA, _testable_p(mw.p, len(a3), len(other)))
+            verdict = verdict_for(mw.p < ALPHA, _testable_p(mw.p, len(a3), len(other)))
         else:
             ours, verdict = "no PE-IAC leaf lies mostly in A3", DIFFERS
         claims.append(
@@ -237,9 +250,9 @@ def chapter5_claims(summary: dict[str, Any]) -> list[Claim]:
     if both:
         mixed = {
             m: [
-                s["share_of_a3_exemplars_in_mixed_leaves"]
-                for s in trees[m]["per_seed"]
-                if s["share_of_a3_exemplars_in_mixed_leaves"] is not None
+                seed["share_of_a3_exemplars_in_mixed_leaves"]
+                for seed in trees[m]["per_seed"]
+                if seed["share_of_a3_exemplars_in_mixed_leaves"] is not None
             ]
             for m in ("pe", "v")
         }
@@ -252,14 +265,17 @@ def chapter5_claims(summary: dict[str, Any]) -> list[Claim]:
                 "share of A3's exemplars in leaves mostly outside A3: V-IAC "
                 f"{_f3(float(np.mean(mixed['v'])))}, PE-IAC {_f3(float(np.mean(mixed['pe'])))}"
                 f" (mean over seeds); Mann-Whitney p(V > PE) = {fmt_p(mw.p)}",
-                _verdict(mw.p < ALPHA, _testable_p(mw.p, len(mixed["v"]), len(mixed["pe"]))),
+                verdict_for(mw.p < ALPHA, _testable_p(mw.p, len(mixed["v"]), len(mixed["pe"]))),
             )
         )
 
         # ---- Fig. 5.3: frequency preference
         lo, hi = pg["reverse_below"], pg["keep_from"]
         tv = {
-            m: [_tv_from_bands(s["f_band_share_last_fifth"], lo, hi) for s in trees[m]["per_seed"]]
+            m: [
+                _tv_from_bands(seed["f_band_share_last_fifth"], lo, hi)
+                for seed in trees[m]["per_seed"]
+            ]
             for m in ("pe", "v")
         }
         mw = mann_whitney(tv["pe"], tv["v"], "greater")
@@ -272,7 +288,7 @@ def chapter5_claims(summary: dict[str, Any]) -> list[Claim]:
                 f"(total variation): PE-IAC {_f3(float(np.mean(tv['pe'])))}, V-IAC "
                 f"{_f3(float(np.mean(tv['v'])))} (mean over seeds); Mann-Whitney "
                 f"p(PE > V) = {fmt_p(mw.p)}",
-                _verdict(mw.p < ALPHA, _testable_p(mw.p, len(tv["pe"]), len(tv["v"]))),
+                verdict_for(mw.p < ALPHA, _testable_p(mw.p, len(tv["pe"]), len(tv["v"]))),
             )
         )
     return claims
@@ -294,10 +310,10 @@ def _border_claim(per_seed: list[dict[str, Any]], cfg: dict[str, Any], quote: st
     def near(cut: dict[str, Any] | None, dim: str, border: float) -> bool:
         return cut is not None and cut["dim"] == dim and abs(cut["value"] - border) <= tol
 
-    root_x = [s for s in per_seed if near(s["root_cut"], "x", x_border)]
+    root_x = [seed for seed in per_seed if near(seed["root_cut"], "x", x_border)]
     # the child x >= cut (the right one) holds A1 and A3: the thesis's "3rd region"
-    then_y = [s for s in root_x if near(s["root_children_cuts"][1], "y", y_border)]
-    (d1, v1), (d2, v2) = TV5.FIG5_2B_CUTS
+    then_y = [seed for seed in root_x if near(seed["root_children_cuts"][1], "y", y_border)]
+    (d1, v1), (d2, v2) = thesis_values.FIG5_2B_CUTS
     return Claim(
         "Sec. 5.4.1, Fig. 5.2(b)",
         f"A PE-IAC tree cuts {d1} near the A1/A2 border first, then {d2} near the A1/A3 border",
@@ -305,7 +321,7 @@ def _border_claim(per_seed: list[dict[str, Any]], cfg: dict[str, Any], quote: st
         f"root cut on x within {tol:.2f} of x = {x_border:g} in {len(root_x)} of "
         f"{len(per_seed)} PE-IAC trees, its x-above child then cut on y within {tol:.2f} of "
         f"y = {y_border:g} in {len(then_y)} (thesis: {d1} = {v1}, {d2} = {v2})",
-        _verdict(bool(then_y)),
+        verdict_for(bool(then_y)),
     )
 
 
@@ -350,37 +366,7 @@ def load_chapter5(iac_dir: Path) -> Chapter5:
     return Chapter5(iac_dir, _read_summary(main), figures, readings, reading_summaries)
 
 
-# ------------------------------------------------------------------ HTML
-
-
-def _claims_table(claims: list[Claim]) -> str:
-    df = pd.DataFrame(
-        [
-            dict(
-                where=esc(c.where),
-                claim=esc(c.claim),
-                thesis=esc(c.thesis),
-                ours=esc(c.ours),
-                verdict=badge(c.verdict),
-            )
-            for c in claims
-        ]
-    )
-    return table_html(df, left=["where", "claim", "thesis", "ours"], raw=list(df.columns))
-
-
-def _parameters_table(cfg: dict[str, Any], n_seeds: dict[str, int]) -> str:
-    rows = [dict(parameter=k, thesis=str(v), ours=str(cfg[k])) for k, v in TV5.PARAMETERS.items()]
-    seeds = ", ".join(f"{m}: {k}" for m, k in n_seeds.items())
-    rows.append(dict(parameter="runs per method", thesis="not stated", ours=seeds))
-    rows.append(
-        dict(
-            parameter="pe_aggregate (PE split rule)",
-            thesis="5.2.2, see below",
-            ours=cfg["pe_aggregate"],
-        )
-    )
-    return table_html(pd.DataFrame(rows), left=["parameter", "thesis", "ours"])
+# ------------------------------------------------------------------ the section's content
 
 
 def _test_error_table(summary: dict[str, Any]) -> pd.DataFrame:
@@ -420,6 +406,89 @@ def _readings_frame(readings: dict[str, Any]) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+@dataclass(kw_only=True)
+class Chapter5Section(SectionContent):
+    """Chapter 5's section: its claims, tables and figures, computed from one folder.
+
+    Its claims are shown in the section (``ch5_claims.csv``), not counted in the summary
+    of the report it is part of.
+    """
+
+    folder: Chapter5
+    claims: list[Claim]
+    reading_claims: dict[str, list[Claim]]  # reading of PE-IAC's split rule -> its claims
+    test_error: pd.DataFrame
+    readings: pd.DataFrame | None  # one row per reading (a readings folder only)
+
+
+def compute_chapter5(ch5: Chapter5) -> Chapter5Section:
+    """The section's content: claims, tables (``ch5_*.csv``) and the readings figure."""
+    claims = chapter5_claims(ch5.summary)
+    test_error = _test_error_table(ch5.summary)
+    tables = {"ch5_claims": claims_frame(claims), "ch5_test_error": test_error}
+    figures: dict[str, Figure] = {}
+    readings = None
+    if ch5.readings is not None:
+        readings = _readings_frame(ch5.readings)
+        tables["ch5_readings"] = readings
+        pg = ch5.summary["config"]["playground"]
+        figures["ch5_readings"] = readings_figure(
+            ch5.readings["readings"], (pg["reverse_below"], pg["keep_from"])
+        )
+    return Chapter5Section(
+        tables=tables,
+        figures=figures,
+        folder=ch5,
+        claims=claims,
+        reading_claims={r: chapter5_claims(x) for r, x in ch5.reading_summaries.items()},
+        test_error=test_error,
+        readings=readings,
+    )
+
+
+# ------------------------------------------------------------------ HTML
+
+
+def _parameters_table(cfg: dict[str, Any], n_seeds: dict[str, int]) -> str:
+    rows = [
+        dict(parameter=k, thesis=str(v), ours=str(cfg[k]))
+        for k, v in thesis_values.PARAMETERS.items()
+    ]
+    seeds = ", ".join(f"{m}: {k}" for m, k in n_seeds.items())
+    n_runs = thesis_values.N_RUNS
+    rows.append(
+        dict(
+            parameter="runs per method",
+            thesis="not stated" if n_runs is None else str(n_runs),
+            ours=seeds,
+        )
+    )
+    playground = cfg["playground"]
+    reverse, keep = thesis_values.FREQUENCY_THRESHOLDS
+    rows.append(
+        dict(
+            parameter="f bands (reverse below, keep from)",
+            thesis=f"{reverse:g}, {keep:g}",
+            ours=f"{playground['reverse_below']:g}, {playground['keep_from']:g}",
+        )
+    )
+    rows.append(
+        dict(
+            parameter="A1/A2 border (x)",
+            thesis=f"{thesis_values.A1_A2_BORDER:g}",
+            ours=f"{playground['sticky_area']['x_max']:g}",
+        )
+    )
+    rows.append(
+        dict(
+            parameter="pe_aggregate (PE split rule)",
+            thesis="5.2.2, see below",
+            ours=cfg["pe_aggregate"],
+        )
+    )
+    return table_html(pd.DataFrame(rows), left=["parameter", "thesis", "ours"])
+
+
 def _verdict_matrix(per_reading: dict[str, list[Claim]]) -> str:
     names = list(per_reading)
     first = per_reading[names[0]]
@@ -434,32 +503,30 @@ def _verdict_matrix(per_reading: dict[str, list[Claim]]) -> str:
     return table_html(df, left=["where", "claim"], raw=list(df.columns))
 
 
-def chapter5_body(ch5: Chapter5, png: dict[str, bytes]) -> str:
+def chapter5_body(content: Chapter5Section, png: dict[str, bytes]) -> str:
     """The section's inner HTML; ``png`` holds the report's rendered figures (readings)."""
-    s = ch5.summary
-    claims = chapter5_claims(s)
-    counts = {
-        v: sum(c.verdict == v for c in claims) for v in (REPRODUCED, DIFFERS, UNTESTABLE, MISSING)
-    }
+    ch5 = content.folder
+    summary = ch5.summary
+    counts = count_verdicts(content.claims, (REPRODUCED, DIFFERS, UNTESTABLE, MISSING))
+    size = summary["config"]["playground"]["size"]
     out = [
         f"<p>From <code>{esc(ch5.source)}</code>: PE-IAC (split by potential error) against "
-        "V-IAC (split by variance, Oudeyer et al.) in the 8×8 playground, Section 5.3. "
-        + ", ".join(f"{badge(v)} {k}" for v, k in counts.items() if k)
-        + ".</p>",
+        f"V-IAC (split by variance, Oudeyer et al.) in the {size:g}×{size:g} playground, "
+        "Section 5.3. " + ", ".join(f"{badge(v)} {k}" for v, k in counts.items() if k) + ".</p>",
         "<h3>Thesis claims beside ours</h3>",
-        _claims_table(claims),
+        claims_table(content.claims),
         "<p class='note'>Verdicts: one-sided Mann-Whitney U over seeds at α = "
         f"{ALPHA:g} where a claim compares the methods (untestable when so few seeds cannot "
         f"reach α); an f cut counts as at a band edge within {NEAR_THRESHOLD}, a cut as "
-        f"near an area border within {near_border(s['config']):.2f} (half the spacing of the "
-        'candidate cuts); "trees cut on f" means more than half of them. '
+        f"near an area border within {near_border(summary['config']):.2f} (half the spacing "
+        'of the candidate cuts); "trees cut on f" means more than half of them. '
         "The thesis gives no numbers for these claims (its figures are lost), so "
         "the verdicts judge the claims, not values. Why each choice: docs/iac.md.</p>",
         "<h3>Parameters</h3>",
-        _parameters_table(s["config"], s["n_seeds"]),
+        _parameters_table(summary["config"], summary["n_seeds"]),
         "<h3>Test error (Figure 5.5)</h3>",
         table_html(
-            _test_error_table(s),
+            content.test_error,
             formats={c: fmt_p for c in ("p (two-sided)", "p (PE < V)")},
         ),
     ]
@@ -476,7 +543,7 @@ def chapter5_body(ch5: Chapter5, png: dict[str, bytes]) -> str:
             + ", ".join(f"<code>{esc(m)}</code>" for m in missing)
             + " (rerun <code>latentim iac-compare</code> on it).</p>"
         )
-    if ch5.readings is not None:
+    if content.readings is not None:
         out.append("<h3>The three readings of PE-IAC's split rule (5.2.2)</h3>")
         out.append(
             '<p>5.2.2 defines pe<sub>j,i</sub> as "the sum of the errors of each child region '
@@ -485,10 +552,10 @@ def chapter5_body(ch5: Chapter5, png: dict[str, bytes]) -> str:
             "error is selected\". <code>min_child_mean</code>: min of each child's mean error; "
             "<code>min_child</code>: min of the children's error sums divided by the parent's "
             "size; <code>sum_children</code>: both children's errors summed. The main results "
-            f"above use <code>{esc(s['config']['pe_aggregate'])}</code>; why it is the "
+            f"above use <code>{esc(summary['config']['pe_aggregate'])}</code>; why it is the "
             "default: docs/iac.md.</p>"
         )
-        out.append(table_html(_readings_frame(ch5.readings), left=["reading", "where they fall"]))
+        out.append(table_html(content.readings, left=["reading", "where they fall"]))
         if "ch5_readings" in png:
             out.append(
                 figure_html(
@@ -498,44 +565,17 @@ def chapter5_body(ch5: Chapter5, png: dict[str, bytes]) -> str:
                 )
             )
         out.append("<h4>Verdicts under each reading</h4>")
-        out.append(
-            _verdict_matrix({r: chapter5_claims(x) for r, x in ch5.reading_summaries.items()})
-        )
+        out.append(_verdict_matrix(content.reading_claims))
     return "".join(out)
 
 
-def chapter5_tables(ch5: Chapter5) -> dict[str, pd.DataFrame]:
-    """The section's tables, for ``tables/*.csv`` of the report."""
-    tables = {
-        "ch5_claims": pd.DataFrame([c.__dict__ for c in chapter5_claims(ch5.summary)]),
-        "ch5_test_error": _test_error_table(ch5.summary),
-    }
-    if ch5.readings is not None:
-        tables["ch5_readings"] = _readings_frame(ch5.readings)
-    return tables
-
-
-def chapter5_figures(ch5: Chapter5) -> dict[str, Figure]:
-    if ch5.readings is None:
-        return {}
-    pg = ch5.summary["config"]["playground"]
-    return {
-        "ch5_readings": readings_figure(
-            ch5.readings["readings"], (pg["reverse_below"], pg["keep_from"])
-        )
-    }
-
-
-def add_chapter5(rep: Report, iac_dir: Path) -> None:
-    """Put Chapter 5's section (first, before Chapter 8's), tables and figures into ``rep``."""
-    ch5 = load_chapter5(iac_dir)
-    rep.tables.update(chapter5_tables(ch5))
-    rep.figures.update(chapter5_figures(ch5))
-    rep.sections.insert(0, (ANCHOR, TITLE, lambda png: chapter5_body(ch5, png)))
+def add_chapter5(report: Report, iac_dir: Path) -> None:
+    """Put Chapter 5's section (first, before Chapter 8's), tables and figures into ``report``."""
+    report.add(ANCHOR, TITLE, compute_chapter5(load_chapter5(iac_dir)), first=True)
 
 
 def render_section(iac_dir: Path, dpi: int = 110) -> str:
     """Chapter 5's ``<section>`` alone, figures embedded, from an IAC results folder."""
-    ch5 = load_chapter5(iac_dir)
-    png = {name: figure_png(fig, dpi) for name, fig in chapter5_figures(ch5).items()}
-    return section(ANCHOR, TITLE, chapter5_body(ch5, png))
+    content = compute_chapter5(load_chapter5(iac_dir))
+    png = {name: figure_png(fig, dpi) for name, fig in content.figures.items()}
+    return section(ANCHOR, TITLE, chapter5_body(content, png))

@@ -30,11 +30,6 @@ FIG5_2B_CUTS: tuple[tuple[str, float], tuple[str, float]] = (("x", 0.805), ("y",
 # "a value close to the boundary (1.0) that separates A1 and A2"
 A1_A2_BORDER = 1.0
 
-# Section 5.4.3: no difference while no split has happened (1000 exemplars), the gap
-# "becomes more apparent" after 2000.
-NO_SPLIT_SIZE = 1000
-GAP_FROM_SIZE = 2000
-
 # Section 5.4.1: "after the 10000 iteration phase, this parameter has still not been
 # discovered in V-IAC".
 V_IAC_NO_F_AFTER = 10000

@@ -15,7 +15,7 @@ from functools import cache
 from pathlib import Path
 from typing import Any
 
-from latentim.analysis import thesis_values as TV
+from latentim.analysis import thesis_values
 from latentim.analysis.record_reader import Experiment
 from latentim.reporting.html import esc
 
@@ -79,7 +79,7 @@ class ReportProvenance:
 
     @property
     def warnings(self) -> list[str]:
-        return [s.warning for s in self.scales if s.demo_sized]
+        return [scale.warning for scale in self.scales if scale.demo_sized]
 
     def to_dict(self) -> dict[str, Any]:
         out = asdict(self)
@@ -127,8 +127,8 @@ def _seed(header: dict[str, Any]) -> int | None:
 
 
 def _thesis_runs(grid: str) -> tuple[int | None, str]:
-    if grid in TV.THESIS_N_RUNS:
-        return TV.THESIS_N_RUNS[grid], "thesis text"
+    if grid in thesis_values.THESIS_N_RUNS:
+        return thesis_values.THESIS_N_RUNS[grid], "thesis text"
     from latentim.config import LatentIMConfig
 
     spec = LatentIMConfig().exploration.grids.get(grid)
@@ -193,8 +193,8 @@ def provenance_html(prov: ReportProvenance) -> str:
     """The header's provenance block and, for demo-sized runs, its warning."""
     commit = f"<code>{esc(prov.git_commit)}</code>" if prov.git_commit else "not a git checkout"
     scales = " · ".join(
-        f"{esc(GRID_NAMES.get(s.grid, s.grid))} {esc(s.runs_text)}, {s.steps} steps"
-        for s in prov.scales
+        f"{esc(GRID_NAMES.get(scale.grid, scale.grid))} {esc(scale.runs_text)}, {scale.steps} steps"
+        for scale in prov.scales
     )
     libs = ", ".join(f"{esc(k)} {esc(v)}" for k, v in prov.libraries.items())
     differing = {
@@ -220,7 +220,7 @@ def provenance_html(prov: ReportProvenance) -> str:
     rows = "".join(f"<div><dt>{k}</dt><dd>{v}</dd></div>" for k, v in items)
     block = f"<dl class='prov'>{rows}</dl>"
     if prov.warnings:
-        lines = "".join(f"<li>{esc(w)}</li>" for w in prov.warnings)
+        lines = "".join(f"<li>{esc(warning)}</li>" for warning in prov.warnings)
         block += (
             "<div class='warn' role='alert'><b>Demo-sized runs: not thesis scale.</b> "
             "p-values are larger than with the thesis's runs, and some tests are undefined "
