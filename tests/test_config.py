@@ -47,3 +47,15 @@ def test_bad_value_exits_2_with_one_line(capsys) -> None:
 
 def test_resolve_config_applies_override() -> None:
     assert resolve_config("demo", ["seed=7"]).seed == 7
+
+
+def test_resume_compares_what_decides_the_bytes_not_how_they_are_shown() -> None:
+    from latentim.config import LatentIMConfig, comparable_config
+
+    base = LatentIMConfig().model_dump(mode="json")
+    other_report = LatentIMConfig.model_validate({"report": {"levene_alpha": 0.01}})
+    other_seed = LatentIMConfig.model_validate({"seed": 1})
+    assert comparable_config(other_report.model_dump(mode="json")) == comparable_config(base)
+    without_report = {k: v for k, v in base.items() if k != "report"}  # a header from 0.2.0
+    assert comparable_config(without_report) == comparable_config(base)
+    assert comparable_config(other_seed.model_dump(mode="json")) != comparable_config(base)

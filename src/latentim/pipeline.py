@@ -168,7 +168,9 @@ def _run_stages(config: LatentIMConfig, plan: PipelinePlan, out: Path) -> dict[s
         plan.log("[5/5] Chapter 8: figures, tables, statistics -> HTML report")
         present = [d for d in experiments if d.exists()]
         iac_dir = out / "iac" if (out / "iac" / "summary.json").is_file() else None
-        products["report"] = build_report(present, out / "report", iac_dir=iac_dir)
+        products["report"] = build_report(
+            present, out / "report", settings=config.report, iac_dir=iac_dir
+        )
     return products
 
 

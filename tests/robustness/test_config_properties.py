@@ -112,7 +112,7 @@ LEAVES = _leaves(LatentIMConfig)
 
 def test_the_walk_finds_every_section() -> None:
     sections = {leaf.path.split(".")[0] for leaf in LEAVES}
-    assert sections == {"seed", "iac", "tabletop", "representation", "exploration"}
+    assert sections == {"seed", "iac", "tabletop", "representation", "exploration", "report"}
     paths = {leaf.path for leaf in LEAVES}
     assert "tabletop.object_model.friction" in paths
     assert "exploration.grids.fig8_2.epsilons" in paths

@@ -66,13 +66,17 @@ MAX_YAML_VALUES = 100_000  # after aliases are expanded: "billion laughs" is ref
 # Settings that decide how fast, not what: a resume that changes only these gives the same
 # bytes (every chunk and run derives from its seed), so it is accepted.
 PARALLELISM_FIELDS: tuple[str, ...] = ("tabletop.collection.n_jobs", "exploration.shard_runs")
+# Sections that decide how results are shown, not what they are: a data set, models or an
+# experiment made under other report settings is the same.
+PRESENTATION_SECTIONS: tuple[str, ...] = ("report",)
 
 
 def comparable_config(data: Any) -> Any:
-    """A config dict (``model_dump(mode="json")``) without :data:`PARALLELISM_FIELDS`."""
+    """A config dict (``model_dump(mode="json")``) without :data:`PARALLELISM_FIELDS` and
+    :data:`PRESENTATION_SECTIONS`: what two runs must share to give the same bytes."""
     if not isinstance(data, dict):
         return data
-    out = copy.deepcopy(data)
+    out = {k: copy.deepcopy(v) for k, v in data.items() if k not in PRESENTATION_SECTIONS}
     for dotted in PARALLELISM_FIELDS:
         *parents, leaf = dotted.split(".")
         node: Any = out
