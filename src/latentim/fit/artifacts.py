@@ -30,11 +30,18 @@ from sklearn.mixture import GaussianMixture
 
 from latentim.config import ConfigError, LatentIMConfig, load_config_dict
 from latentim.contract import (
+    AUTOENCODER_FILE,
+    CONFIG_FILE,
+    ELBOW_FILE,
+    FIGURES_DIR,
+    GMMS_FILE,
     INPUTS_FILE,
     MANIFEST_FILE,
     REGION_COLUMNS,
     REGIONS_FILE,
+    SCALING_FILE,
     STATE_CODES_FILE,
+    VAE_FILE,
     labels_key,
 )
 from latentim.data.interactions import Interactions
@@ -50,13 +57,6 @@ from latentim.representation.scaling import SAEScaling
 from latentim.representation.vae import LatentVAE
 
 FIT_FORMAT_VERSION = 1
-AUTOENCODER_FILE = "autoencoder.pt"
-VAE_FILE = "vae.pt"
-SCALING_FILE = "scaling.npz"
-GMMS_FILE = "gmms.npz"
-CONFIG_FILE = "config.yaml"
-ELBOW_FILE = "elbow.csv"
-FIGURES_DIR = "figures"
 RECONSTRUCTIONS_FIGURE = "ae_reconstructions.png"
 
 # ----------------------------------------------------------------------------- writing
