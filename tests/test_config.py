@@ -4,7 +4,9 @@ import pytest
 
 from latentim.cli import main
 from latentim.cli.common import parse_overrides, resolve_config
-from latentim.config import ConfigError, LatentIMConfig, load_config
+from latentim.config import ConfigError, LatentIMConfig, load_config, load_config_dict
+from latentim.contract import BUILTIN_METHODS
+from latentim.regions.formers import REGION_FORMERS, RandomFormer
 
 
 def test_defaults_are_the_thesis_config() -> None:
@@ -47,3 +49,88 @@ def test_bad_value_exits_2_with_one_line(capsys) -> None:
 
 def test_resolve_config_applies_override() -> None:
     assert resolve_config("demo", ["seed=7"]).seed == 7
+
+
+# ------------------------------------------------------------- names of registered parts
+def test_region_formers_and_grids_default_to_the_builtin_names() -> None:
+    cfg = LatentIMConfig()
+    assert cfg.representation.regions.methods == list(BUILTIN_METHODS)
+    assert cfg.exploration.grids["fig8_2"].methods == list(BUILTIN_METHODS)
+    assert "random" not in cfg.representation.regions.elbow_methods
+
+
+def test_a_plugin_name_is_a_valid_config_value() -> None:
+    # Whether it is registered is checked when the config is used, not when it is read.
+    cfg = load_config_dict(
+        {
+            "representation": {"regions": {"methods": ["latent", "halves"]}},
+            "exploration": {"grids": {"mine": {"methods": ["halves"], "strategies": ["ucb"]}}},
+        }
+    )
+    assert cfg.representation.regions.methods == ["latent", "halves"]
+    assert cfg.exploration.grids["mine"].strategies == ["ucb"]
+
+
+@pytest.mark.parametrize(
+    ("data", "message"),
+    [
+        ({"representation": {"regions": {"methods": []}}}, "representation.regions.methods = []"),
+        (
+            {"representation": {"regions": {"methods": ["latent", "latent"]}}},
+            "representation.regions.methods = ['latent', 'latent']: Value error, 'latent' listed"
+            " twice",
+        ),
+        (
+            {"representation": {"regions": {"methods": ["latent", "my former"]}}},
+            "'my former' is not a name (letters, digits and '_', from a letter)",
+        ),
+        (
+            {"exploration": {"grids": {"g": {"strategies": ["ime", "9lives"]}}}},
+            "exploration.grids.g.strategies = ['ime', '9lives']: Value error, '9lives' is not",
+        ),
+        (
+            {"exploration": {"grids": {"g": {"methods": ["effect", "effect"]}}}},
+            "exploration.grids.g.methods = ['effect', 'effect']: Value error, 'effect' listed",
+        ),
+        (
+            {"representation": {"regions": {"elbow_methods": ["halves"]}}},
+            "'halves': the elbow scans the spaces of the built-in formers only",
+        ),
+        (
+            {"exploration": {"grids": {"g": {"epsilons": [0.5, 1.5]}}}},
+            "exploration.grids.g.epsilons = [0.5, 1.5]: Value error, epsilon = 1.5 is outside",
+        ),
+    ],
+)
+def test_names_and_epsilons_are_still_checked(data: dict, message: str) -> None:
+    with pytest.raises(ConfigError) as err:
+        load_config_dict(data)
+    assert message in str(err.value) and "\n" not in str(err.value)
+
+
+def test_a_former_the_registry_lacks_is_refused_when_the_config_is_resolved(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    overrides = ["representation.regions.methods=[latent,halves]"]
+    with pytest.raises(ConfigError) as err:
+        resolve_config("demo", overrides)
+    assert str(err.value) == (
+        "demo + --set: representation.regions.methods ['halves'] unknown; choose from latent,"
+        " effect, state, action, random (or load the plug-in that registers yours: --plugin"
+        " MODULE, docs/plugins.md)"
+    )
+    monkeypatch.setitem(REGION_FORMERS, "halves", lambda n, ctx: RandomFormer(n, ctx.seed))
+    assert resolve_config("demo", overrides).representation.regions.methods == ["latent", "halves"]
+
+
+def test_fit_with_an_unknown_former_exits_2_before_reading_the_data(
+    capsys, tmp_path, monkeypatch
+) -> None:
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(SystemExit) as exc:
+        main(["fit", "--data", "none.npz", "--out", "unused", "--set",
+              "representation.regions.methods=[latent,halves]"])  # fmt: skip
+    assert exc.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error: thesis + --set: representation.regions.methods ['halves']")
+    assert len(err.splitlines()) == 1 and list(tmp_path.iterdir()) == []

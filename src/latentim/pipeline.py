@@ -21,7 +21,9 @@ from pathlib import Path
 
 from latentim.config import LatentIMConfig
 from latentim.config.base import ConfigError
+from latentim.contract import BUILTIN_METHODS
 from latentim.parallel import check_backend, check_scheduler
+from latentim.plugins import check_registered
 
 STAGES: tuple[str, ...] = ("iac", "collect", "fit", "explore", "report")
 THESIS_GRIDS: tuple[str, ...] = ("fig8_2", "table8_1", "table8_2", "strategies")
@@ -53,10 +55,27 @@ class PipelinePlan:
             raise ConfigError(f"--stages: empty; choose from {', '.join(STAGES)}")
 
 
+def check_region_formers(config: LatentIMConfig, source: str = "config") -> None:
+    """ConfigError (one line) unless every former of ``representation.regions.methods`` is
+    registered: built in, or by a plug-in loaded by now (latentim.plugins)."""
+    methods = config.representation.regions.methods
+    if all(m in BUILTIN_METHODS for m in methods):
+        return  # always registered: no need to import the registry (torch, scikit-learn)
+    from latentim.regions.formers import former_names
+
+    check_registered(f"{source}: representation.regions.methods", methods, former_names())
+
+
 def run_pipeline(config: LatentIMConfig, plan: PipelinePlan) -> dict[str, Path]:
-    """Run the planned stages in order; return the main output of each stage."""
+    """Run the planned stages in order; return the main output of each stage.
+
+    Every name the stages will look up (grids, region formers, strategies) is checked
+    first, so that a misspelt one fails in one line before hours of earlier stages.
+    """
     from latentim.outputs import check_output_path, writer_lock
 
+    if "fit" in plan.stages:
+        check_region_formers(config)
     if "explore" in plan.stages or "report" in plan.stages:
         unknown = [g for g in plan.grids if g not in config.exploration.grids]
         if unknown or not plan.grids:
@@ -64,6 +83,11 @@ def run_pipeline(config: LatentIMConfig, plan: PipelinePlan) -> dict[str, Path]:
                 f"--grids: unknown grid {', '.join(unknown) or '(none given)'}; the config "
                 f"defines {', '.join(config.exploration.grids)}"
             )
+    if "explore" in plan.stages:
+        from latentim.exploration.grid import named_grid
+
+        for name in plan.grids:
+            named_grid(config, name).validate()
     if plan.backend == "dask":  # one line and nothing written if it cannot be reached
         assert plan.scheduler is not None
         check_scheduler(plan.scheduler)

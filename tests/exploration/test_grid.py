@@ -8,11 +8,14 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from latentim.config import LatentIMConfig, load_config_dict
+from latentim.config import ConfigError, LatentIMConfig, load_config_dict
+from latentim.config.exploration import ExplorationConfig, check_epsilon
 from latentim.errors import DataError
+from latentim.exploration.data_model import RunSpec
 from latentim.exploration.grid import Grid, run_grid
-from latentim.exploration.strategies import STRATEGIES
+from latentim.exploration.strategies import STRATEGIES, EpsilonGreedy
 from latentim.exploration.synthetic import write_synthetic_inputs
+from latentim.regions.formers import REGION_FORMERS, RandomFormer
 
 
 def test_thesis_grids_have_the_thesis_sizes() -> None:
@@ -146,3 +149,63 @@ def test_a_strategy_registered_in_the_parent_runs_in_worker_processes(
     steps = pd.read_parquet(out / "steps.parquet")
     chosen = steps[(steps["phase"] == "explore") & steps["chosen"]]
     assert len(chosen) == 4 * small().exploration.steps and (chosen["region"] == 1).all()
+
+
+def test_runs_take_the_loop_sizes_from_the_config() -> None:
+    cfg = small()
+    (spec,) = Grid(methods=("effect",), runs=1).expand(cfg)
+    ex = cfg.exploration
+    assert (spec.theta, spec.K, spec.kappa, spec.steps) == (ex.theta, ex.K, ex.kappa, ex.steps)
+    assert spec == RunSpec.from_config(
+        ex, run_id=0, method="effect", strategy="ime", epsilon=ex.epsilon,
+        n_regions=ex.n_regions, seed=spec.seed, grid="custom",
+    )  # fmt: skip
+    # Left out, the sizes are the config's defaults: written once, in the config.
+    bare = RunSpec(0, "latent", "ime", 0.3, 5, seed=0)
+    thesis = ExplorationConfig()
+    assert (bare.theta, bare.K, bare.kappa, bare.steps) == (
+        thesis.theta, thesis.K, thesis.kappa, thesis.steps,
+    )  # fmt: skip
+
+
+def test_a_grid_takes_the_registered_formers_and_strategies(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    cfg = LatentIMConfig()
+    grid = Grid(methods=("latent", "halves"), strategies=("ime", "last"), runs=1)
+    with pytest.raises(ConfigError) as err:
+        grid.expand(cfg)
+    assert str(err.value) == (
+        "grid 'custom': methods ['halves'] unknown; choose from latent, effect, state, action,"
+        " random (or load the plug-in that registers yours: --plugin MODULE, docs/plugins.md)"
+    )
+    monkeypatch.setitem(REGION_FORMERS, "halves", lambda n, ctx: RandomFormer(n, ctx.seed))
+    with pytest.raises(ConfigError, match=r"strategies \['last'\] unknown; choose from ime, fc"):
+        grid.expand(cfg)
+    monkeypatch.setitem(STRATEGIES, "last", lambda spec: None)
+    specs = grid.expand(cfg)
+    assert {(s.method, s.strategy, s.labels_key) for s in specs} == {
+        (m, st, f"labels_{m}_k5") for m in ("latent", "halves") for st in ("ime", "last")
+    }
+
+
+def test_one_epsilon_rule_everywhere() -> None:
+    cfg = LatentIMConfig()
+    messages = set()
+    for make in (
+        lambda: check_epsilon(1.5),
+        lambda: EpsilonGreedy(1.5),
+        lambda: RunSpec(0, "latent", "ime", 1.5, 5, seed=0),
+        lambda: Grid(epsilons=(1.5,), runs=1).expand(cfg),
+    ):
+        with pytest.raises(ConfigError) as err:
+            make()
+        messages.add(str(err.value))
+    assert messages == {"epsilon = 1.5 is outside [0, 1]"}
+
+
+def test_labels_key_is_the_contract_s() -> None:
+    from latentim import contract, exploration
+
+    assert exploration.labels_key is contract.labels_key
+    assert RunSpec(0, "halves", "ime", 0.3, 4, seed=0).labels_key == "labels_halves_k4"

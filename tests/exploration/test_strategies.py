@@ -16,6 +16,7 @@ from latentim.exploration.strategies import (
     greedy,
     make_strategy,
     register_strategy,
+    strategy_names,
 )
 from latentim.exploration.streams import stream
 
@@ -82,6 +83,7 @@ def test_user_strategy_plugs_in() -> None:
 
     register_strategy("last", lambda spec: Last())
     try:
+        assert strategy_names() == ("ime", "fc", "sgs", "random", "last")
         spec = RunSpec(0, "latent", "last", 0.3, 4, seed=0)
         assert make_strategy("last", spec).select(0, LP, rngs(1)[0]) == 3
     finally:

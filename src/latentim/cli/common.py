@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Annotated, Any
 
 import typer
+import typer.main
 
 from latentim.config import (
     ConfigError,
@@ -26,6 +27,7 @@ from latentim.config import (
 )
 from latentim.errors import LatentIMError
 from latentim.parallel import BACKENDS, check_backend
+from latentim.pipeline import check_region_formers
 
 LOG = logging.getLogger("latentim")
 LOG.addHandler(logging.NullHandler())  # before start_logging: no "last resort" echo on stderr
@@ -41,6 +43,10 @@ JOBS_HELP = "worker processes; 0 = one per CPU core"
 QUIET_HELP = "no progress bars, no info lines; warnings, errors and results still print"
 VERBOSE_HELP = "more log lines on stderr: -v debug lines of latentim, -vv of every library too"
 LOG_FILE_HELP = "also append the log to FILE (a command that writes OUT logs to OUT/latentim.log)"
+PLUGIN_HELP = (
+    "import MODULE first, which registers your region formers and strategies (repeatable;"
+    " installed latentim.plugins entry points are always imported; docs/plugins.md)"
+)
 
 ConfigOpt = Annotated[str, typer.Option("--config", "-c", help=CONFIG_HELP)]
 SetOpt = Annotated[list[str] | None, typer.Option("--set", help=SET_HELP, metavar="KEY=VALUE")]
@@ -51,6 +57,9 @@ VerboseOpt = Annotated[
     int, typer.Option("--verbose", "-v", count=True, help=VERBOSE_HELP, show_default=False)
 ]
 LogFileOpt = Annotated[Path | None, typer.Option("--log-file", help=LOG_FILE_HELP, metavar="FILE")]
+PluginOpt = Annotated[
+    list[str] | None, typer.Option("--plugin", help=PLUGIN_HELP, metavar="MODULE")
+]
 DEFAULT_JOBS = 1
 
 
@@ -133,6 +142,31 @@ def check_backend_options(backend: str, scheduler: str | None) -> None:
     check_backend(backend, scheduler)
 
 
+# ------------------------------------------------------------------------- plug-ins
+def plugin_option() -> Any:
+    """``--plugin MODULE`` as a click parameter, for the commands that run a stage.
+
+    latentim.cli.build_command adds it to each of them (with :func:`load_user_parts`
+    run before the command), so that no command has to declare it.
+    """
+    probe = typer.Typer(add_completion=False)
+
+    @probe.command()
+    def _probe(plugin: PluginOpt = None) -> None:
+        """Only its parameter is used."""
+
+    (param,) = typer.main.get_command(probe).params
+    return param
+
+
+def load_user_parts(modules: Sequence[str] | None) -> None:
+    """Import the installed entry points' plug-ins, then each ``--plugin MODULE``."""
+    from latentim.plugins import load_entry_points, load_plugins
+
+    load_entry_points()
+    load_plugins(modules or ())
+
+
 # ------------------------------------------------------------------------- configs
 def parse_overrides(pairs: list[str] | None) -> dict[str, Any]:
     """Turn ``["exploration.epsilon=0.5", ...]`` into a nested dict (values parsed as YAML)."""
@@ -171,12 +205,14 @@ def resolve_config(
     path: str | Path | None, overrides: list[str] | None = None, seed: int | None = None
 ) -> LatentIMConfig:
     """Load a config file (or a bundled name such as ``demo``), apply ``--set`` overrides,
-    then ``--seed``."""
+    then ``--seed``; its region formers must be registered (built-in or a plug-in's)."""
     cfg = load_config(path)
+    source = str(path or "thesis")
     extra = parse_overrides([*(overrides or []), *([] if seed is None else [f"seed={seed}"])])
     if extra:
         source = f"{path or 'thesis'} + {'--set' if overrides else '--seed'}"
         cfg = load_config_dict(_merge(cfg.model_dump(), extra), source=source)
+    check_region_formers(cfg, source)
     LOG.debug(f"config {path or 'thesis'}, overrides {extra or 'none'}: seed {cfg.seed}")
     return cfg
 

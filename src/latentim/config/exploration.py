@@ -11,28 +11,41 @@ from typing import Literal
 
 from pydantic import Field, field_validator, model_validator
 
-from latentim.config.base import StrictModel
+from latentim.config.base import ConfigError, StrictModel
+from latentim.config.representation import check_registry_names
+from latentim.contract import BUILTIN_METHODS
 
-Method = Literal["latent", "effect", "state", "action", "random"]
 KernelChoice = Literal["auto", "native", "torch"]
+
+
+def check_epsilon(epsilon: float) -> float:
+    """IME's epsilon (6.6) is a probability: ConfigError (a ValueError) outside [0, 1]."""
+    if not 0.0 <= epsilon <= 1.0:
+        raise ConfigError(f"epsilon = {epsilon} is outside [0, 1]")
+    return epsilon
 
 
 class GridSpec(StrictModel):
     """A named experiment grid: every combination of its lists, `runs` repetitions each."""
 
-    methods: list[Method] = Field(default_factory=lambda: list[Method](["latent"]), min_length=1)
-    # Any registered strategy name (latentim.exploration.strategies.register_strategy).
+    # Names of region formers and strategies, built-in or registered by a plug-in
+    # (docs/plugins.md); the grid checks them against the registries when it runs.
+    methods: list[str] = Field(default_factory=lambda: ["latent"], min_length=1)
     strategies: list[str] = Field(default_factory=lambda: ["ime"], min_length=1)
     epsilons: list[float] | None = Field(None, description="None: exploration.epsilon")
     region_counts: list[int] | None = Field(None, description="None: exploration.n_regions")
     runs: int = Field(30, ge=1, le=1_000_000)
 
+    @field_validator("methods", "strategies")
+    @classmethod
+    def _names(cls, v: list[str]) -> list[str]:
+        return check_registry_names(v)
+
     @field_validator("epsilons")
     @classmethod
     def _epsilons_in_unit(cls, v: list[float] | None) -> list[float] | None:
         for eps in v or []:
-            if not 0.0 <= eps <= 1.0:
-                raise ValueError(f"{eps} is outside [0, 1]")
+            check_epsilon(eps)
         return v
 
     @field_validator("region_counts")
@@ -45,10 +58,10 @@ class GridSpec(StrictModel):
 
 
 def _thesis_grids() -> dict[str, GridSpec]:
-    three: list[Method] = ["latent", "effect", "random"]
+    three = ["latent", "effect", "random"]
     return {
         # Fig. 8.2 / 8.3 / 8.4: five region formers, 40 runs each.
-        "fig8_2": GridSpec(methods=["latent", "effect", "state", "action", "random"], runs=40),
+        "fig8_2": GridSpec(methods=list(BUILTIN_METHODS), runs=40),
         # Table 8.1 and Fig. 8.5: epsilon.
         "table8_1": GridSpec(methods=three, epsilons=[0.0, 0.5, 0.7, 1.0], runs=30),
         # Table 8.2: number of regions.

@@ -7,23 +7,33 @@ defaults are the choices documented in docs/representation.md.
 
 from __future__ import annotations
 
+import re
 from typing import Literal
 
 from pydantic import Field, field_validator, model_validator
 
 from latentim.config.base import StrictModel
+from latentim.contract import BUILTIN_METHODS
 
 VAEVariant = Literal["keras", "torch_default"]
-RegionMethod = Literal["latent", "effect", "state", "action", "random"]
-ALL_METHODS: tuple[RegionMethod, ...] = ("latent", "effect", "state", "action", "random")
+
+# What a region former or a strategy may be called: it becomes part of file keys
+# (labels_<method>_k<K>) and of table cells, so letters, digits and '_' only.
+_REGISTRY_NAME = re.compile(r"[A-Za-z][A-Za-z0-9_]*")
 
 
-def _all_methods() -> list[RegionMethod]:
-    return list(ALL_METHODS)
+def check_registry_names(names: list[str]) -> list[str]:
+    """Names of registered parts (region formers, strategies): well-formed, none twice.
 
-
-def _elbow_methods() -> list[RegionMethod]:
-    return ["latent", "effect", "state", "action"]
+    Whether each is registered is checked when it is used, once the plug-ins are loaded.
+    """
+    for name in names:
+        if not _REGISTRY_NAME.fullmatch(name):
+            raise ValueError(f"{name!r} is not a name (letters, digits and '_', from a letter)")
+    twice = sorted({n for n in names if names.count(n) > 1})
+    if twice:
+        raise ValueError(f"{', '.join(map(repr, twice))} listed twice")
+    return names
 
 
 class AutoencoderConfig(StrictModel):
@@ -127,8 +137,10 @@ class RegionsConfig(StrictModel):
         min_length=1,
         description="region counts fitted for Table 8.2 (n_regions is always added)",
     )
-    methods: list[RegionMethod] = Field(
-        default_factory=_all_methods, min_length=1, description="region formers"
+    methods: list[str] = Field(
+        default_factory=lambda: list(BUILTIN_METHODS),
+        min_length=1,
+        description="region formers: built-in or registered by a plug-in (docs/plugins.md)",
     )
     covariance_type: Literal["full", "tied", "diag", "spherical"] = "tied"
     n_init: int = Field(
@@ -160,9 +172,9 @@ class RegionsConfig(StrictModel):
     elbow_max: int = Field(
         20, ge=2, le=1000, description="largest component count of the elbow scan"
     )
-    elbow_methods: list[RegionMethod] = Field(
-        default_factory=_elbow_methods,
-        description="spaces whose log-likelihood curve is scanned for the elbow",
+    elbow_methods: list[str] = Field(
+        default_factory=lambda: [m for m in BUILTIN_METHODS if m != "random"],
+        description="spaces whose log-likelihood curve is scanned for the elbow (built-in)",
     )
     random_balanced: bool = Field(
         True, description="random regions of equal size (a shuffled round robin) vs iid labels"
@@ -179,6 +191,22 @@ class RegionsConfig(StrictModel):
     def _counts_at_least_two(cls, v: list[int]) -> list[int]:
         if any(not 2 <= k <= 1000 for k in v):
             raise ValueError(f"every region count must be >= 2 and <= 1000, got {v}")
+        return v
+
+    @field_validator("methods")
+    @classmethod
+    def _method_names(cls, v: list[str]) -> list[str]:
+        return check_registry_names(v)
+
+    @field_validator("elbow_methods")
+    @classmethod
+    def _builtin_spaces(cls, v: list[str]) -> list[str]:
+        unknown = [m for m in v if m not in BUILTIN_METHODS]
+        if unknown:
+            raise ValueError(
+                f"{', '.join(map(repr, unknown))}: the elbow scans the spaces of the built-in"
+                f" formers only ({', '.join(BUILTIN_METHODS)})"
+            )
         return v
 
     @model_validator(mode="after")

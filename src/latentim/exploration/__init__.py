@@ -7,7 +7,8 @@ selection strategies, a plain one-run reference loop and the lockstep engine.
 0.25
 """
 
-from latentim.exploration.data_model import ExplorationData, RunResult, RunSpec, labels_key
+from latentim.contract import labels_key
+from latentim.exploration.data_model import ExplorationData, RunResult, RunSpec
 from latentim.exploration.engine import LockstepEngine, run_lockstep
 from latentim.exploration.learning_progress import learning_progress, mean_error
 from latentim.exploration.reference import run_reference

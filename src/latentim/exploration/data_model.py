@@ -3,18 +3,41 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
+from latentim.config.exploration import ExplorationConfig, check_epsilon
+from latentim.contract import PROBE_METRICS, labels_key
 from latentim.errors import DataError
 
+__all__ = [
+    "N_ACTION",
+    "N_EFFECT",
+    "N_STATE",
+    "PROBE_METRICS",
+    "ExplorationData",
+    "RunResult",
+    "RunSpec",
+    "labels_key",
+    "probe_schedule",
+]
+
 N_STATE, N_ACTION, N_EFFECT = 8, 5, 5
-PROBE_METRICS = ("mse", "mae_dx_cm", "mae_dy_cm", "mae_dz_cm", "mae_dphi_deg")
+
+
+def _config_default(name: str) -> Any:
+    """The config's default of ``exploration.<name>``: the one place it is written."""
+    return ExplorationConfig.model_fields[name].default
 
 
 @dataclass(frozen=True)
 class RunSpec:
-    """One exploration run: its region former, strategy and the loop's sizes."""
+    """One exploration run: its region former, strategy and the loop's sizes.
+
+    :meth:`from_config` takes the loop's sizes (theta, K, kappa, steps) from a config;
+    left out here, they are the config's defaults (the thesis's values).
+    """
 
     run_id: int
     method: str
@@ -22,18 +45,46 @@ class RunSpec:
     epsilon: float
     n_regions: int
     seed: int
-    sgs_region: int = -1
-    theta: int = 16
-    K: int = 128
-    kappa: int = 16
-    steps: int = 400
+    sgs_region: int = -1  # the region SGS explores; -1: the run is no SGS run
+    theta: int = _config_default("theta")
+    K: int = _config_default("K")
+    kappa: int = _config_default("kappa")
+    steps: int = _config_default("steps")
     grid: str = "custom"
+
+    @classmethod
+    def from_config(
+        cls,
+        config: ExplorationConfig,
+        run_id: int,
+        method: str,
+        strategy: str,
+        epsilon: float,
+        n_regions: int,
+        seed: int,
+        sgs_region: int = -1,
+        grid: str = "custom",
+    ) -> RunSpec:
+        """A run of ``config``'s loop (its theta, K, kappa and steps)."""
+        return cls(
+            run_id=run_id,
+            method=method,
+            strategy=strategy,
+            epsilon=epsilon,
+            n_regions=n_regions,
+            seed=seed,
+            sgs_region=sgs_region,
+            theta=config.theta,
+            K=config.K,
+            kappa=config.kappa,
+            steps=config.steps,
+            grid=grid,
+        )
 
     def __post_init__(self) -> None:
         if self.theta < 1:
             raise ValueError(f"run {self.run_id}: theta = {self.theta} must be >= 1")
-        if not 0.0 <= self.epsilon <= 1.0:
-            raise ValueError(f"run {self.run_id}: epsilon = {self.epsilon} is outside [0, 1]")
+        check_epsilon(self.epsilon)
         if self.kappa < 1 or self.K % self.kappa != 0:
             raise ValueError(
                 f"run {self.run_id}: K = {self.K} is not a multiple of kappa = {self.kappa}"
@@ -51,12 +102,8 @@ class RunSpec:
 
     @property
     def labels_key(self) -> str:
+        """The label array of this run's regions in the inputs (``labels_<method>_k<K>``)."""
         return labels_key(self.method, self.n_regions)
-
-
-def labels_key(method: str, n_regions: int) -> str:
-    """Name of a label array in exploration_inputs.npz."""
-    return f"labels_{method}_k{n_regions}"
 
 
 @dataclass

@@ -10,6 +10,10 @@ file (exploration/shards.py): the records are the same bytes whichever backend r
 Runs whose label array has an empty region are not run: ``experiment.yaml`` lists their
 cells under ``skipped_cells`` (method, strategy, epsilon, n_regions, runs, empty regions,
 reason), for the report to show as such.
+
+A grid's region formers and strategies are names in their registries: the built-in
+ones, and those of the plug-ins loaded in this process (latentim.plugins), whose modules
+the workers import too; ``experiment.yaml`` lists those modules under ``plugins``.
 """
 
 from __future__ import annotations
@@ -29,6 +33,8 @@ import yaml
 
 from latentim.config import LatentIMConfig, comparable_config
 from latentim.config.base import ConfigError
+from latentim.config.exploration import check_epsilon
+from latentim.contract import labels_key
 from latentim.errors import DataError
 from latentim.exploration.data_model import ExplorationData, RunSpec
 from latentim.exploration.inputs import file_sha256, inputs_file, load_inputs
@@ -40,11 +46,11 @@ from latentim.exploration.shards import (
     needed_inputs,
     run_shard,
 )
-from latentim.exploration.strategies import BUILTIN_STRATEGIES, STRATEGIES
+from latentim.exploration.strategies import BUILTIN_STRATEGIES, STRATEGIES, strategy_names
 from latentim.exploration.streams import run_seed, stream
 from latentim.parallel import DaskPool, Pool, open_pool
-
-METHODS = ("latent", "effect", "state", "action", "random")
+from latentim.plugins import check_registered, loaded_plugins
+from latentim.regions.formers import former_names
 
 
 @dataclass(frozen=True)
@@ -82,15 +88,12 @@ class Grid:
         )
 
     def validate(self) -> None:
-        bad_methods = [m for m in self.methods if m not in METHODS]
-        if bad_methods:
-            raise ConfigError(f"methods {bad_methods} unknown; choose from {', '.join(METHODS)}")
-        bad = [s for s in self.strategies if s not in STRATEGIES]
-        if bad:
-            raise ConfigError(f"strategies {bad} unknown; choose from {', '.join(STRATEGIES)}")
+        """ConfigError (one line) for a name no registry knows (a plug-in's must be loaded
+        by now) or a value out of range."""
+        check_registered(f"grid {self.name!r}: methods", self.methods, former_names())
+        check_registered(f"grid {self.name!r}: strategies", self.strategies, strategy_names())
         for eps in self.epsilons or ():
-            if not 0.0 <= eps <= 1.0:
-                raise ConfigError(f"epsilon {eps} is outside [0, 1]")
+            check_epsilon(eps)
         for k in self.region_counts or ():
             if k < 1:
                 raise ConfigError(f"region count {k} must be >= 1")
@@ -116,7 +119,8 @@ class Grid:
                                 else:
                                     sgs = int(stream(seed, "sgs").integers(k))
                             specs.append(
-                                RunSpec(
+                                RunSpec.from_config(
+                                    ex,
                                     run_id=len(specs),
                                     method=method,
                                     strategy=strategy,
@@ -124,10 +128,6 @@ class Grid:
                                     n_regions=k,
                                     seed=seed,
                                     sgs_region=sgs,
-                                    theta=ex.theta,
-                                    K=ex.K,
-                                    kappa=ex.kappa,
-                                    steps=ex.steps,
                                     grid=self.name,
                                 )
                             )
@@ -151,12 +151,15 @@ def shards_of(specs: Sequence[RunSpec], shard_runs: int) -> list[list[RunSpec]]:
 def _experiment_header(
     config: LatentIMConfig, inputs: Path, grid: Grid, n_runs: int
 ) -> dict[str, Any]:
-    return {
+    header = {
         "grid": grid.to_dict(),
         "n_runs": n_runs,
         "inputs": {"path": str(inputs.resolve()), "sha256": file_sha256(inputs)},
         "config": config.model_dump(mode="json"),
     }
+    if loaded_plugins():  # whose formers and strategies the names may be
+        header["plugins"] = list(loaded_plugins())
+    return header
 
 
 def _check_or_write_header(out_dir: Path, header: dict[str, Any]) -> None:
@@ -232,7 +235,7 @@ def skipped_cells(
     if manifest.is_file():
         try:
             for e in json.loads(manifest.read_text()).get("empty_regions", []):
-                reasons[f"labels_{e['method']}_k{e['n_regions']}"] = str(e["reason"])
+                reasons[labels_key(e["method"], e["n_regions"])] = str(e["reason"])
         except (ValueError, KeyError, TypeError, AttributeError):
             pass  # an unreadable reason is not worth failing the grid for
     cells: dict[tuple[str, str, float, int], dict[str, Any]] = {}

@@ -23,6 +23,8 @@ from typing import Literal, Protocol, runtime_checkable
 
 import numpy as np
 
+from latentim.config.exploration import check_epsilon
+
 
 @runtime_checkable
 class SelectionStrategy(Protocol):
@@ -53,8 +55,7 @@ class EpsilonGreedy:
     tie_break: TieBreak = "random"
 
     def __post_init__(self) -> None:
-        if not 0.0 <= self.epsilon <= 1.0:
-            raise ValueError(f"epsilon = {self.epsilon} is outside [0, 1]")
+        check_epsilon(self.epsilon)
 
     def select(self, step: int, lp: np.ndarray, rng: np.random.Generator) -> int:
         # The uniform draw happens every step, so a run's stream does not depend on epsilon.
@@ -112,8 +113,17 @@ BUILTIN_STRATEGIES = frozenset(STRATEGIES)
 
 
 def register_strategy(name: str, factory: StrategyFactory) -> None:
-    """Make ``name`` usable as a run's strategy; ``factory(run_spec)`` builds it."""
+    """Make ``name`` usable as a run's strategy; ``factory(run_spec)`` builds it.
+
+    A plug-in module calls this on import (docs/plugins.md); a strategy registered in a
+    script travels to the worker processes with the jobs.
+    """
     STRATEGIES[name] = factory
+
+
+def strategy_names() -> tuple[str, ...]:
+    """The names :func:`make_strategy` knows: the built-in strategies, then registered ones."""
+    return tuple(STRATEGIES)
 
 
 def make_strategy(name: str, spec: _SpecLike, tie_break: TieBreak = "random") -> SelectionStrategy:

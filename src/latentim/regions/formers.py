@@ -166,6 +166,11 @@ def register_former(name: str, factory: FormerFactory) -> None:
     REGION_FORMERS[name] = factory
 
 
+def former_names() -> tuple[str, ...]:
+    """The names :func:`make_former` knows: the built-in formers, then the registered ones."""
+    return tuple(REGION_FORMERS)
+
+
 def make_former(method: str, n_regions: int, context: FormerContext) -> RegionFormer:
     """A fresh, unfitted former of ``method`` with ``n_regions`` regions."""
     try:
