@@ -19,6 +19,10 @@ Three backends, one interface (:func:`open_pool`):
 
 Jobs may call :func:`report` to send small messages (progress) to the caller: they
 arrive in this process from the sequential and Dask backends, and are dropped by loky.
+
+A worker imports the plug-in modules this process has loaded (:mod:`latentim.plugins`)
+before it runs a job, so that a user's region formers and strategies are registered
+there too; a Dask worker that cannot import one is refused when the pool connects.
 """
 
 from __future__ import annotations
@@ -33,6 +37,7 @@ from typing import Any, Literal, Protocol, TypeVar
 
 from latentim.config.base import ConfigError
 from latentim.errors import LatentIMError
+from latentim.plugins import load_plugins, loaded_plugins
 
 T = TypeVar("T")
 R = TypeVar("R")
@@ -107,9 +112,18 @@ class Pool(Protocol):
         ...
 
 
-def _call(fn: Callable[..., R], item: Any, has_shared: bool, shared: Any) -> R:
+def _call(
+    fn: Callable[..., R], item: Any, has_shared: bool, shared: Any, plugins: tuple[str, ...] = ()
+) -> R:
     # A flag, not the sentinel: the sentinel is another object once unpickled in a worker.
+    if plugins:  # in a worker process; a module already imported costs nothing
+        import_plugins_here(plugins)
     return fn(item, shared) if has_shared else fn(item)
+
+
+def import_plugins_here(plugins: tuple[str, ...]) -> tuple[str, ...]:
+    """Import the caller's plug-in modules in this worker (ConfigError naming it if one fails)."""
+    return load_plugins(plugins, source=f"{worker_name()}: plug-in")
 
 
 class SequentialPool:
@@ -156,14 +170,22 @@ class LokyPool:
 
         # No memmapping of a shared object's arrays: jobs get plain, writable copies.
         extra = {} if shared is _NOTHING else {"max_nbytes": None}
+        plugins = loaded_plugins()
         with parallel_config(backend="loky", n_jobs=self.slots, **extra):
             runner = Parallel(return_as="generator" if ordered else "generator_unordered")
             has_shared = shared is not _NOTHING
-            yield from runner(delayed(_call)(fn, item, has_shared, shared) for item in items)
+            yield from runner(
+                delayed(_call)(fn, item, has_shared, shared, plugins) for item in items
+            )
 
 
 def _dask_job(
-    fn: Callable[..., R], item: Any, has_shared: bool, shared: Any, topic: str | None
+    fn: Callable[..., R],
+    item: Any,
+    has_shared: bool,
+    shared: Any,
+    topic: str | None,
+    plugins: tuple[str, ...],
 ) -> R:
     """A job on a Dask worker: its report() messages become events under ``topic``."""
     if topic is not None:
@@ -172,7 +194,7 @@ def _dask_job(
         worker = get_worker()
         _sink.send = lambda message: worker.log_event(topic, message)
     try:
-        return _call(fn, item, has_shared, shared)
+        return _call(fn, item, has_shared, shared, plugins)
     finally:
         _sink.send = None
 
@@ -225,6 +247,7 @@ class DaskPool:
                 has_shared,
                 remote_shared,
                 topic,
+                loaded_plugins(),
                 key=f"{name}-{i}-{token}",
                 pure=False,
             )
@@ -274,6 +297,7 @@ def connect(scheduler: str, timeout: float | None = None) -> Any:
         )
     try:
         _check_worker_versions(client)
+        _check_worker_plugins(client)
     except BaseException:
         client.close()
         raise
@@ -340,6 +364,14 @@ def _check_worker_versions(client: Any) -> None:
                     f"{version}: its results would differ; install the same versions "
                     "on every worker (requirements.lock)"
                 )
+
+
+def _check_worker_plugins(client: Any) -> None:
+    """Every worker imports this process's plug-in modules now, before anything is written
+    (a worker that joins later imports them with its first job)."""
+    plugins = loaded_plugins()
+    if plugins:
+        client.run(import_plugins_here, plugins)
 
 
 @contextmanager

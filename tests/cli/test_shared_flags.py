@@ -8,10 +8,9 @@ import sys
 from pathlib import Path
 
 import pytest
-import typer.main
 
 import latentim
-from latentim.cli import app, main
+from latentim.cli import build_command, main
 from latentim.cli import common as c
 
 REPO = Path(__file__).resolve().parents[2]
@@ -26,23 +25,25 @@ SHARED = {
     "--quiet": ("-q", c.QUIET_HELP, False),
     "--verbose": ("-v", c.VERBOSE_HELP, 0),
     "--log-file": (None, c.LOG_FILE_HELP, None),
+    "--plugin": (None, c.PLUGIN_HELP, None),
 }
 LOGGING = {"--quiet", "--verbose", "--log-file"}
 CONFIG = {"--config", "--set", "--seed"}
+STAGE = {"--out", "--plugin", *LOGGING}  # a command that reads a config or runs a stage
 # docs/cli.md, "Which command takes which"
 EXPECTED = {
-    ("iac",): {"--out", "--n-jobs", *CONFIG, *LOGGING},
-    ("iac-compare",): {"--out", "--n-jobs", *CONFIG, *LOGGING},
-    ("iac-readings",): {"--out", "--n-jobs", *CONFIG, *LOGGING},
-    ("collect",): {"--out", "--n-jobs", *CONFIG, *LOGGING},
-    ("show",): {"--out", *CONFIG, *LOGGING},
-    ("fit",): {"--out", *CONFIG, *LOGGING},
-    ("explore",): {"--out", "--n-jobs", *CONFIG, *LOGGING},
-    ("report",): {"--out", *LOGGING},
-    ("sensitivity",): {"--out", *LOGGING},
-    ("demo",): {"--out", "--n-jobs", *CONFIG, *LOGGING},
-    ("reproduce",): {"--out", "--n-jobs", *CONFIG, *LOGGING},
-    ("config", "show"): {*CONFIG, *LOGGING},
+    ("iac",): {"--n-jobs", *CONFIG, *STAGE},
+    ("iac-compare",): {"--n-jobs", *CONFIG, *STAGE},
+    ("iac-readings",): {"--n-jobs", *CONFIG, *STAGE},
+    ("collect",): {"--n-jobs", *CONFIG, *STAGE},
+    ("show",): {*CONFIG, *STAGE},
+    ("fit",): {*CONFIG, *STAGE},
+    ("explore",): {"--n-jobs", *CONFIG, *STAGE},
+    ("report",): STAGE,
+    ("sensitivity",): STAGE,
+    ("demo",): {"--n-jobs", *CONFIG, *STAGE},
+    ("reproduce",): {"--n-jobs", *CONFIG, *STAGE},
+    ("config", "show"): {*CONFIG, "--plugin", *LOGGING},
     ("data", "check"): LOGGING,
 }
 
@@ -57,7 +58,7 @@ def _commands() -> dict[tuple[str, ...], object]:
             else:
                 found[(*path, name)] = cmd
 
-    walk(typer.main.get_command(app), ())
+    walk(build_command(), ())  # the tree main() runs: --plugin is added to it there
     return found
 
 
@@ -126,6 +127,11 @@ def test_choices_are_listed(capsys) -> None:
         (
             ["config", "show", "--nope"],
             "error: No such option: --nope (`latentim config show -h` lists the options)",
+        ),
+        (
+            ["fit", "--data", "d.npz", "-o", "unused", "--plugin", "no_such_plugin"],
+            "error: --plugin 'no_such_plugin': no module of that name on the Python path;"
+            " install its package or add its folder to PYTHONPATH",
         ),
     ],
 )

@@ -209,15 +209,35 @@ def _checked(
     return run
 
 
+def takes_plugins(command: Any) -> bool:
+    """A command that reads a config or runs a stage (it has --config or --out) takes
+    ``--plugin MODULE``: a user's region formers and strategies may be named there."""
+    flags = {o for p in getattr(command, "params", []) for o in p.opts}
+    return command.callback is not None and bool(flags & {"--config", "--out"})
+
+
+def _loading_plugins(callback: Callable[..., Any]) -> Callable[..., Any]:
+    @functools.wraps(callback)
+    def run(*args: Any, plugin: Sequence[str] | None = None, **kwargs: Any) -> Any:
+        common.load_user_parts(plugin)  # before the config is read: it may name their parts
+        return callback(*args, **kwargs)
+
+    return run
+
+
 @functools.cache
 def build_command() -> Any:
     """The command tree of ``app``; every numeric option is checked (finite, in range) and
     every output option (writable, of the right kind) before its command runs, whichever
-    module declared it."""
+    module declared it, and every command that reads a config or runs a stage takes
+    ``--plugin MODULE`` (:func:`takes_plugins`)."""
     command = typer.main.get_command(app)
     options = numeric_options(command)
     outputs = output_options(command)
     for path, cmd in _commands(command, "latentim"):
+        if takes_plugins(cmd):
+            cmd.params.append(common.plugin_option())
+            cmd.callback = _loading_plugins(cmd.callback)
         mine = [o for o in options if o.command == path]
         my_outputs = [o for o in outputs if o[0] == path]
         if (mine or my_outputs) and cmd.callback is not None:

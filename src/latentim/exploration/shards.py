@@ -1,12 +1,13 @@
 """A shard of a grid as a job (the edge): what travels to a worker, what comes back.
 
-A :class:`ShardJob` holds the config, the runs and any user-registered strategies; the
-inputs (:class:`ExplorationData`, only the label arrays the grid needs) travel beside it,
-once per worker (:func:`latentim.parallel.open_pool`'s ``shared``). The worker reads no
-file and writes none: :func:`run_shard` returns the shard's results, the training kernel
-that made them and where it ran, and the caller writes them. So a grid runs the same in
-this process, on local cores and on a cluster without a shared filesystem, and gives
-the same bytes.
+A :class:`ShardJob` holds the config, the runs and any user-registered strategies (a
+plug-in's are registered on the worker anyway: it imports the plug-in modules first,
+:mod:`latentim.parallel`); the inputs (:class:`ExplorationData`, only the label arrays
+the grid needs) travel beside it, once per worker (:func:`latentim.parallel.open_pool`'s
+``shared``). The worker reads no file and writes none: :func:`run_shard` returns the
+shard's results, the training kernel that made them and where it ran, and the caller
+writes them. So a grid runs the same in this process, on local cores and on a cluster
+without a shared filesystem, and gives the same bytes.
 
 :class:`GridProgress` counts runs done, running and left for the progress bar, from the
 ``report`` messages of the shards (per step, in this process or on Dask) or, where
