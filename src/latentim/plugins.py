@@ -9,10 +9,10 @@ processes that run its jobs (loky or Dask, :mod:`latentim.parallel`) import the 
 modules before their first job, so that a name means the same everywhere
 (docs/plugins.md).
 
->>> load_plugins(["json"])  # any importable module; a plug-in registers parts on import
-('json',)
->>> "json" in loaded_plugins()
-True
+>>> load_plugins(["latentim_no_such_plugin"])  # doctest: +ELLIPSIS
+Traceback (most recent call last):
+...
+latentim.config.base.ConfigError: --plugin 'latentim_no_such_plugin': no module of that name ...
 """
 
 from __future__ import annotations
