@@ -97,7 +97,7 @@ def test_cli_reports_one_line_and_exit_codes(tmp_path: Path, capsys: pytest.Capt
     for extra, code, needle in [
         (["--set", "exploration.theta=0"], 2, "theta = 0"),
         (["--set", "exploration.epsilon=3"], 2, "epsilon = 3"),
-        (["--epsilons", "0.5,1.5"], 2, "epsilon 1.5 is outside [0, 1]"),
+        (["--epsilons", "0.5,1.5"], 2, "epsilon = 1.5 is outside [0, 1]"),
         (["--methods", "vae"], 2, "methods ['vae'] unknown"),
         (["--region-counts", "5"], 1, "exploration_inputs.npz: no label array 'labels_"),
     ]:

@@ -25,7 +25,10 @@ def test_thesis_defaults() -> None:
         ({"vae": {"train_fraction": 0}}, r"representation\.vae\.train_fraction = 0"),
         ({"regions": {"region_counts": [1, 5]}}, ">= 2"),
         ({"regions": {"elbow_min": 5, "elbow_max": 4}}, "elbow_max"),
-        ({"regions": {"methods": ["latent", "colour"]}}, r"representation\.regions\.methods\.1"),
+        (
+            {"regions": {"methods": ["latent", "latent"]}},
+            r"representation\.regions\.methods = .*listed twice",
+        ),
         ({"regions": {"n_region": 5}}, "unknown field"),
     ],
 )

@@ -31,6 +31,7 @@ from sklearn.mixture import GaussianMixture
 from latentim.config import ConfigError, LatentIMConfig, load_config_dict
 from latentim.contract import (
     AUTOENCODER_FILE,
+    BUILTIN_METHODS,
     CONFIG_FILE,
     ELBOW_FILE,
     FIGURES_DIR,
@@ -50,7 +51,14 @@ from latentim.errors import DataError
 from latentim.fit.seeding import derive_seed
 from latentim.fit.steps import ElbowScan, FittedRegions, StateEncoding, ValidInteractions
 from latentim.regions.base import RegionFormer, RegionSpaces
-from latentim.regions.formers import GMMFormer, LatentGMMFormer, RandomFormer, SpaceGMMFormer
+from latentim.regions.formers import (
+    FormerContext,
+    GMMFormer,
+    LatentGMMFormer,
+    RandomFormer,
+    SpaceGMMFormer,
+    make_former,
+)
 from latentim.regions.gmm import GMMParams
 from latentim.representation.autoencoder import DepthAutoencoder
 from latentim.representation.scaling import SAEScaling
@@ -433,6 +441,18 @@ def load_fitted(models_dir: str | Path) -> FittedModels:
     for method in manifest["methods"]:
         for k in manifest["region_counts"]:
             s = derive_seed(config.seed, f"regions.{method}.k{k}")
+            if method not in BUILTIN_METHODS:
+                # A plug-in's former has no stored state of ours: fit it again, on the same
+                # spaces with the same seed, as the fit did (its plug-in must be loaded).
+                context = FormerContext(
+                    seed=s,
+                    gmm=params,
+                    latent_encoder=vae.encode,
+                    random_balanced=rcfg.random_balanced,
+                )
+                spaces = RegionSpaces(inputs["state"], inputs["action"], inputs["effect"])
+                formers[(method, k)] = make_former(method, k, context).fit(spaces)
+                continue
             if method == "random":
                 formers[(method, k)] = RandomFormer(k, s, rcfg.random_balanced)
                 continue
