@@ -347,7 +347,7 @@ def test_an_installed_entry_point_is_loaded_without_a_flag(
     (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: coin-parts\nVersion: 1.0\n")
     (dist / "entry_points.txt").write_text(f"[{plugins.ENTRY_POINT_GROUP}]\ncoin = coin_parts\n")
     args = ["config", "show", "demo", "--set", "representation.regions.methods=[latent,coin]"]
-    assert "['coin'] unknown" in cli(args).error_line()  # not installed yet
+    assert "['coin'] unknown" in cli(args).error_line()  # no plug-in registers it
     monkeypatch.syspath_prepend(str(tmp_path))
     result = cli(args)
     assert result.code == 0, result.err

@@ -1,4 +1,4 @@
-"""Grid expansion, the experiment folder of the shared contract, and resuming."""
+"""Grid expansion, the experiment folder (``latentim.contract``), and resuming."""
 
 from __future__ import annotations
 

@@ -46,6 +46,7 @@ from latentim.analysis.record_reader import Experiment, load_experiments
 from latentim.analysis.report.compute import Chapter8Report, compute_report
 from latentim.config.base import ConfigError, StrictModel, format_validation_error
 from latentim.config.report import ReportConfig
+from latentim.contract import INPUTS_FILE, RUNS_FILE
 from latentim.errors import DataError
 from latentim.reporting.claims import DIFFERS, MISSING, REPRODUCED, UNTESTABLE, Claim
 from latentim.reporting.html import badge, esc, figure_html, figure_png, fmt_p, page, table_html
@@ -178,9 +179,9 @@ class SensitivityResult:
 
 def experiment_folders(folder: Path) -> list[Path]:
     """An experiment folder itself, else the experiment folders directly inside it."""
-    if (folder / "runs.parquet").is_file():
+    if (folder / RUNS_FILE).is_file():
         return [folder]
-    inside = sorted(p for p in folder.iterdir() if (p / "runs.parquet").is_file())
+    inside = sorted(p for p in folder.iterdir() if (p / RUNS_FILE).is_file())
     if not inside:
         raise DataError(
             f"{folder}: no runs.parquet in it or in its subfolders; give the folder that "
@@ -203,7 +204,6 @@ def _grid_only(exp: Experiment, grid: str) -> Experiment:
 
 def _check_inputs(variant: Variant, exp: Experiment) -> None:
     """The latent runs must have explored the models folder's inputs (by their sha256)."""
-    from latentim.contract import INPUTS_FILE
     from latentim.exploration.inputs import file_sha256
 
     npz = variant.models / INPUTS_FILE

@@ -44,7 +44,7 @@ CONFIG_DIR = Path(__file__).resolve().parent.parent / "configs"
 
 
 class LatentIMConfig(StrictModel):
-    """Every parameter of the system; each section is owned by one stage of the pipeline."""
+    """Every parameter of the system, one section per stage of the pipeline."""
 
     seed: int = Field(
         0, ge=0, le=2**63 - 1, description="root seed; every random stream derives from it"

@@ -13,8 +13,10 @@ from pydantic import Field, ValidationInfo, field_validator, model_validator
 
 from latentim.config.base import StrictModel
 
-OBJECTS = ("cup", "cylinder", "sphere")
-APERTURES = ("closed", "half_open", "open")
+# The world's objects and apertures, in the order the data set indexes them
+# (envs/tabletop/names.py gives them to the other stages).
+OBJECTS: tuple[str, ...] = ("cup", "cylinder", "sphere")
+APERTURES: tuple[str, ...] = ("closed", "half_open", "open")
 
 # Named sizes of the cylinder and the sphere (the thesis gives only the cup's, 7.1.1):
 # (low, high) in metres. Why each was chosen, before any result of it: docs/tabletop.md.

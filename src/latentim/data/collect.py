@@ -4,8 +4,14 @@ Every interaction's parameters derive from ``(seed, index)`` alone, so a chunk g
 same bytes whichever worker runs it and whenever; a restarted collection skips the
 chunks whose ``done`` flag is set and redoes only those in flight when it stopped.
 
->>> from latentim.config import load_config  # doctest: +SKIP
->>> collect(load_config("demo"), Path("data/demo.zarr"), n_jobs=2)  # doctest: +SKIP
+>>> import tempfile
+>>> from latentim.config import load_config
+>>> from latentim.data.store import InteractionStore
+>>> config = load_config("demo")
+>>> config.tabletop.collection.n_per_combination = 1  # 9 interactions, one per combination
+>>> store = collect(config, Path(tempfile.mkdtemp()) / "tiny.zarr", n_jobs=1, progress=False)
+>>> len(InteractionStore.open(store).interactions())
+9
 """
 
 from __future__ import annotations

@@ -34,7 +34,13 @@ import yaml
 from latentim.config import LatentIMConfig, comparable_config
 from latentim.config.base import ConfigError
 from latentim.config.exploration import check_epsilon
-from latentim.contract import labels_key
+from latentim.contract import (
+    EXPERIMENT_FILE,
+    MANIFEST_FILE,
+    REGIONS_FILE,
+    SHARDS_DIR,
+    labels_key,
+)
 from latentim.errors import DataError
 from latentim.exploration.data_model import ExplorationData, RunSpec
 from latentim.exploration.inputs import file_sha256, inputs_file, load_inputs
@@ -163,7 +169,7 @@ def _experiment_header(
 
 
 def _check_or_write_header(out_dir: Path, header: dict[str, Any]) -> None:
-    path = out_dir / "experiment.yaml"
+    path = out_dir / EXPERIMENT_FILE
     if path.is_file():
         try:
             old = yaml.safe_load(path.read_text()) or {}
@@ -186,13 +192,13 @@ def _check_or_write_header(out_dir: Path, header: dict[str, Any]) -> None:
 
 
 def _copy_regions(inputs: Path, out_dir: Path, specs: Sequence[RunSpec]) -> None:
-    source = inputs.parent / "regions.parquet"
+    source = inputs.parent / REGIONS_FILE
     if not source.is_file():
         return
     regions = pd.read_parquet(source)
     wanted = {(s.method, s.n_regions) for s in specs}
     keep = [(m, k) in wanted for m, k in zip(regions["method"], regions["n_regions"], strict=True)]
-    regions[keep].to_parquet(out_dir / "regions.parquet", index=False)
+    regions[keep].to_parquet(out_dir / REGIONS_FILE, index=False)
 
 
 def empty_label_arrays(
@@ -231,7 +237,7 @@ def skipped_cells(
     the cell as such instead of a number. The reason comes from the models folder's
     manifest (``empty_regions``, written by ``latentim fit``) when there is one."""
     reasons: dict[str, str] = {}
-    manifest = inputs.parent / "manifest.json"
+    manifest = inputs.parent / MANIFEST_FILE
     if manifest.is_file():
         try:
             for e in json.loads(manifest.read_text()).get("empty_regions", []):
@@ -351,7 +357,7 @@ def run_grid(
     # Connected (or refused) before anything is written.
     with open_pool(backend, n_jobs, scheduler) as pool:
         _check_or_write_header(out_dir, header)
-        folders = [out_dir / "shards" / f"shard_{i:04d}" for i in range(len(shards))]
+        folders = [out_dir / SHARDS_DIR / f"shard_{i:04d}" for i in range(len(shards))]
         todo = [
             i for i, f in enumerate(folders) if not shard_done(f, [s.run_id for s in shards[i]])
         ]

@@ -7,8 +7,11 @@ into ``$LATENTIM_CACHE_DIR`` (default ``~/.cache/latentim``), under a name that 
 source, the flags, the compiler and the CPU, so that nodes of a cluster with different CPUs
 sharing a home directory each get their own build.
 
->>> kernel = load_kernel()  # doctest: +SKIP
->>> kernel.lanes in (8, 16)  # doctest: +SKIP
+>>> try:
+...     kernel_lanes = load_kernel().lanes
+... except NativeKernelUnavailable:  # no C compiler at hand: the torch path is used
+...     kernel_lanes = 8
+>>> kernel_lanes in (8, 16)
 True
 """
 

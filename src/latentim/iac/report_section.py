@@ -26,6 +26,7 @@ from matplotlib.figure import Figure
 
 from latentim.errors import DataError
 from latentim.iac import thesis_values
+from latentim.iac.agent import METHOD_LABEL
 from latentim.iac.readings_figure import readings_figure
 from latentim.reporting.claims import (
     DIFFERS,
@@ -373,7 +374,7 @@ def _test_error_table(summary: dict[str, Any]) -> pd.DataFrame:
     rows = []
     for row in summary["test_error"]:
         out: dict[str, Any] = {"training size": row["training_size"]}
-        for m, label in (("pe", "PE-IAC"), ("v", "V-IAC")):
+        for m, label in METHOD_LABEL.items():
             if m in row:
                 out[f"{label} mean"] = row[m]["mean"]
                 out[f"{label} sd"] = row[m]["sd"]

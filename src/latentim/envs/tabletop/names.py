@@ -1,11 +1,17 @@
 """What the table-top world names (Sections 7.1-7.2): objects, apertures, flags, and the
 layout of its action and effect vectors. Every stage that stores or reads them imports
-these, so that the world is the one place they are defined."""
+these from here.
+
+The object and aperture names are the config's (``tabletop.objects`` and
+``tabletop.apertures`` are validated against them, and the config is the lower layer).
+"""
 
 from __future__ import annotations
 
-OBJECT_NAMES: tuple[str, ...] = ("cup", "cylinder", "sphere")
-APERTURE_NAMES: tuple[str, ...] = ("closed", "half_open", "open")
+from latentim.config.tabletop import APERTURES, OBJECTS
+
+OBJECT_NAMES: tuple[str, ...] = OBJECTS
+APERTURE_NAMES: tuple[str, ...] = APERTURES
 
 # Bit flags of an interaction; 0 means a clean interaction.
 FLAG_IK_FAILED = 1
