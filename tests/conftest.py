@@ -6,3 +6,7 @@ import os
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("MKL_NUM_THREADS", "1")
+
+# The example plug-in registers its parts on import: only the tests that load it may import
+# it (collecting its doctests would register them for every test).
+collect_ignore = ["plugin_example"]
