@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import os
-import platform
 from pathlib import Path
 from typing import Annotated
 
@@ -27,10 +25,6 @@ from latentim.cli.common import (
     start_logging,
 )
 from latentim.config import ConfigError
-
-# MuJoCo picks its GL backend at import; EGL renders headless (falls back to depth if absent)
-if platform.system() == "Linux":
-    os.environ.setdefault("MUJOCO_GL", "egl")
 
 
 def _store_log(store: Path) -> Path:
