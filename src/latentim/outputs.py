@@ -258,13 +258,24 @@ def guard_folder(
                 )
         return owned
     if not owned.exists and has_marker:
-        owned.refuse_foreign([e for e in entries if e not in set(legacy)], "deleted")
+        unknown = [e for e in entries if e not in set(legacy)]
+        if unknown:
+            # a folder this command wrote (its marker is there) whose record is gone: the
+            # record, not these files, is what is at fault
+            more = f" and {len(unknown) - 3} more" if len(unknown) > 3 else ""
+            raise DataError(
+                f"{owned.path}: missing, so `latentim {owner}` cannot tell whether "
+                f"{', '.join(unknown[:3])}{more} in {root} "
+                f"{'is' if len(unknown) == 1 else 'are'} its own; move "
+                f"{'it' if len(unknown) == 1 else 'them'} or choose another --out"
+            )
         return owned
     owned.refuse_foreign(_files_under(root) + _odd_entries(root), "deleted")
     if owned.exists and marker is not None and not has_marker:
         # every file left is this command's, as it wrote it, but its marker is gone (a
-        # damaged folder): clear them so that the command writes the folder afresh
-        for rel in owned.files:
+        # damaged folder): clear them, and the folder's log, so that the command writes
+        # the folder afresh
+        for rel in [*owned.files, *sorted(_INTERNAL - {RECORD_NAME})]:
             (root / rel).unlink(missing_ok=True)
         for folder in sorted((p for p in root.rglob("*") if p.is_dir()), reverse=True):
             with contextlib.suppress(OSError):

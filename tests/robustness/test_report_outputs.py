@@ -2,7 +2,9 @@
 
 The report: the same folder twice is refused (by path and by run identity), a user's
 file in --out survives, a file in the way is refused, another command's folder is
-refused. fit, explore and iac: a user's file in the folder they write is never lost.
+refused. fit, explore and iac: a user's file in the folder they write is never lost; a
+models folder that lost its record is refused naming the record, one that lost only its
+manifest (every file fit's own) is cleared for a fresh fit.
 """
 
 from __future__ import annotations
@@ -17,7 +19,8 @@ import pytest
 
 from analysis.conftest import write_experiment
 from latentim.cli import build_command, output_options
-from latentim.outputs import OwnedFiles
+from latentim.errors import DataError
+from latentim.outputs import FIT, RECORD_NAME, OwnedFiles, guard_folder
 
 from .conftest import Artefacts, run_cli
 
@@ -104,6 +107,41 @@ def test_install_replaces_and_removes_only_its_own_files(tmp_path: Path) -> None
     assert (root / "figures" / "a.png").read_text() == "a2"
     assert not (root / "figures" / "b.png").exists()  # stale, ours: removed
     assert (root / "figures" / "mine.png").read_text() == "mine"
+
+
+def _fit_folder(root: Path) -> None:
+    """A models folder as fit leaves it: its files, its record, its log."""
+    root.mkdir()
+    for name in ("manifest.json", "state_codes.npz", "figures/elbow.png"):
+        (root / name).parent.mkdir(parents=True, exist_ok=True)
+        (root / name).write_text(name)
+    OwnedFiles(root, "fit").record_tree()
+    (root / "latentim.log").write_text("the last fit\n")
+
+
+def _guard_fit(root: Path) -> OwnedFiles:
+    return guard_folder(root, "fit", products=None, marker=FIT.marker, legacy=FIT.legacy)
+
+
+def test_a_models_folder_without_its_record_is_refused_naming_the_record(tmp_path: Path) -> None:
+    root = tmp_path / "models"
+    _fit_folder(root)
+    (root / RECORD_NAME).unlink()
+    before = _tree(root)
+    with pytest.raises(DataError) as err:
+        _guard_fit(root)
+    line = str(err.value)
+    assert line.startswith(f"{root / RECORD_NAME}: missing"), line
+    assert "state_codes.npz" in line and "\n" not in line
+    assert _tree(root) == before  # whose they are is unknown: nothing is deleted
+
+
+def test_a_models_folder_without_its_manifest_is_cleared_for_a_fresh_fit(tmp_path: Path) -> None:
+    root = tmp_path / "models"
+    _fit_folder(root)
+    (root / "manifest.json").unlink()
+    _guard_fit(root)
+    assert list(root.iterdir()) == []  # all of it fit's own, as written, its log included
 
 
 def test_another_commands_folder_is_refused_untouched(
