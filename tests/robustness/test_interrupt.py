@@ -161,11 +161,14 @@ def test_a_resume_with_another_shard_runs_is_accepted(artefacts: Artefacts, tmp_
 # ----------------------------------------------------------------------------- kill -9
 
 
+LOG = "latentim.log"  # says when each run started and ended: never equal between two runs
+
+
 def _tree(root: Path) -> dict[str, str]:
     return {
         p.relative_to(root).as_posix(): hashlib.sha256(p.read_bytes()).hexdigest()
         for p in sorted(root.rglob("*"))
-        if p.is_file()
+        if p.is_file() and p.name != LOG
     }
 
 
@@ -200,6 +203,9 @@ def _decoded(root: Path) -> dict[str, str]:
             header = yaml.safe_load(path.read_text())  # sha (zip entries carry the time)
             header.pop("inputs", None)
             digest = hashlib.sha256(json.dumps(header, sort_keys=True).encode()).hexdigest()
+        elif rel.endswith("provenance.json"):  # names the experiment folders by their path
+            text = path.read_text().replace(json.dumps(str(root))[1:-1], "ROOT")
+            digest = hashlib.sha256(text.encode()).hexdigest()
         elif rel.endswith(".latentim-outputs.json") or rel.endswith("index.html"):
             continue  # the record hashes the raw files; the page says when it was made
         out[rel] = digest
@@ -257,6 +263,10 @@ def _battery(
         left = _leftovers(work)
         if left:
             problems.append(f"{name} killed at {t:.2f}s: left {left}")
+        for log in work.rglob(LOG):  # the killed run's lines, then the rerun's, whole
+            lines = log.read_text(encoding="utf-8").splitlines()
+            if not lines or not re.search(r"finished in .*, exit 0$", lines[-1]):
+                problems.append(f"{name} killed at {t:.2f}s: {log} ends {lines[-1:]}")
         shutil.rmtree(work, ignore_errors=True)
     print(f"{name}: {kills} kills in [0.3, {wall:.1f}] s, {len(problems)} problem(s)")
     return problems
