@@ -1,16 +1,18 @@
 """Bundled config names and paths follow one rule; YAML that would hang is refused; the
-smaller gaps of issue 9 (stages, grids) are one line with exit 2."""
+smaller gaps of issue 9 (stages, grids) are one line with exit 2; fit says when the store
+was collected with another world than --config."""
 
 from __future__ import annotations
 
 import os
+import shutil
 import time
 from pathlib import Path
 
 import pytest
 import yaml
 
-from .conftest import run_cli
+from .conftest import Artefacts, run_cli
 
 
 @pytest.fixture
@@ -80,3 +82,17 @@ def test_unknown_stages_and_grids_are_bad_values(tmp_path: Path) -> None:
     result = run_cli(["reproduce", "--out", str(tmp_path / "r"), "--grids", "bogus"])
     assert result.code == 2 and "unknown grid bogus" in result.one_error_line()
     assert not (tmp_path / "d").exists() and not (tmp_path / "r").exists()
+
+
+def test_fit_says_when_the_store_was_collected_with_another_world(
+    artefacts: Artefacts, tmp_path: Path
+) -> None:
+    models = tmp_path / "models"
+    shutil.copytree(artefacts.models, models)  # already fitted: fit only checks and notes
+    args = artefacts.fit_args(artefacts.store, models)
+    assert "note:" not in run_cli(args).err
+    result = run_cli([*args, "--set", "tabletop.object_model.friction=0.9"])
+    assert result.code == 0, result.err
+    notes = [ln for ln in result.err_lines if ln.startswith("note:")]
+    assert len(notes) == 1, result.err
+    assert str(artefacts.store) in notes[0] and "tabletop.object_model" in notes[0], notes[0]

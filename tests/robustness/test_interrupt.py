@@ -158,6 +158,20 @@ def test_a_resume_with_another_shard_runs_is_accepted(artefacts: Artefacts, tmp_
         )
 
 
+def test_a_fit_rerun_from_the_same_config_and_data_keeps_the_folder(
+    artefacts: Artefacts, tmp_path: Path
+) -> None:
+    """What lets demo and reproduce resume after a kill during explore: no refit, so the
+    experiments keep the exploration inputs they were begun on."""
+    models = tmp_path / "models"
+    shutil.copytree(artefacts.models, models)
+    before = _tree(models)
+    result = run_cli(artefacts.fit_args(artefacts.store, models))
+    assert result.code == 0, result.err
+    assert "already fitted from this config and data; kept" in result.err
+    assert _tree(models) == before
+
+
 # ----------------------------------------------------------------------------- kill -9
 
 
