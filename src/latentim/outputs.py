@@ -271,10 +271,10 @@ def guard_folder(
             )
         return owned
     owned.refuse_foreign(_files_under(root) + _odd_entries(root), "deleted")
-    if owned.exists and marker is not None and not has_marker:
-        # every file left is this command's, as it wrote it, but its marker is gone (a
-        # damaged folder): clear them, and the folder's log, so that the command writes
-        # the folder afresh
+    if marker is not None and not has_marker:
+        # every file left is this command's, as it wrote it, or latentim's log, but its
+        # marker is gone (a damaged folder, or one that holds only a log): clear them, so
+        # that the command writes the folder afresh
         for rel in [*owned.files, *sorted(_INTERNAL - {RECORD_NAME})]:
             (root / rel).unlink(missing_ok=True)
         for folder in sorted((p for p in root.rglob("*") if p.is_dir()), reverse=True):

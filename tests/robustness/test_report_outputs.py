@@ -144,6 +144,15 @@ def test_a_models_folder_without_its_manifest_is_cleared_for_a_fresh_fit(tmp_pat
     assert list(root.iterdir()) == []  # all of it fit's own, as written, its log included
 
 
+def test_a_folder_holding_only_a_log_is_fit_into(artefacts: Artefacts, tmp_path: Path) -> None:
+    models = tmp_path / "models"
+    models.mkdir()
+    (models / "latentim.log").write_text("a command that failed here\n")
+    result = run_cli(artefacts.fit_args(artefacts.store, models))
+    assert result.code == 0, result.err
+    assert (models / "manifest.json").is_file()
+
+
 def test_another_commands_folder_is_refused_untouched(
     artefacts: Artefacts, experiments: tuple[Path, Path], tmp_path: Path
 ) -> None:
