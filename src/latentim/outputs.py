@@ -237,9 +237,13 @@ def guard_folder(
 
     ``products is None``: the command replaces the whole folder (``fit``), so every file
     in it must be on its record, or, in a folder written before records existed (it has
-    ``marker``), among the ``legacy`` names. Otherwise the command writes only the
-    top-level ``products`` and resumes from them (``explore``, ``iac``): a folder with its
-    ``marker`` is its own; in any other folder an existing product is refused.
+    ``marker``), among the ``legacy`` names; any other file there is refused naming the
+    missing record. A folder without its ``marker`` whose files are all on the record, or
+    that holds only latentim's log, is cleared for the command to write afresh.
+
+    Otherwise the command writes only the top-level ``products`` and resumes from them
+    (``explore``, ``iac``): a folder with its ``marker`` is its own; in any other folder
+    an existing product is refused.
     """
     root = Path(root)
     owned = OwnedFiles(root, owner)
