@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
+import yaml
 
 from latentim.config import ConfigError, LatentIMConfig, load_config_dict
 from latentim.config.exploration import ExplorationConfig, check_epsilon
@@ -15,6 +17,7 @@ from latentim.exploration.data_model import RunSpec
 from latentim.exploration.grid import Grid, run_grid
 from latentim.exploration.strategies import STRATEGIES, EpsilonGreedy
 from latentim.exploration.synthetic import write_synthetic_inputs
+from latentim.provenance import PROVENANCE_KEY, library_versions
 from latentim.regions.formers import REGION_FORMERS, RandomFormer
 
 
@@ -102,7 +105,11 @@ def test_experiment_folder_follows_the_contract(models: Path, tmp_path: Path) ->
         assert probes[col].notna().all()
     regions = pd.read_parquet(exp / "regions.parquet")
     assert set(regions["method"]) == {"latent"}  # only what was run
-    assert (exp / "experiment.yaml").is_file()
+    header = yaml.safe_load((exp / "experiment.yaml").read_text())
+    assert header[PROVENANCE_KEY] == library_versions()  # the install that ran it
+    assert runs["kernel"].nunique() == 1
+    kernel = runs["kernel"].iloc[0]
+    assert kernel == "torch" or re.fullmatch(r"native C \(\d+ float lanes, fused_mlp-\w+\)", kernel)
 
 
 def test_rerun_skips_finished_shards(models: Path, tmp_path: Path) -> None:

@@ -21,6 +21,7 @@ from latentim.contract import (
 )
 from latentim.errors import DataError
 from latentim.fit import fit_all, load_fitted
+from latentim.provenance import PROVENANCE_KEY, library_versions
 from representation.synthetic import make_interactions, small_config_dict
 
 METHODS = ("latent", "effect", "state", "action", "random")
@@ -39,6 +40,13 @@ def data():
 def fitted(data, tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("fit") / "models"
     return fit_all(load_config_dict(small_config_dict()), data, out, progress=False)
+
+
+def test_the_manifest_records_the_install_that_fitted(fitted: Path) -> None:
+    from latentim.fit import read_manifest
+
+    manifest = read_manifest(fitted)
+    assert manifest[PROVENANCE_KEY] == library_versions()
 
 
 def test_exploration_inputs_follow_the_contract(fitted: Path, data) -> None:

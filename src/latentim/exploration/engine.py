@@ -73,8 +73,11 @@ def select_kernel(choice: KernelChoice, hidden_units: int) -> FusedKernel | None
 
 
 def kernel_label(kernel: FusedKernel | None) -> str:
-    """How logs name a training path: ``torch`` or ``native C (16 float lanes)``."""
-    return "torch" if kernel is None else f"native C ({kernel.lanes} float lanes)"
+    """How logs and ``runs.parquet`` name a training path: ``torch``, or
+    ``native C (16 float lanes, fused_mlp-<build>)`` with the build that trained the run."""
+    if kernel is None:
+        return "torch"
+    return f"native C ({kernel.lanes} float lanes, {kernel.build})"
 
 
 def layout_offsets(n_in: int, hidden: int) -> tuple[int, int, int, int]:
@@ -178,7 +181,7 @@ class LockstepEngine:
     # ---------------------------------------------------------------- model maths
     @property
     def kernel_name(self) -> str:
-        """Which training path runs: ``native C (16 float lanes)`` or ``torch``."""
+        """Which training path runs: ``native C (16 float lanes, <build>)`` or ``torch``."""
         return kernel_label(self.kernel)
 
     def _views(self, flat: torch.Tensor) -> tuple[torch.Tensor, ...]:

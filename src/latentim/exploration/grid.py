@@ -56,6 +56,7 @@ from latentim.exploration.strategies import BUILTIN_STRATEGIES, STRATEGIES, stra
 from latentim.exploration.streams import run_seed, stream
 from latentim.parallel import DaskPool, Pool, open_pool
 from latentim.plugins import check_registered, loaded_plugins
+from latentim.provenance import PROVENANCE_KEY, library_versions
 from latentim.regions.formers import former_names
 
 
@@ -162,6 +163,8 @@ def _experiment_header(
         "n_runs": n_runs,
         "inputs": {"path": str(inputs.resolve()), "sha256": file_sha256(inputs)},
         "config": config.model_dump(mode="json"),
+        # the install that ran the grid; each run's training kernel build is in runs.parquet
+        PROVENANCE_KEY: library_versions(),
     }
     if loaded_plugins():  # whose formers and strategies the names may be
         header["plugins"] = list(loaded_plugins())

@@ -100,6 +100,12 @@ class FusedKernel:
     path: Path
     lanes: int
 
+    @property
+    def build(self) -> str:
+        """Which build this is: the cached library's name, a hash of the source, the
+        flags, the compiler and the CPU (``fused_mlp-<16 hex digits>``)."""
+        return self.path.stem
+
     def require(self, hidden_units: int) -> None:
         """Raise NativeKernelUnavailable unless the kernel can train this hidden width."""
         if hidden_units % self.lanes != 0:

@@ -46,7 +46,7 @@ class ShardOutcome:
 
     index: int
     results: list[RunResult]
-    kernel: str  # kernel_label(): "native C (16 float lanes)" or "torch"
+    kernel: str  # kernel_label(): "native C (16 float lanes, <build>)" or "torch"
     why_torch: str  # why the native kernel was not used ("" when it was)
     worker: str
     host: str

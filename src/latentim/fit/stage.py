@@ -55,6 +55,7 @@ from latentim.fit.steps import (
     train_vae,
 )
 from latentim.fit.vae_seeds import vae_seed_study
+from latentim.provenance import PROVENANCE_KEY, library_versions
 from latentim.representation.vae import LatentVAE
 
 
@@ -178,6 +179,7 @@ def fit_all(
                     "empty_regions": regions_k.empty,
                     **extra,
                     "torch_version": torch.__version__,
+                    PROVENANCE_KEY: library_versions(),
                 },
             )
 
