@@ -88,3 +88,23 @@ def test_fig5_3_names_its_axis_and_the_dashed_bands():
     ]
     assert "dashed: f's effect bands" in ax.get_title()
     plt.close(fig)
+
+
+def test_a_plugin_method_is_drawn_in_its_own_colour_after_the_thesis_methods() -> None:
+    from matplotlib.colors import to_hex
+
+    rows = [
+        {"method": m, "step": s, "mean": 0.01 + 0.001 * i, "std": 0.001, "n": 3}
+        for i, m in enumerate(("halves", "latent"))
+        for s in (0, 10, 20)
+    ]
+    fig = ch8_figures.fig8_2a(pd.DataFrame(rows))
+    lines = [ln for ln in fig.axes[0].get_lines() if ln.get_label().endswith("(N=3)")]
+    labels = [ln.get_label() for ln in lines]
+    assert labels == ["LatentIM (N=3)", "halves (N=3)"]
+    colours = [to_hex(ln.get_color()) for ln in lines]
+    assert colours[0] == ch8_figures.METHOD_COLOURS["latent"]
+    assert colours[1] == ch8_figures.METHOD_COLOURS["halves"]
+    assert colours[1] not in {
+        ch8_figures.METHOD_COLOURS[m] for m in ("latent", "effect", "state", "action", "random")
+    }

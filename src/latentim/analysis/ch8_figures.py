@@ -6,7 +6,8 @@ they can be drawn in worker processes and never open a window; the report saves 
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import zlib
+from collections.abc import Callable, Iterable, Sequence
 
 import numpy as np
 import pandas as pd
@@ -15,24 +16,66 @@ from matplotlib.lines import Line2D
 
 from latentim.analysis.ch8_tables import SHORT, LPCube
 from latentim.analysis.thesis_values import N_REGIONS
+from latentim.contract import BUILTIN_METHODS
 from latentim.reporting.smoothing import THESIS_WINDOW, SmoothingMode, moving_average
 
-METHOD_COLOURS = {
-    "latent": "#1f5fbf",
-    "effect": "#e07b00",
-    "state": "#2a9d4b",
-    "action": "#8e44ad",
-    "random": "#7f7f7f",
-}
-STRATEGY_COLOURS = {"ime": "#1f5fbf", "fc": "#2a9d4b", "sgs": "#c0392b", "random": "#7f7f7f"}
-METHOD_NAMES = {
-    "latent": "LatentIM",
-    "effect": "EffectIM",
-    "state": "StateIM",
-    "action": "ActionIM",
-    "random": "RandomIM",
-}
-STRATEGY_NAMES = {"ime": "IME", "fc": "FC", "sgs": "SGS", "random": "random"}
+
+class _ForAnyName(dict[str, str]):
+    """A name -> colour (or label) table whose ``[]`` also answers for a plug-in's name
+    (``get`` keeps dict's meaning: only the names it holds)."""
+
+    def __init__(self, values: dict[str, str], fallback: Callable[[str], str]) -> None:
+        super().__init__(values)
+        self._fallback = fallback
+
+    def __missing__(self, key: str) -> str:
+        return self._fallback(key)
+
+
+# Colours for methods that do not come with latentim, picked by a hash of the name so that a
+# plug-in's method keeps its colour from figure to figure.
+_EXTRA_COLOURS = ("#17becf", "#bcbd22", "#e377c2", "#8c564b", "#d62728")
+
+METHOD_COLOURS = _ForAnyName(
+    {
+        "latent": "#1f5fbf",
+        "effect": "#e07b00",
+        "state": "#2a9d4b",
+        "action": "#8e44ad",
+        "random": "#7f7f7f",
+    },
+    lambda m: _EXTRA_COLOURS[zlib.crc32(m.encode()) % len(_EXTRA_COLOURS)],
+)
+STRATEGY_COLOURS = _ForAnyName(
+    {"ime": "#1f5fbf", "fc": "#2a9d4b", "sgs": "#c0392b", "random": "#7f7f7f"},
+    lambda m: _EXTRA_COLOURS[zlib.crc32(m.encode()) % len(_EXTRA_COLOURS)],
+)
+METHOD_NAMES = _ForAnyName(
+    {
+        "latent": "LatentIM",
+        "effect": "EffectIM",
+        "state": "StateIM",
+        "action": "ActionIM",
+        "random": "RandomIM",
+    },
+    lambda m: m,
+)
+
+
+def method_order(methods: Iterable[str]) -> list[str]:
+    """The methods present, the thesis's five in its order, then any others by name.
+
+    >>> method_order(["random", "halves", "latent"])
+    ['latent', 'random', 'halves']
+    """
+    present = set(methods)
+    builtin = [m for m in BUILTIN_METHODS if m in present]
+    return builtin + sorted(present - set(BUILTIN_METHODS))
+
+
+STRATEGY_NAMES = _ForAnyName(
+    {"ime": "IME", "fc": "FC", "sgs": "SGS", "random": "random"}, lambda s: s
+)
 # The report's column is about 1020 px wide; at the default 110 dpi a figure of at most this
 # many inches is shown at its own size, so its legends keep their point size.
 MAX_WIDTH_IN = 9.2
@@ -76,14 +119,14 @@ def error_over_steps(
         sub = summary[(summary[by] == level) & (summary["step"] >= 0)].sort_values("step")
         if sub.empty:
             continue
-        colour = colours.get(level)
+        colour = colours[level]
         n = int(sub["n"].max())
         ax.plot(
             sub["step"],
             sub["mean"],
             color=colour,
             lw=1.8,
-            label=f"{names.get(level, level)} (N={n})",
+            label=f"{names[level]} (N={n})",
         )
         std = sub["std"].fillna(0.0)
         ax.fill_between(
@@ -94,7 +137,7 @@ def error_over_steps(
     for level, value in (thesis_end or {}).items():
         if level in levels and (summary[by] == level).any():
             ax.plot([last], [value], ls="none", marker="D", ms=7, mfc="white",
-                    mec=colours.get(level, "black"), mew=1.8, zorder=5)  # fmt: skip
+                    mec=colours[level], mew=1.8, zorder=5)  # fmt: skip
             marked = True
     _style(ax, "exploration step", ylabel, title)
     handles, _ = ax.get_legend_handles_labels()
@@ -111,7 +154,7 @@ def fig8_2a(summary: pd.DataFrame, thesis_end: dict[str, float] | None = None) -
     return error_over_steps(
         summary,
         "method",
-        [m for m in METHOD_COLOURS if m in set(summary["method"])],
+        method_order(summary["method"]),
         title="Weighted MSE through exploration (shaded: ± 1 std over runs)",
         thesis_end=thesis_end,
         thesis_end_label=f"thesis, last step (Table 8.2, {N_REGIONS} clusters)",

@@ -41,7 +41,7 @@ from pydantic import ConfigDict, Field, TypeAdapter, ValidationError, field_vali
 from scipy import stats
 
 from latentim.analysis import thesis_values
-from latentim.analysis.ch8_figures import METHOD_COLOURS, METHOD_NAMES
+from latentim.analysis.ch8_figures import METHOD_COLOURS, METHOD_NAMES, method_order
 from latentim.analysis.record_reader import Experiment, load_experiments
 from latentim.analysis.report.compute import Chapter8Report, compute_report
 from latentim.config.base import ConfigError, StrictModel, format_validation_error
@@ -417,7 +417,7 @@ def sensitivity_figure(result: SensitivityResult) -> Figure:
     n = len(result.variants)
     cols = min(n, 4)
     rows = int(np.ceil(n / cols))
-    methods = [m for m in METHOD_COLOURS if any(m in r.order for r in result.variants)]
+    methods = method_order(m for r in result.variants for m in r.order)
     fig = Figure(figsize=(max(3.2 * cols, 5.0), 3.3 * rows + 0.5), layout="constrained")
     for i, r in enumerate(result.variants):
         ax = fig.add_subplot(rows, cols, i + 1)

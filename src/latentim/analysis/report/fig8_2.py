@@ -43,7 +43,7 @@ def _last_step(wmse: pd.DataFrame) -> pd.DataFrame:
     return (
         final.groupby("method")["wmse"]
         .agg(mean="mean", std="std", n="count")
-        .reindex([m for m in ch8_figures.METHOD_COLOURS if m in set(final["method"])])
+        .reindex(ch8_figures.method_order(final["method"]))
         .reset_index()
         .sort_values("mean")
     )
