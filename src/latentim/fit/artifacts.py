@@ -82,8 +82,8 @@ def check_out_dir(out_dir: Path) -> None:
             raise DataError(f"--out {out_dir}: exists and is not a folder")
         if any(out_dir.iterdir()) and not is_models_folder(out_dir):
             raise DataError(
-                f"--out {out_dir}: not empty and not a latentim models folder; refusing to"
-                " overwrite it (choose a new or empty folder)"
+                f"--out {out_dir}: not empty and not a latentim models folder (no"
+                f" {MANIFEST_FILE}); refusing to overwrite it (choose a new or empty folder)"
             )
 
 
