@@ -3,49 +3,23 @@ manifest records the latent usage of the VAE it wrote."""
 
 from __future__ import annotations
 
-import hashlib
 import json
-from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
-import pytest
 import torch
 
 from latentim.config import load_config_dict
 from latentim.fit import fit_all
 from latentim.representation.vae import LatentVAE
+from representation.reference_bytes import digest, needs_reference_torch
 from representation.synthetic import make_interactions, small_config_dict
-
-
-def digest(arrays: list[np.ndarray]) -> str:
-    h = hashlib.sha256()
-    for a in arrays:
-        a = np.ascontiguousarray(a)
-        h.update(f"{a.dtype.str}{a.shape}".encode())
-        h.update(a.tobytes())
-    return h.hexdigest()
-
-
-@pytest.fixture
-def one_thread() -> Iterator[None]:
-    """The reference numbers were computed with one torch thread (the AE's convolutions
-    sum in another order with two)."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
-
 
 # Computed with the code before the variants existed (commit 3c002a1, torch 2.13.0+cpu,
 # x86-64): the same calls must still give these bytes.
 REF_LABELS = "7c39111d9bd5deeef346db68b48d677f28ef1f1285f8db32b826708f66b5e0ab"
 REF_LATENT = "3fb3d2457e366922d962904b2abe657757590e80545a02de37bca1616f8334d5"
 REF_VAE_WEIGHTS = "95c63ddc5ca43c70201faab45e697cbedba82c0d77301ae39950ac78fb452b7b"
-needs_reference_torch = pytest.mark.skipif(
-    not torch.__version__.startswith("2.13.0"),
-    reason="reference bytes were computed with torch 2.13.0",
-)
 
 
 @needs_reference_torch

@@ -2,9 +2,7 @@
 
 from __future__ import annotations
 
-import hashlib
 import math
-from collections.abc import Iterator
 
 import numpy as np
 import pytest
@@ -21,15 +19,7 @@ from latentim.representation.vae import (
     keras_bce,
     keras_vae_loss,
 )
-
-
-def digest(arrays: list[np.ndarray]) -> str:
-    h = hashlib.sha256()
-    for a in arrays:
-        a = np.ascontiguousarray(a)
-        h.update(f"{a.dtype.str}{a.shape}".encode())
-        h.update(a.tobytes())
-    return h.hexdigest()
+from representation.reference_bytes import digest, needs_reference_torch
 
 
 def structured(n: int, seed: int = 0) -> np.ndarray:
@@ -39,23 +29,9 @@ def structured(n: int, seed: int = 0) -> np.ndarray:
     return (1 / (1 + np.exp(-(t @ w) * 3))).astype(np.float32)
 
 
-@pytest.fixture
-def one_thread() -> Iterator[None]:
-    """The reference numbers were computed with one torch thread (the AE's convolutions
-    sum in another order with two)."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
-
-
 # Computed with the code before the variants existed (commit 3c002a1, torch 2.13.0+cpu,
 # x86-64): the same calls must still give these bytes.
 REF_VAE = "8aa26a3690df4efae6e7244af2b2b6dbf87a2df5bbe9667e67f8fe96e805823c"
-needs_reference_torch = pytest.mark.skipif(
-    not torch.__version__.startswith("2.13.0"),
-    reason="reference bytes were computed with torch 2.13.0",
-)
 
 
 @needs_reference_torch
