@@ -24,6 +24,7 @@ from latentim.cli.common import (
     start_logging,
 )
 from latentim.config import ConfigError
+from latentim.config.iac import PE_AGGREGATES
 
 if TYPE_CHECKING:
     from latentim.iac.agent import Method
@@ -103,7 +104,7 @@ def iac_readings(
         typer.Option(
             "--readings", help="comma-separated pe_aggregate readings (default: all three)"
         ),
-    ] = "min_child_mean,min_child,sum_children",
+    ] = ",".join(PE_AGGREGATES),
     seeds: SeedsOpt = None,
     config: ConfigOpt = "thesis",
     set_: SetOpt = None,

@@ -51,6 +51,10 @@ KruskalToOpt = Annotated[
         help="last step of the Kruskal-Wallis test [default: the config's report.kruskal_to]"
     ),
 ]
+DpiOpt = Annotated[
+    int | None,
+    typer.Option(help="resolution of the PNG figures [default: the config's report.dpi]"),
+]
 
 
 def report(
@@ -64,10 +68,7 @@ def report(
     smoothing_mode: SmoothingModeOpt = None,
     kruskal_from: KruskalFromOpt = None,
     kruskal_to: KruskalToOpt = None,
-    dpi: Annotated[
-        int | None,
-        typer.Option(help="resolution of the PNG figures [default: the config's report.dpi]"),
-    ] = None,
+    dpi: DpiOpt = None,
     iac: Annotated[
         Path | None,
         typer.Option("--iac", help="add Chapter 5 from a `latentim iac-compare` folder"),

@@ -18,7 +18,13 @@ from latentim.cli.common import (
     result,
     start_logging,
 )
-from latentim.cli.report import KruskalFromOpt, KruskalToOpt, SmoothingModeOpt, SmoothingWindowOpt
+from latentim.cli.report import (
+    DpiOpt,
+    KruskalFromOpt,
+    KruskalToOpt,
+    SmoothingModeOpt,
+    SmoothingWindowOpt,
+)
 
 
 def sensitivity(
@@ -33,10 +39,7 @@ def sensitivity(
     smoothing_mode: SmoothingModeOpt = None,
     kruskal_from: KruskalFromOpt = None,
     kruskal_to: KruskalToOpt = None,
-    dpi: Annotated[
-        int | None,
-        typer.Option(help="resolution of the PNG figure [default: the config's report.dpi]"),
-    ] = None,
+    dpi: DpiOpt = None,
     quiet: QuietOpt = False,
     verbose: VerboseOpt = 0,
     log_file: LogFileOpt = None,

@@ -6,11 +6,15 @@ Where the thesis is silent the choice and its reason are in docs/iac.md.
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Literal, get_args
 
 from pydantic import Field, ValidationInfo, field_validator
 
 from latentim.config.base import StrictModel
+
+#: The three readings of 5.2.2's pe_{j,i} (``iac.splitting.potential_errors``, docs/iac.md).
+PEAggregate = Literal["min_child_mean", "min_child", "sum_children"]
+PE_AGGREGATES: tuple[str, ...] = get_args(PEAggregate)
 
 
 class AreaRect(StrictModel):
@@ -123,7 +127,7 @@ class IACConfig(StrictModel):
         description="order in which a hypothetical child's expert sees its exemplars: "
         "the order they were collected, or sorted along the cut dimension",
     )
-    pe_aggregate: Literal["min_child_mean", "min_child", "sum_children"] = Field(
+    pe_aggregate: PEAggregate = Field(
         "min_child_mean",
         description="pe_{j,i} of 5.2.2: min over the two children of the child's mean "
         "error (its error sum / its own size), or of its error sum / |parent| "

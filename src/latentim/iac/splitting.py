@@ -18,13 +18,10 @@ from typing import Literal, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
+from latentim.config.iac import PE_AGGREGATES, PEAggregate
 from latentim.iac.experts import knn_online_errors
 
 FloatArray = NDArray[np.float64]
-
-#: The three readings of 5.2.2's pe_{j,i} (see :func:`potential_errors`, docs/iac.md).
-PEAggregate = Literal["min_child", "sum_children", "min_child_mean"]
-PE_AGGREGATES: tuple[str, ...] = ("min_child_mean", "min_child", "sum_children")
 
 
 @dataclass(frozen=True)
