@@ -90,7 +90,8 @@ def check_output_path(
 # ----------------------------------------------------------------------------- ownership
 
 
-def _sha256(path: Path) -> str:
+def file_sha256(path: Path) -> str:
+    """SHA-256 of a file's bytes, read in 1 MiB blocks."""
     digest = hashlib.sha256()
     with open(path, "rb") as f:
         for block in iter(lambda: f.read(1 << 20), b""):
@@ -162,7 +163,7 @@ class OwnedFiles:
         """True if ``rel`` is on the record and unchanged since it was written."""
         recorded = self.files.get(rel)
         path = self.root / rel
-        return recorded is not None and path.is_file() and _sha256(path) == recorded
+        return recorded is not None and path.is_file() and file_sha256(path) == recorded
 
     def foreign(self, rels: Iterable[str]) -> list[str]:
         """Those of ``rels`` that exist under root and were not written (as they are) by us."""
@@ -185,7 +186,7 @@ class OwnedFiles:
 
     def write(self, rels: Iterable[str]) -> None:
         """Record ``rels`` (their current content) as written by us; atomic."""
-        self.files = {rel: _sha256(self.root / rel) for rel in sorted(set(rels))}
+        self.files = {rel: file_sha256(self.root / rel) for rel in sorted(set(rels))}
         payload = {
             "format": RECORD_FORMAT,
             "owner": self.owner,

@@ -19,11 +19,11 @@ from latentim.outputs import RECORD_NAME, OwnedFiles
 
 def data_identity(data: str | Path) -> str:
     """The content hash of a store (cached when complete), or the sha256 of an ``.npz``."""
-    from latentim.outputs import _sha256
+    from latentim.outputs import file_sha256
 
     path = Path(data)
     if path.is_file():
-        return f"sha256:{_sha256(path)}"
+        return f"sha256:{file_sha256(path)}"
     from latentim.data.store import dataset_hash
 
     return f"content:{dataset_hash(path)}"

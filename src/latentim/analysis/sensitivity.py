@@ -204,7 +204,7 @@ def _grid_only(exp: Experiment, grid: str) -> Experiment:
 
 def _check_inputs(variant: Variant, exp: Experiment) -> None:
     """The latent runs must have explored the models folder's inputs (by their sha256)."""
-    from latentim.exploration.inputs import file_sha256
+    from latentim.outputs import file_sha256
 
     npz = variant.models / INPUTS_FILE
     if not npz.is_file():

@@ -43,7 +43,7 @@ from latentim.contract import (
 )
 from latentim.errors import DataError
 from latentim.exploration.data_model import ExplorationData, RunSpec
-from latentim.exploration.inputs import file_sha256, inputs_file, load_inputs
+from latentim.exploration.inputs import inputs_file, load_inputs
 from latentim.exploration.record_writer import merge_shards, shard_done, write_shard
 from latentim.exploration.shards import (
     GridProgress,
@@ -54,6 +54,7 @@ from latentim.exploration.shards import (
 )
 from latentim.exploration.strategies import BUILTIN_STRATEGIES, STRATEGIES, strategy_names
 from latentim.exploration.streams import run_seed, stream
+from latentim.outputs import file_sha256
 from latentim.parallel import DaskPool, Pool, open_pool
 from latentim.plugins import check_registered, loaded_plugins
 from latentim.provenance import PROVENANCE_KEY, library_versions

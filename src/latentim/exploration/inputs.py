@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import hashlib
 import zipfile
 from pathlib import Path
 
@@ -24,14 +23,6 @@ def inputs_file(path: Path) -> Path:
             f"{file}: exploration inputs not found; run `latentim fit --out {path}` first"
         )
     return file
-
-
-def file_sha256(path: Path) -> str:
-    digest = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
 
 
 def check_regions_file(file: Path) -> None:
