@@ -4,8 +4,12 @@ The fingerprint (tests/reference/demo_fingerprint.json) was taken before the pac
 restructured; any refactoring must leave every result in it unchanged. A deliberate change
 of numbers (a lock update, a fixed defect) regenerates it and says so in its commit.
 
-The fit's numbers depend on how many threads torch and BLAS use, so both the reference and
-this test run single-threaded (``OMP_NUM_THREADS=1``).
+The numbers depend on how many threads torch and BLAS use, so both the reference and
+this test run single-threaded (``OMP_NUM_THREADS=1``), and on the SIMD paths that
+``latentim.numerics`` pins. The reference was retaken on 2026-12-18 on an AMD EPYC (AVX2),
+where the one taken on the project's earlier machine differed in 144 of 188 hashes: the
+data set was the same, the fitted models, two PE-IAC runs and everything after them were
+not. Since then the kernels are pinned; a machine that still differs is a finding.
 """
 
 from __future__ import annotations
