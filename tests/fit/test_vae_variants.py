@@ -16,10 +16,11 @@ from representation.reference_bytes import digest, needs_reference_torch
 from representation.synthetic import make_interactions, small_config_dict
 
 # Computed with the code before the variants existed (commit 3c002a1, torch 2.13.0+cpu,
-# x86-64): the same calls must still give these bytes.
+# x86-64), and retaken under latentim.numerics's pinned kernels (the earlier machine's
+# bytes were not this AMD EPYC's): the same calls must still give these bytes.
 REF_LABELS = "7c39111d9bd5deeef346db68b48d677f28ef1f1285f8db32b826708f66b5e0ab"
-REF_LATENT = "3fb3d2457e366922d962904b2abe657757590e80545a02de37bca1616f8334d5"
-REF_VAE_WEIGHTS = "95c63ddc5ca43c70201faab45e697cbedba82c0d77301ae39950ac78fb452b7b"
+REF_LATENT = "8f3252bb5752ea8944db0e8f33a18247ab490ee849b7658495b4fc13a2b3a8f5"
+REF_VAE_WEIGHTS = "e4db9b18c21c2b84debb06910bf72392b733ce15b32e1c479dbec7969452cbd7"
 
 
 @needs_reference_torch

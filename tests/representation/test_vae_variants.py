@@ -30,8 +30,9 @@ def structured(n: int, seed: int = 0) -> np.ndarray:
 
 
 # Computed with the code before the variants existed (commit 3c002a1, torch 2.13.0+cpu,
-# x86-64): the same calls must still give these bytes.
-REF_VAE = "8aa26a3690df4efae6e7244af2b2b6dbf87a2df5bbe9667e67f8fe96e805823c"
+# x86-64), and retaken under latentim.numerics's pinned kernels (the earlier machine's
+# bytes were not this AMD EPYC's): the same calls must still give these bytes.
+REF_VAE = "6a15cc3ba56e78e4491039f5df4ad8158653b9a5ca77a1fa71e14de2ceb8825b"
 
 
 @needs_reference_torch
