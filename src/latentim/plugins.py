@@ -74,6 +74,20 @@ def check_registered(field: str, names: Iterable[str], registered: Sequence[str]
         )
 
 
+def check_part_name(kind: str, name: object) -> str:
+    """A name a plug-in registers (``kind``: "region former", "strategy"): it becomes part of
+    file names and keys, so it follows the config's rule for them; ConfigError otherwise."""
+    from latentim.config.representation import check_registry_names
+
+    try:
+        if not isinstance(name, str):
+            raise ValueError(f"{name!r} is a {type(name).__name__}, not a name")
+        check_registry_names([name])
+    except ValueError as err:
+        raise ConfigError(f"registering a {kind}: {err}") from None
+    return name
+
+
 def loaded_plugins() -> tuple[str, ...]:
     """The plug-in modules this process has loaded, in order: what its workers import."""
     return tuple(_loaded)

@@ -34,6 +34,7 @@ from latentim.contract import (
     STEPS_FILE,
 )
 from latentim.errors import DataError
+from latentim.names import check_stored_name
 
 GRIDS: tuple[str, ...] = ("fig8_2", "table8_1", "table8_2", "strategies", "custom")
 
@@ -179,6 +180,11 @@ def load_experiment(path: str | Path) -> Experiment:
     _check_finite(probes, _FINITE_PROBE_COLUMNS, root / PROBES_FILE)
     if "grid" not in runs.columns:
         runs = runs.assign(grid=infer_grid(runs))
+    # grid and method names become report file names (figures/{grid}.png): a crafted
+    # folder must not name a path outside the report
+    for column in ("grid", "method", "strategy"):
+        for value in runs[column].unique():
+            check_stored_name(value, root / RUNS_FILE, column)
     runs = runs.assign(source=str(root))
     return Experiment(runs, steps, probes, regions, {str(root): config})
 

@@ -48,6 +48,7 @@ from latentim.config.base import ConfigError, StrictModel, format_validation_err
 from latentim.config.report import ReportConfig
 from latentim.contract import INPUTS_FILE, RUNS_FILE
 from latentim.errors import DataError
+from latentim.names import check_name
 from latentim.reporting.claims import DIFFERS, MISSING, REPRODUCED, UNTESTABLE, Claim
 from latentim.reporting.html import badge, esc, figure_html, figure_png, fmt_p, page, table_html
 from latentim.reporting.report import Report, SectionContent
@@ -77,6 +78,12 @@ class VariantSpec(StrictModel):
     description: str = ""
     models: Path
     experiments: list[Path] = Field(min_length=1)
+
+    @field_validator("name")
+    @classmethod
+    def _safe_name(cls, v: str) -> str:
+        # a variant's name heads a column, names a CSV value and a markdown cell: one rule
+        return check_name(v)
 
     @field_validator("experiments", mode="before")
     @classmethod
@@ -492,8 +499,9 @@ def section_html(result: SensitivityResult, png: bytes) -> str:
     )
 
 
-def _md_cell(text: str) -> str:
-    return str(text).replace("|", "\\|").replace("\n", " ")
+def _md_cell(text: object) -> str:
+    # markdown passes HTML through: escape it (a variant's description is the user's text)
+    return esc(text).replace("|", "\\|").replace("\n", " ")
 
 
 def sensitivity_markdown(result: SensitivityResult) -> str:
@@ -511,11 +519,17 @@ def sensitivity_markdown(result: SensitivityResult) -> str:
         lines.append(
             f"| {_md_cell(row['where'])}: {_md_cell(row['claim'])} "
             f"(thesis: {_md_cell(row['thesis'])}) | "
-            + " | ".join(row[n] for n in names)
-            + f" | **{row['across']}** |"
+            + " | ".join(_md_cell(row[n]) for n in names)
+            + f" | **{_md_cell(row['across'])}** |"
         )
-    variants = "\n".join(f"* **{r.name}**: {r.description or '—'}" for r in result.variants)
-    return f"### {TITLE}\n\n{variants}\n\n" + "\n".join(lines) + f"\n\n{summary_line(result)}\n"
+    variants = "\n".join(
+        f"* **{_md_cell(r.name)}**: {_md_cell(r.description or '—')}" for r in result.variants
+    )
+    return (
+        f"### {TITLE}\n\n{variants}\n\n"
+        + "\n".join(lines)
+        + f"\n\n{_md_cell(summary_line(result))}\n"
+    )
 
 
 def tables(result: SensitivityResult) -> dict[str, pd.DataFrame]:

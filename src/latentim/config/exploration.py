@@ -14,6 +14,7 @@ from pydantic import Field, field_validator, model_validator
 from latentim.config.base import ConfigError, StrictModel
 from latentim.config.representation import check_registry_names
 from latentim.contract import BUILTIN_METHODS
+from latentim.names import name_problem
 
 KernelChoice = Literal["auto", "native", "torch"]
 
@@ -143,6 +144,16 @@ class ExplorationConfig(StrictModel):
     torch_threads: int = Field(1, ge=1, le=1024, description="torch threads per process")
 
     grids: dict[str, GridSpec] = Field(default_factory=_thesis_grids)
+
+    @field_validator("grids")
+    @classmethod
+    def _grid_names(cls, v: dict[str, GridSpec]) -> dict[str, GridSpec]:
+        # a grid's name becomes the report's figures/{grid}.png and tables/{grid}_*.csv
+        for name in v:
+            problem = name_problem(name)
+            if problem is not None:
+                raise ValueError(f"grid name {name!r}: {problem}")
+        return v
 
     @model_validator(mode="after")
     def _check_bootstrap(self) -> ExplorationConfig:

@@ -14,6 +14,7 @@ from pydantic import Field, field_validator, model_validator
 
 from latentim.config.base import StrictModel
 from latentim.contract import BUILTIN_METHODS
+from latentim.names import MAX_NAME_CHARS, name_problem
 
 VAEVariant = Literal["keras", "torch_default"]
 
@@ -28,8 +29,12 @@ def check_registry_names(names: list[str]) -> list[str]:
     Whether each is registered is checked when it is used, once the plug-ins are loaded.
     """
     for name in names:
-        if not _REGISTRY_NAME.fullmatch(name):
-            raise ValueError(f"{name!r} is not a name (letters, digits and '_', from a letter)")
+        # a subset of the path-safe names (latentim/names.py), which also bounds the length
+        if not _REGISTRY_NAME.fullmatch(name) or name_problem(name) is not None:
+            raise ValueError(
+                f"{name!r} is not a name (letters, digits and '_', from a letter, "
+                f"at most {MAX_NAME_CHARS} characters)"
+            )
     twice = sorted({n for n in names if names.count(n) > 1})
     if twice:
         raise ValueError(f"{', '.join(map(repr, twice))} listed twice")

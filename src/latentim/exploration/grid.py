@@ -54,6 +54,7 @@ from latentim.exploration.shards import (
 )
 from latentim.exploration.strategies import BUILTIN_STRATEGIES, STRATEGIES, strategy_names
 from latentim.exploration.streams import run_seed, stream
+from latentim.names import name_problem
 from latentim.outputs import file_sha256
 from latentim.parallel import DaskPool, Pool, open_pool
 from latentim.plugins import check_registered, loaded_plugins
@@ -98,6 +99,8 @@ class Grid:
     def validate(self) -> None:
         """ConfigError (one line) for a name no registry knows (a plug-in's must be loaded
         by now) or a value out of range."""
+        if name_problem(self.name) is not None:  # it names the report's files of this grid
+            raise ConfigError(f"grid {self.name!r}: not a grid name ({name_problem(self.name)})")
         check_registered(f"grid {self.name!r}: methods", self.methods, former_names())
         check_registered(f"grid {self.name!r}: strategies", self.strategies, strategy_names())
         for eps in self.epsilons or ():

@@ -118,6 +118,9 @@ def register_strategy(name: str, factory: StrategyFactory) -> None:
     A plug-in module calls this on import (docs/plugins.md); a strategy registered in a
     script travels to the worker processes with the jobs.
     """
+    from latentim.plugins import check_part_name
+
+    check_part_name("strategy", name)
     STRATEGIES[name] = factory
 
 

@@ -28,6 +28,7 @@ from latentim.errors import DataError
 from latentim.iac import thesis_values
 from latentim.iac.agent import METHOD_LABEL
 from latentim.iac.readings_figure import readings_figure
+from latentim.names import check_stored_name, contained
 from latentim.reporting.claims import (
     DIFFERS,
     MISSING,
@@ -335,11 +336,55 @@ def _read_summary(folder: Path) -> dict[str, Any]:
         summary = json.loads(path.read_text())
     except (OSError, json.JSONDecodeError) as err:
         raise DataError(f"{path}: unreadable IAC summary ({err.__class__.__name__})") from None
-    if "config" not in summary or "per_seed" not in next(iter(summary["trees"].values()), {}):
+    trees = summary.get("trees") if isinstance(summary, dict) else None
+    if not isinstance(trees, dict) or not all(isinstance(t, dict) for t in trees.values()):
+        raise DataError(f"{path}: not an IAC summary (no trees); it is damaged")
+    if "config" not in summary or "per_seed" not in next(iter(trees.values()), {}):
         raise DataError(
             f"{path}: written by an older latentim; rerun `latentim iac-compare --out {folder}`"
         )
     return summary
+
+
+# What each reading of readings.json must hold (summary.readings_table writes them).
+_READING_KEYS: tuple[tuple[str, type | tuple[type, ...]], ...] = (
+    ("reading", str),
+    ("splits_per_tree", dict),
+    ("share_of_trees_cutting_on_f", (int, float)),
+    ("f_cuts", int),
+    ("f_cut_places", dict),
+    ("f_cut_values", list),
+    ("test_error", list),
+)
+
+
+def _check_readings(payload: object, path: Path) -> list[str]:
+    """The reading names of a ``readings.json``, or a DataError (one line) naming what is wrong:
+    it is read like every other file, so a damaged or crafted one is refused, not crashed on."""
+    rows = payload.get("readings") if isinstance(payload, dict) else None
+    if not isinstance(rows, list) or not rows:
+        raise DataError(f"{path}: not a readings file (no list of readings); it is damaged")
+    names: list[str] = []
+    for i, row in enumerate(rows):
+        if not isinstance(row, dict):
+            raise DataError(f"{path}: readings[{i}] is a {type(row).__name__}, not a mapping")
+        for key, kind in _READING_KEYS:
+            value = row.get(key)
+            if not isinstance(value, kind) or isinstance(value, bool):
+                got = "missing" if key not in row else f"a {type(value).__name__}"
+                raise DataError(f"{path}: readings[{i}].{key} is {got}; it is damaged")
+        for method in ("pe", "v"):
+            split = row["splits_per_tree"].get(method)
+            if not isinstance(split, dict) or not isinstance(split.get("mean"), int | float):
+                raise DataError(
+                    f"{path}: readings[{i}].splits_per_tree.{method}.mean is missing; damaged"
+                )
+        if not all(isinstance(t, dict) for t in row["test_error"]):
+            raise DataError(f"{path}: readings[{i}].test_error holds a non-mapping; damaged")
+        names.append(check_stored_name(row["reading"], path, f"readings[{i}].reading"))
+    if len(set(names)) != len(names):
+        raise DataError(f"{path}: a reading is listed twice ({names}); it is damaged")
+    return names
 
 
 def load_chapter5(iac_dir: Path) -> Chapter5:
@@ -355,9 +400,13 @@ def load_chapter5(iac_dir: Path) -> Chapter5:
             raise DataError(
                 f"{iac_dir / 'readings.json'}: unreadable ({err.__class__.__name__})"
             ) from None
-        names = [r["reading"] for r in readings["readings"]]
-        reading_summaries = {r: _read_summary(iac_dir / r) for r in names}
-        main = iac_dir / (readings["configured"] if readings["configured"] in names else names[0])
+        names = _check_readings(readings, iac_dir / "readings.json")
+        # each name is a folder of iac_dir: safe (checked above) and resolved inside it
+        reading_summaries = {
+            r: _read_summary(contained(iac_dir, r, iac_dir / "readings.json")) for r in names
+        }
+        configured = readings.get("configured")
+        main = contained(iac_dir, configured if configured in names else names[0])
     elif not (iac_dir / "summary.json").is_file():
         raise DataError(
             f"--iac {iac_dir}: no summary.json or readings.json there; run "
@@ -536,7 +585,7 @@ def chapter5_body(content: Chapter5Section, png: dict[str, bytes]) -> str:
         caption = FIGURE_CAPTIONS.get(key, stem)
         if key == "fig5_2_tree":
             caption += f" Ours: {stem.removeprefix('fig5_2_tree_').replace('_', ', ')}."
-        out.append(figure_html(data, esc(caption)))
+        out.append(figure_html(data, caption))
     missing = [k for k in FIGURE_CAPTIONS if not any(f.startswith(k) for f in ch5.figures)]
     if missing:
         out.append(

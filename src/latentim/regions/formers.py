@@ -174,6 +174,9 @@ REGION_FORMERS: dict[str, FormerFactory] = {
 
 def register_former(name: str, factory: FormerFactory) -> None:
     """Add (or replace) a region former under ``name``."""
+    from latentim.plugins import check_part_name
+
+    check_part_name("region former", name)
     REGION_FORMERS[name] = factory
 
 

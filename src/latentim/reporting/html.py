@@ -1,4 +1,10 @@
-"""Small helpers that build the self-contained HTML report (no template engine needed)."""
+"""Small helpers that build the self-contained HTML report (no template engine needed).
+
+One escaping rule: every argument these helpers take is text, escaped with :func:`esc`,
+except the ones named as HTML (``table_html``'s ``raw`` columns and ``formats``, a section's
+``inner``, the page's ``body``, ``footer`` and ``header_extra``), which their builders
+assemble from ``esc``-ed pieces.
+"""
 
 from __future__ import annotations
 
@@ -94,9 +100,10 @@ def figure_png(fig: Figure, dpi: int = 110) -> bytes:
 
 
 def figure_html(png: bytes, caption: str = "", alt: str = "") -> str:
-    """An ``<figure>`` with the PNG embedded as base64."""
+    """An ``<figure>`` with the PNG embedded as base64; ``caption`` is text (escaped here,
+    like every string this module puts in a page: names in it come from files)."""
     data = base64.b64encode(png).decode("ascii")
-    cap = f"<figcaption>{caption}</figcaption>" if caption else ""
+    cap = f"<figcaption>{esc(caption)}</figcaption>" if caption else ""
     img = f'<img alt="{esc(alt or caption)}" src="data:image/png;base64,{data}">'
     return f"<figure>{img}{cap}</figure>"
 

@@ -13,6 +13,7 @@ from latentim.analysis.record_reader import load_experiments
 from latentim.analysis.report.compute import Chapter8Report, compute_report
 from latentim.analysis.report.page import render_html
 from latentim.config.report import ReportConfig
+from latentim.names import check_stored_name
 from latentim.outputs import (
     OwnedFiles,
     check_output_path,
@@ -31,6 +32,9 @@ def render_files(report: Chapter8Report, sources: Sequence[str], dpi: int) -> di
     """Every file of the report folder (relative path -> bytes), rendered from ``report``:
     ``index.html``, ``tables/*.csv`` (with ``claims.csv``), ``figures/*.png`` and
     ``provenance.json``."""
+    # table and figure names become file names: the last check before they are written
+    for name in [*report.tables, *report.figures]:
+        check_stored_name(name, "the report", "table or figure name")
     png = {name: figure_png(fig, dpi) for name, fig in report.figures.items()}
     files = {
         f"tables/{name}.csv": df.to_csv(index=False).encode() for name, df in report.tables.items()
