@@ -43,7 +43,7 @@ from latentim.errors import DataError
 RECORD_NAME = ".latentim-outputs.json"
 RECORD_FORMAT = "latentim.outputs/1"
 # the record, and the command log that every command appends to (cli/common.py)
-_INTERNAL = {RECORD_NAME, "latentim.log"}
+_INTERNAL = {RECORD_NAME, ".latentim-files.json", "latentim.log"}  # .json: FILES_RECORD
 
 
 # ----------------------------------------------------------------------------- checks
@@ -99,6 +99,32 @@ def file_sha256(path: Path) -> str:
     return digest.hexdigest()
 
 
+_SHA256 = re.compile(r"[0-9a-f]{64}")
+
+
+def _plain_relative(rel: str) -> bool:
+    """A name the record may hold: relative, POSIX, no '..', '.', empty part or backslash."""
+    parts = rel.split("/")
+    return (
+        bool(rel)
+        and not rel.startswith("/")
+        and "\\" not in rel
+        and "\0" not in rel
+        and all(p not in ("", ".", "..") for p in parts)
+        and not Path(rel).is_absolute()
+    )
+
+
+def _linked(root: Path, rel: str) -> bool:
+    """True if ``root/rel`` or a folder between root and it is a symlink (or not contained)."""
+    path = root
+    for part in rel.split("/"):
+        path = path / part
+        if path.is_symlink():
+            return True
+    return not (root / rel).resolve().is_relative_to(root.resolve())
+
+
 def _files_under(root: Path, names: Iterable[str] | None = None) -> list[str]:
     """Relative paths of the files under ``root`` (or under its entries ``names``)."""
     tops = [root / n for n in names] if names is not None else [root]
@@ -120,10 +146,10 @@ class OwnedFiles:
     naming it (never silently taken as "nothing is ours").
     """
 
-    def __init__(self, root: str | Path, owner: str) -> None:
+    def __init__(self, root: str | Path, owner: str, record: str = RECORD_NAME) -> None:
         self.root = Path(root)
         self.owner = owner
-        self.path = self.root / RECORD_NAME
+        self.path = self.root / record
         self.files: dict[str, str] = {}
         self.inputs: dict[str, Any] = {}  # what the files were made from (a resume compares)
         self.exists = self.path.is_file()
@@ -146,6 +172,19 @@ class OwnedFiles:
             or not all(isinstance(k, str) and isinstance(v, str) for k, v in files.items())
         ):
             raise DataError(f"{self.path}: not a latentim output record (format or files)")
+        # the record is a list of files a command may replace or delete: one that names
+        # anything but a plain relative name inside root, or no sha256, is damaged (or
+        # crafted), and is refused whole, before anything is deleted
+        bad = next(
+            (k for k, v in files.items() if not _plain_relative(k) or not _SHA256.fullmatch(v)),
+            None,
+        )
+        if bad is not None:
+            shown = repr(bad) if len(bad) <= 80 else repr(bad[:77]) + "..."
+            raise DataError(
+                f"{self.path}: names {shown} (with hash {str(files[bad])[:16]!r}), not a file "
+                "latentim writes here; the record is damaged, nothing was deleted"
+            )
         inputs = data.get("inputs", {})
         self.inputs = dict(inputs) if isinstance(inputs, dict) else {}
         if data.get("owner") != self.owner:
@@ -160,10 +199,16 @@ class OwnedFiles:
         return self.exists and all(self.is_ours(rel) for rel in self.files)
 
     def is_ours(self, rel: str) -> bool:
-        """True if ``rel`` is on the record and unchanged since it was written."""
+        """True if ``rel`` is on the record and unchanged since it was written (reached
+        without a symlink: a link in root is never ours, nor what it points to)."""
         recorded = self.files.get(rel)
         path = self.root / rel
-        return recorded is not None and path.is_file() and file_sha256(path) == recorded
+        return (
+            recorded is not None
+            and not _linked(self.root, rel)
+            and path.is_file()
+            and file_sha256(path) == recorded
+        )
 
     def foreign(self, rels: Iterable[str]) -> list[str]:
         """Those of ``rels`` that exist under root and were not written (as they are) by us."""
@@ -193,7 +238,7 @@ class OwnedFiles:
             "files": self.files,
             "inputs": self.inputs,
         }
-        tmp = self.path.with_name(f"{RECORD_NAME}.tmp-{os.getpid()}")
+        tmp = self.path.with_name(f"{self.path.name}.tmp-{os.getpid()}")
         tmp.write_text(json.dumps(payload, indent=1))
         os.replace(tmp, self.path)
         self.exists = True
@@ -213,6 +258,12 @@ class OwnedFiles:
         Refuses (before moving anything) when a target exists that is not ours.
         """
         self.refuse_foreign(rels, "overwritten")
+        linked = [r for r in rels if not _plain_relative(r) or _linked(self.root, r)]
+        if linked:  # a link in root would carry the write outside it
+            raise DataError(
+                f"{self.root}: {linked[0]!r} lies under a symlink (or outside the folder); "
+                "latentim writes only plain folders; remove the link or choose another --out"
+            )
         stale = [r for r in self.files if r not in set(rels) and self.is_ours(r)]
         self.root.mkdir(parents=True, exist_ok=True)
         for rel in rels:
@@ -224,6 +275,32 @@ class OwnedFiles:
             with contextlib.suppress(OSError):  # only if empty: a user's file may be there
                 (self.root / rel).parent.rmdir()
         self.write(rels)
+
+
+# The record of single files a command wrote into a folder it does not own (``show -o``),
+# kept apart from the folder's own record, which belongs to the command that made it.
+FILES_RECORD = ".latentim-files.json"
+
+
+def check_new_file(path: str | Path, owner: str, flag: str, force: bool = False) -> None:
+    """Before writing the file ``path``: refuse one that exists unless latentim's record says
+    ``owner`` wrote it (unchanged since), or ``force`` (ConfigError, one line)."""
+    path = Path(path)
+    if force or not (path.exists() or path.is_symlink()):
+        return
+    if not OwnedFiles(path.parent, owner, FILES_RECORD).is_ours(path.name):
+        raise ConfigError(
+            f"{flag} {str(path)!r}: exists and was not written by `latentim {owner}` (or was "
+            "changed since); choose another file, or give --force to replace it"
+        )
+
+
+def record_new_files(paths: Iterable[str | Path], owner: str) -> None:
+    """Record files ``owner`` just wrote (see :func:`check_new_file`), beside each."""
+    for path in (Path(p) for p in paths):
+        owned = OwnedFiles(path.parent, owner, FILES_RECORD)
+        kept = [r for r in owned.files if r != path.name and owned.is_ours(r)]
+        owned.write([*kept, path.name])
 
 
 def guard_folder(
@@ -280,8 +357,12 @@ def guard_folder(
         # every file left is this command's, as it wrote it, or latentim's log, but its
         # marker is gone (a damaged folder, or one that holds only a log): clear them, so
         # that the command writes the folder afresh
-        for rel in [*owned.files, *sorted(_INTERNAL - {RECORD_NAME})]:
+        # only files still as recorded (the record's names were checked when it was read)
+        for rel in [r for r in owned.files if owned.is_ours(r)]:
             (root / rel).unlink(missing_ok=True)
+        for rel in ("latentim.log",):
+            if not (root / rel).is_symlink():
+                (root / rel).unlink(missing_ok=True)
         for folder in sorted((p for p in root.rglob("*") if p.is_dir()), reverse=True):
             with contextlib.suppress(OSError):
                 folder.rmdir()

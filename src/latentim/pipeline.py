@@ -18,12 +18,17 @@ import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from latentim.config import LatentIMConfig
 from latentim.config.base import ConfigError
 from latentim.contract import BUILTIN_METHODS
+from latentim.errors import DataError
 from latentim.parallel import check_backend, check_scheduler
 from latentim.plugins import check_registered
+
+if TYPE_CHECKING:
+    from latentim.outputs import OwnedFiles
 
 STAGES: tuple[str, ...] = ("iac", "collect", "fit", "explore", "report")
 THESIS_GRIDS: tuple[str, ...] = ("fig8_2", "table8_1", "table8_2", "strategies")
@@ -92,34 +97,40 @@ def run_pipeline(config: LatentIMConfig, plan: PipelinePlan) -> dict[str, Path]:
         assert plan.scheduler is not None
         check_scheduler(plan.scheduler)
     out = check_output_path(plan.out)
+    _owned_config(out)  # before anything is written: a user's config.yaml is refused
+    if "report" in plan.stages and "explore" not in plan.stages:
+        present = [g for g in plan.grids if (out / "experiments" / g).exists()]
+        if not present:
+            raise DataError(
+                f"--stages report: no experiment folder under {out / 'experiments'} "
+                f"(for {', '.join(plan.grids)}); run the explore stage first"
+            )
     with writer_lock(out, f"--out {out}"):  # one pipeline per folder; each stage locks its own
         return _run_stages(config, plan, out)
 
 
-def _write_config(config: LatentIMConfig, out: Path) -> None:
-    """``OUT/config.yaml``: the resolved config, replaced only if the pipeline wrote it."""
+def _owned_config(out: Path) -> OwnedFiles:
+    """The pipeline's record of ``OUT``; refuses an ``OUT/config.yaml`` not on it as written.
+
+    Ownership comes from the record alone: a YAML file that merely looks like a config
+    may be the user's own.
+    """
     from latentim.outputs import OwnedFiles
 
     owned = OwnedFiles(out, "pipeline")
-    path = out / "config.yaml"
-    if path.exists() and not owned.is_ours("config.yaml") and not _is_resolved_config(path):
+    if (out / "config.yaml").exists() or (out / "config.yaml").is_symlink():
         owned.refuse_foreign(["config.yaml"], "overwritten")
+    return owned
+
+
+def _write_config(config: LatentIMConfig, out: Path) -> None:
+    """``OUT/config.yaml``: the resolved config, replaced only if the pipeline wrote it."""
+    owned = _owned_config(out)
     out.mkdir(parents=True, exist_ok=True)
     tmp = out / f".config.yaml.tmp-{os.getpid()}"
     tmp.write_text(_dump(config))
-    os.replace(tmp, path)
+    os.replace(tmp, out / "config.yaml")
     owned.write(["config.yaml"])
-
-
-def _is_resolved_config(path: Path) -> bool:
-    """A config.yaml an earlier pipeline wrote (before it recorded its files)."""
-    import yaml
-
-    try:
-        data = yaml.safe_load(path.read_text()) if path.stat().st_size < 1 << 20 else None
-    except (OSError, UnicodeDecodeError, yaml.YAMLError):
-        return False
-    return isinstance(data, dict) and set(data) == set(LatentIMConfig.model_fields)
 
 
 def _run_stages(config: LatentIMConfig, plan: PipelinePlan, out: Path) -> dict[str, Path]:

@@ -166,11 +166,20 @@ def show_cmd(
     yaw: Annotated[
         float | None, typer.Option("--yaw", help="override the object's z-orientation [rad]")
     ] = None,
+    force: Annotated[
+        bool, typer.Option("--force", help="replace an existing file latentim did not write")
+    ] = False,
     quiet: QuietOpt = False,
     verbose: VerboseOpt = 0,
     log_file: LogFileOpt = None,
 ) -> None:
     """Render one interaction to PNG (RGB if GL works, depth otherwise), optionally a GIF."""
+    from latentim.outputs import check_new_file, record_new_files
+
+    # before any work: a file there that latentim did not write is the user's
+    check_new_file(out, "show", "--out", force)
+    if gif is not None:
+        check_new_file(gif, "show", "--gif", force)
     start_logging(verbose, quiet, log_file)
     from latentim.data.render import render_interaction
     from latentim.envs.tabletop import override_spec, sample_interaction
@@ -197,6 +206,7 @@ def show_cmd(
     except ValueError as err:
         raise ConfigError(str(err)) from None
     outcome, mode = render_interaction(tt, spec, out, gif)
+    record_new_files([out] if gif is None else [out, gif], "show")
     e = outcome.effect
     result(
         f"{out} ({mode}): {spec.object.name} {spec.aperture} "
