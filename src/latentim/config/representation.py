@@ -30,11 +30,10 @@ def check_registry_names(names: list[str]) -> list[str]:
     """
     for name in names:
         # a subset of the path-safe names (latentim/names.py), which also bounds the length
-        if not _REGISTRY_NAME.fullmatch(name) or name_problem(name) is not None:
-            raise ValueError(
-                f"{name!r} is not a name (letters, digits and '_', from a letter, "
-                f"at most {MAX_NAME_CHARS} characters)"
-            )
+        if not _REGISTRY_NAME.fullmatch(name):
+            raise ValueError(f"{name!r} is not a name (letters, digits and '_', from a letter)")
+        if name_problem(name) is not None:
+            raise ValueError(f"{name[:20]!r}... is longer than {MAX_NAME_CHARS} characters")
     twice = sorted({n for n in names if names.count(n) > 1})
     if twice:
         raise ValueError(f"{', '.join(map(repr, twice))} listed twice")
