@@ -6,7 +6,6 @@ import json
 from pathlib import Path
 
 import pandas as pd
-
 from tests.analysis.conftest import write_experiment
 
 # Every HTML-significant character, and a payload that runs when a page is opened raw.

@@ -13,11 +13,6 @@ import pytest
 import yaml
 from hypothesis import given, settings
 from hypothesis import strategies as st
-
-from latentim.config import load_config_dict
-from latentim.config.base import ConfigError
-from latentim.errors import DataError
-from latentim.names import MAX_NAME_CHARS, check_stored_name, contained, name_problem
 from tests.robustness.conftest import run_cli
 from tests.security.conftest import (
     readings_payload,
@@ -25,6 +20,11 @@ from tests.security.conftest import (
     write_experiment,
     write_readings,
 )
+
+from latentim.config import load_config_dict
+from latentim.config.base import ConfigError
+from latentim.errors import DataError
+from latentim.names import MAX_NAME_CHARS, check_stored_name, contained, name_problem
 
 TRAVERSALS = ["../../victim/pwned", "/tmp/latentim-abs/pwned", "a/b", "..", ".hidden", "a\\b"]
 
