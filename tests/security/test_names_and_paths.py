@@ -52,8 +52,8 @@ def test_a_config_grid_name_is_refused_when_the_config_is_read(tmp_path, name):
         load_config_dict({"exploration": {"grids": {name: {"methods": ["latent"]}}}})
     assert "exploration.grids" in str(err.value) and "\n" not in str(err.value)
     grids = "{" + repr(name) + ": {methods: [latent]}}"
-    result = run_cli(["explore", "-c", "demo", "--set", f"exploration.grids={grids}",
-                      "--inputs", tmp_path / "m", "--grid", name, "--out", tmp_path / "e"])  # fmt: skip
+    args = ["-c", "demo", "--set", f"exploration.grids={grids}", "--inputs", tmp_path / "m"]
+    result = run_cli(["explore", *args, "--grid", name, "--out", tmp_path / "e"])
     assert result.code == 2 and "exploration.grids" in result.one_error_line()
     assert not (tmp_path / "e").exists()
 
@@ -127,7 +127,7 @@ def test_contained_refuses_what_resolves_outside(tmp_path):
         with pytest.raises(DataError):
             contained(tmp_path / "root", rel)
     assert contained(tmp_path / "root", "ok.png") == tmp_path / "root" / "ok.png"
-    with pytest.raises(DataError, match="grid '../x' is not a safe name"):
+    with pytest.raises(DataError, match=r"grid '\.\./x' is not a safe name"):
         check_stored_name("../x", "runs.parquet", "grid")
 
 

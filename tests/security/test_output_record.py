@@ -44,9 +44,11 @@ def test_fit_refuses_a_record_naming_outside_files(tmp_path, victim, index):
     name = _crafted(victim)[index]
     for digest in ("0", file_sha256(victim)):  # the "0", and a matching hash
         _record(tmp_path / "models", "fit", {name: digest})
-        with pytest.raises(DataError, match="damaged, nothing was deleted"):
-            with writing_folder(tmp_path / "models", FIT):
-                pass
+        with (
+            pytest.raises(DataError, match="damaged, nothing was deleted"),
+            writing_folder(tmp_path / "models", FIT),
+        ):
+            pass
         assert victim.read_text() == "the user's file"
 
 
@@ -85,7 +87,7 @@ def test_a_changed_file_is_not_deleted(tmp_path):
     root.mkdir()
     (root / "elbow.csv").write_text("changed by the user")
     _record(root, "fit", {"elbow.csv": "a" * 64})  # no manifest: fit would clear the folder
-    with pytest.raises(DataError, match="elbow.csv"), writing_folder(root, FIT):
+    with pytest.raises(DataError, match=r"elbow\.csv"), writing_folder(root, FIT):
         pass
     assert (root / "elbow.csv").read_text() == "changed by the user"
 
