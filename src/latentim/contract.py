@@ -81,6 +81,18 @@ REGION_COLUMNS_REQUIRED: tuple[str, ...] = REGION_COLUMNS[:5]
 
 # ----------------------------------------------------------------------------- experiment folder
 
+# The thesis's four experiment grids (Chapter 8), in the order the report shows them, and
+# the name of a grid the user builds on the command line.
+FIG8_2 = "fig8_2"  # Fig. 8.2-8.4, Sections 8.2-8.3: the five region formers
+TABLE8_1 = "table8_1"  # Table 8.1, Fig. 8.5: epsilon
+TABLE8_2 = "table8_2"  # Table 8.2: the number of regions
+STRATEGIES = "strategies"  # Section 8.4.3: IME, FC, SGS
+THESIS_GRIDS: tuple[str, ...] = (FIG8_2, TABLE8_1, TABLE8_2, STRATEGIES)
+CUSTOM_GRID = "custom"
+# Runs per condition in the thesis (Section 8.2: N = 40; Tables 8.1, 8.2: N = 30; Section
+# 8.4.3 does not say, and the default config takes 30 there).
+THESIS_RUNS: dict[str, int] = {FIG8_2: 40, TABLE8_1: 30, TABLE8_2: 30}
+
 EXPERIMENT_FILE = "experiment.yaml"
 RUNS_FILE = "runs.parquet"
 STEPS_FILE = "steps.parquet"
