@@ -7,6 +7,12 @@ into ``$LATENTIM_CACHE_DIR`` (default ``~/.cache/latentim``), under a name that 
 source, the flags, the compiler and the CPU, so that nodes of a cluster with different CPUs
 sharing a home directory each get their own build.
 
+A library is loaded only from a trusted cache (:func:`trusted_folder`: the folder and the
+library are the user's and writable by nobody else, as ssh and pip check), and only when
+its SHA-256 matches the one recorded beside it when it was built (``<name>.sha256``):
+anything else at that name (planted, truncated, from an older version) is rebuilt, never
+loaded; an untrusted folder is refused with one line (``auto`` then trains with torch).
+
 >>> try:
 ...     kernel_lanes = load_kernel().lanes
 ... except NativeKernelUnavailable:  # no C compiler at hand: the torch path is used
@@ -22,6 +28,7 @@ import hashlib
 import os
 import platform
 import shutil
+import stat
 import subprocess
 import sys
 import tempfile
@@ -70,10 +77,63 @@ def _cpu_signature() -> str:
         return f"{platform.machine()} {platform.processor()}"
 
 
-def _compile(cc: str, source: Path, flags: list[str], out: Path) -> str | None:
-    """Build ``out``; None on success, else the compiler's last line."""
+def _untrusted(path: Path, st: os.stat_result) -> str | None:
+    """Why another user could change what is at ``path``; None when only we can."""
+    if hasattr(os, "getuid") and st.st_uid != os.getuid():
+        return f"{path} is owned by uid {st.st_uid}, not by you (uid {os.getuid()})"
+    if st.st_mode & (stat.S_IWGRP | stat.S_IWOTH):
+        return (
+            f"{path} is writable by group or others (mode {stat.S_IMODE(st.st_mode):o}); "
+            f"run `chmod go-w {path}` or set LATENTIM_CACHE_DIR to a private folder"
+        )
+    return None
+
+
+def trusted_folder() -> Path:
+    """The kernels folder, created private (0700) if missing; NativeKernelUnavailable when
+    it, or the cache folder above it, is not the user's own or others may write to it:
+    whoever can write there could plant a library whose constructor runs in our process."""
+    folder = cache_dir() / "kernels"
     try:
-        out.parent.mkdir(parents=True, exist_ok=True)
+        folder.mkdir(parents=True, exist_ok=True, mode=0o700)
+        for path in (folder.parent, folder):
+            reason = _untrusted(path, path.stat())
+            if reason is not None:
+                raise NativeKernelUnavailable(f"untrusted kernel cache: {reason}")
+    except OSError as exc:
+        raise NativeKernelUnavailable(
+            f"cannot use {folder} ({exc.strerror}); set LATENTIM_CACHE_DIR"
+        ) from exc
+    return folder
+
+
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def _sidecar(path: Path) -> Path:
+    return path.with_name(path.name + ".sha256")
+
+
+def _verified(path: Path) -> bool:
+    """Whether ``path`` is a plain file of ours, writable only by us, whose SHA-256 is the
+    one recorded when we built it. Checked before every load: dlopen runs a library's
+    constructors, and a truncated one is mapped past its end (SIGBUS), so nothing else
+    may reach ctypes."""
+    try:
+        st = path.lstat()
+        if not stat.S_ISREG(st.st_mode) or _untrusted(path, st) is not None:
+            return False
+        recorded = _sidecar(path).read_text().strip()
+        return recorded == _sha256(path)
+    except (OSError, UnicodeDecodeError):
+        return False
+
+
+def _compile(cc: str, source: Path, flags: list[str], out: Path) -> str | None:
+    """Build ``out`` and record its SHA-256 beside it; None on success, else the
+    compiler's last line."""
+    try:
         fd, tmp = tempfile.mkstemp(dir=out.parent, suffix=".tmp")
         os.close(fd)
     except OSError as exc:
@@ -88,7 +148,18 @@ def _compile(cc: str, source: Path, flags: list[str], out: Path) -> str | None:
         Path(tmp).unlink(missing_ok=True)
         lines = (proc.stderr or proc.stdout).strip().splitlines()
         return lines[-1] if lines else f"exit code {proc.returncode}"
-    os.replace(tmp, out)  # atomic: concurrent workers never load a half-written file
+    try:
+        digest = _sha256(Path(tmp))
+        fd, side = tempfile.mkstemp(dir=out.parent, suffix=".tmp")
+        with os.fdopen(fd, "w") as fh:
+            fh.write(digest + "\n")
+        # Both atomic: concurrent workers never load a half-written file. A worker that
+        # reads the library of one build and the digest of another rebuilds: no harm.
+        os.replace(tmp, out)
+        os.replace(side, _sidecar(out))
+    except OSError as exc:
+        Path(tmp).unlink(missing_ok=True)
+        return f"cannot write to {out.parent} ({exc.strerror}); set LATENTIM_CACHE_DIR"
     return None
 
 
@@ -299,6 +370,7 @@ def _build_and_load() -> FusedKernel:
         if cc is None:
             raise NativeKernelUnavailable("no C compiler found (tried $CC, cc, gcc, clang)")
         version = subprocess.run([cc, "--version"], capture_output=True, text=True).stdout
+        folder = trusted_folder()
         errors = []
         for flags in FLAG_SETS:
             key = hashlib.sha256(
@@ -307,12 +379,22 @@ def _build_and_load() -> FusedKernel:
                 )
             ).hexdigest()[:16]
             suffix = ".dylib" if sys.platform == "darwin" else ".so"
-            path = cache_dir() / "kernels" / f"fused_mlp-{key}{suffix}"
-            if not path.exists():
+            path = folder / f"fused_mlp-{key}{suffix}"
+            error = None
+            # Missing, planted, damaged or unrecorded: rebuild. A second try covers another
+            # worker renaming its own build in between our library and our digest.
+            for attempt in range(3):
+                if _verified(path):
+                    break
+                if attempt == 2:
+                    error = f"{path} kept changing while it was being built"
+                    break
                 error = _compile(cc, source, flags, path)
                 if error is not None:
-                    errors.append(f"{cc} {' '.join(flags)}: {error}")
-                    continue
+                    break
+            if error is not None:
+                errors.append(f"{cc} {' '.join(flags)}: {error}")
+                continue
             try:
                 return _bind(path)
             except OSError as exc:
