@@ -24,7 +24,9 @@ Four promises, one place each:
 from __future__ import annotations
 
 import contextlib
+import glob
 import hashlib
+import itertools
 import json
 import os
 import re
@@ -447,6 +449,83 @@ def _holder_text(info: dict[str, Any]) -> str:
     )
 
 
+def _lock_info(file: Path) -> dict[str, Any]:
+    try:
+        info = json.loads(file.read_text() or "{}")
+    except (OSError, ValueError):
+        return {}
+    return info if isinstance(info, dict) else {}
+
+
+def _holder_info() -> dict[str, Any]:
+    return {
+        "pid": os.getpid(),
+        "host": socket.gethostname(),
+        "since": time.time(),
+        "command": " ".join(["latentim", *sys.argv[1:]])[:200],
+    }
+
+
+_READER = ".reader-"
+
+
+def _readers(lock_file: Path) -> list[dict[str, Any]]:
+    """Who holds the shared lock of ``lock_file`` (its live ``NAME.lock.reader-*`` notes)."""
+    found = []
+    for note in sorted(lock_file.parent.glob(f"{glob.escape(lock_file.name)}{_READER}*")):
+        info = _lock_info(note)
+        if isinstance(info.get("pid"), int) and _alive(info["pid"]):
+            found.append(info)
+    return found
+
+
+@contextlib.contextmanager
+def reader_lock(target: str | Path, what: str = "") -> Iterator[None]:
+    """Hold a shared lock on ``target`` (a folder or store) while reading it.
+
+    Readers share it; :func:`writer_lock` on the same target is refused while any reader
+    holds it, naming the reader, and a reader is refused while a writer holds it: a fit
+    into the models folder that an explore is reading would mix old runs with new
+    regions. The same ``flock`` as the writer's, taken ``LOCK_SH``; each reader leaves a
+    note (``NAME.lock.reader-PID-N``) so that a refused writer can say who reads. Where the
+    lock cannot be taken (no ``fcntl``, a read-only parent) nobody can write through us
+    either, so reading goes on unlocked.
+    """
+    try:
+        import fcntl
+    except ImportError:  # Windows: no shared flock
+        yield
+        return
+    target = Path(target)
+    lock_file = lock_path(target)
+    try:
+        lock_file.parent.mkdir(parents=True, exist_ok=True)
+        fd = os.open(lock_file, os.O_RDWR | os.O_CREAT, 0o644)
+    except OSError:
+        yield
+        return
+    note = lock_file.with_name(f"{lock_file.name}{_READER}{os.getpid()}-{next(_NOTES)}")
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise DataError(
+                f"{what or target} is being written by {_holder_text(_lock_info(lock_file))}"
+                f"; wait for it to finish, or stop it (its lock is {lock_file})"
+            ) from None
+        with contextlib.suppress(OSError):
+            note.write_text(json.dumps(_holder_info()))
+        try:
+            yield
+        finally:
+            note.unlink(missing_ok=True)
+    finally:
+        os.close(fd)  # drops the flock
+
+
+_NOTES = itertools.count()
+
+
 @contextlib.contextmanager
 def writer_lock(target: str | Path, what: str = "") -> Iterator[None]:
     """Hold the lock of ``target`` (a store or folder) while writing into it.
@@ -463,24 +542,17 @@ def writer_lock(target: str | Path, what: str = "") -> Iterator[None]:
     try:
         lock.acquire()
     except Timeout:
-        try:
-            info = json.loads(lock_file.read_text() or "{}")
-        except (OSError, ValueError):
-            info = {}
+        info = _lock_info(lock_file)
+        readers = [] if info else _readers(lock_file)
+        doing = "read" if readers else "written"
         raise DataError(
-            f"{what or target} is being written by {_holder_text(info)}; wait for it to "
-            f"finish, or stop it (its lock is {lock_file})"
+            f"{what or target} is being {doing} by {_holder_text(readers[0] if readers else info)}"
+            f"; wait for it to finish, or stop it (its lock is {lock_file})"
         ) from None
     try:
-        info = {
-            "pid": os.getpid(),
-            "host": socket.gethostname(),
-            "since": time.time(),
-            "command": " ".join(["latentim", *sys.argv[1:]])[:200],
-        }
         with contextlib.suppress(OSError), open(lock_file, "r+") as f:
             f.truncate(0)
-            f.write(json.dumps(info))
+            f.write(json.dumps(_holder_info()))
         yield
     finally:
         with contextlib.suppress(OSError), open(lock_file, "r+") as f:

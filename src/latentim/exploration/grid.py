@@ -54,7 +54,7 @@ from latentim.exploration.shards import (
 )
 from latentim.exploration.strategies import BUILTIN_STRATEGIES, STRATEGIES, strategy_names
 from latentim.exploration.streams import run_seed, stream
-from latentim.outputs import file_sha256
+from latentim.outputs import file_sha256, reader_lock
 from latentim.parallel import DaskPool, Pool, open_pool
 from latentim.plugins import check_registered, loaded_plugins
 from latentim.provenance import PROVENANCE_KEY, library_versions
@@ -339,7 +339,31 @@ def run_grid(
     shards of an earlier, interrupted call with the same grid, config and inputs are
     kept and skipped. ``log`` gets one line per worker naming its training kernel
     (Dask; default: the ``latentim`` logger).
+
+    The models folder is read under its shared lock from start to end: a ``fit`` into
+    it meanwhile is refused, so that the runs and the copied ``regions.parquet`` come
+    from one fit.
     """
+    folder = inputs_file(Path(inputs)).parent
+    with reader_lock(folder, f"--inputs {folder}"):
+        return _run_grid(
+            config, inputs, out_dir, grid, n_jobs, progress, on_shard, backend, scheduler, log
+        )
+
+
+def _run_grid(
+    config: LatentIMConfig,
+    inputs: Path,
+    out_dir: Path,
+    grid: Grid,
+    n_jobs: int = 1,
+    progress: bool = True,
+    on_shard: Callable[[int, int, float], None] | None = None,
+    backend: str = "loky",
+    scheduler: str | None = None,
+    log: Callable[[str], None] | None = None,
+) -> Path:
+    """:func:`run_grid`, with the inputs' lock held."""
     inputs = inputs_file(Path(inputs))
     out_dir = Path(out_dir)
     say = log if log is not None else logging.getLogger("latentim").info

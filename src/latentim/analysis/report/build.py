@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import shutil
@@ -16,6 +17,7 @@ from latentim.config.report import ReportConfig
 from latentim.outputs import (
     OwnedFiles,
     check_output_path,
+    reader_lock,
     refuse_other_outputs,
     remove_stale_staging,
     writer_lock,
@@ -62,11 +64,14 @@ def build_report(
     settings = settings or ReportConfig()
     out_dir = check_output_path(out_dir)
     refuse_other_outputs(out_dir, "report")
-    report = compute_report(load_experiments([Path(p) for p in experiment_dirs]), settings)
-    if iac_dir is not None:
-        from latentim.iac.report_section import add_chapter5
+    with contextlib.ExitStack() as reading:  # an explore into them meanwhile is refused
+        for folder in [*experiment_dirs, *([iac_dir] if iac_dir is not None else [])]:
+            reading.enter_context(reader_lock(folder, str(folder)))
+        report = compute_report(load_experiments([Path(p) for p in experiment_dirs]), settings)
+        if iac_dir is not None:
+            from latentim.iac.report_section import add_chapter5
 
-        add_chapter5(report, Path(iac_dir))
+            add_chapter5(report, Path(iac_dir))
     if sensitivity is not None:  # "How robust is each claim?" (analysis/sensitivity.py)
         from latentim.analysis.sensitivity import add_to_report
 
