@@ -304,9 +304,13 @@ def read_yaml_mapping(path: Path, keys: Collection[tuple[str, type]]) -> dict[st
     """A YAML file a command wrote (a header): a mapping with ``keys`` of their types."""
     import yaml
 
+    from latentim.config.yaml_io import safe_load, yaml_problem
+
     try:
-        data = yaml.safe_load(path.read_text())
-    except (OSError, UnicodeDecodeError, yaml.YAMLError) as err:
+        data = safe_load(path.read_text())
+    except yaml.YAMLError as err:
+        raise DataError(f"{path}: not valid YAML {yaml_problem(err)}; it is damaged") from None
+    except (OSError, UnicodeDecodeError) as err:
         raise DataError(f"{path}: cannot be read ({type(err).__name__}); it is damaged") from None
     if not isinstance(data, dict):
         raise DataError(f"{path}: not a mapping ({type(data).__name__}); it is damaged")

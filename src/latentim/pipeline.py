@@ -115,8 +115,10 @@ def _is_resolved_config(path: Path) -> bool:
     """A config.yaml an earlier pipeline wrote (before it recorded its files)."""
     import yaml
 
+    from latentim.config.yaml_io import safe_load
+
     try:
-        data = yaml.safe_load(path.read_text()) if path.stat().st_size < 1 << 20 else None
+        data = safe_load(path.read_text()) if path.stat().st_size < 1 << 20 else None
     except (OSError, UnicodeDecodeError, yaml.YAMLError):
         return False
     return isinstance(data, dict) and set(data) == set(LatentIMConfig.model_fields)

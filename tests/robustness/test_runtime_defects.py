@@ -102,3 +102,62 @@ def test_readers_share_and_a_killed_reader_frees_the_lock(tmp_path: Path) -> Non
         reader_lock(target),
     ):
         pass
+
+
+# ------------------------------------------------------------------ duplicate YAML keys
+DUPLICATES = {
+    "a section twice": ("exploration:\n  steps: 100\nexploration:\n  K: 16\n", "'exploration'", 3),
+    "a key twice": ("exploration:\n  steps: 100\n  steps: 50\n", "'steps'", 3),
+    "flow style": ("exploration: {steps: 100, steps: 50}\n", "'steps'", 1),
+    "deep": ("tabletop:\n  collection:\n    seed: 1\n    seed: 2\n", "'seed'", 4),
+}
+
+
+@pytest.mark.parametrize("name", sorted(DUPLICATES))
+def test_a_config_with_a_duplicate_key_is_refused(tmp_path: Path, name: str) -> None:
+    text, key, line = DUPLICATES[name]
+    config = tmp_path / "c.yaml"
+    config.write_text(text)
+    result = run_cli(["config", "show", "--config", str(config)])
+    assert result.code == 2, result.err
+    message = result.one_error_line()
+    assert f"duplicate key {key}" in message and f"at line {line}," in message, message
+
+
+def test_merge_keys_still_override() -> None:
+    from latentim.config.yaml_io import safe_load
+
+    text = "base: &b {p: 1, q: 2}\nd:\n  <<: *b\n  p: 3\n"
+    assert safe_load(text)["d"] == {"p": 3, "q": 2}
+
+
+def test_every_yaml_the_package_reads_refuses_duplicates(
+    artefacts: Artefacts, tmp_path: Path
+) -> None:
+    """experiment.yaml (report), a variants file (sensitivity), a models folder's config."""
+    exp = tmp_path / "exp"
+    shutil.copytree(artefacts.experiment, exp)
+    header = exp / "experiment.yaml"
+    header.write_text(header.read_text() + "grid: other\n")
+    result = run_cli(["report", str(exp), "--out", str(tmp_path / "r")])
+    assert result.code == 1, result.err
+    assert "duplicate key 'grid'" in result.one_error_line()
+
+    variants = tmp_path / "variants.yaml"
+    variants.write_text(
+        f"- name: a\n  name: b\n  models: {artefacts.models}\n"
+        f"  experiments: {artefacts.experiment}\n"
+    )
+    result = run_cli(["sensitivity", "--variants", str(variants), "--out", str(tmp_path / "s")])
+    assert result.code == 2, result.err
+    assert "duplicate key 'name'" in result.one_error_line()
+
+    models = tmp_path / "models"
+    shutil.copytree(artefacts.models, models)
+    cfg = models / "config.yaml"
+    cfg.write_text(cfg.read_text() + "exploration:\n  steps: 1\n")
+    from latentim.config import ConfigError
+    from latentim.fit.artifacts import read_config
+
+    with pytest.raises(ConfigError, match="duplicate key 'exploration'"):
+        read_config(models)  # what fit --reuse-encoder and load_fitted read

@@ -19,6 +19,7 @@ import pandas as pd
 import yaml
 
 from latentim.config.base import ConfigError
+from latentim.config.yaml_io import safe_load, yaml_problem
 from latentim.contract import (
     BUILTIN_METHODS,
     EXPERIMENT_FILE,
@@ -134,8 +135,10 @@ def load_experiment(path: str | Path) -> Experiment:
     cfg_path = root / EXPERIMENT_FILE
     if cfg_path.is_file():
         try:
-            config = yaml.safe_load(cfg_path.read_text()) or {}
-        except (OSError, UnicodeDecodeError, yaml.YAMLError) as err:
+            config = safe_load(cfg_path.read_text()) or {}
+        except yaml.YAMLError as err:
+            raise DataError(f"{cfg_path}: not valid YAML {yaml_problem(err)}") from None
+        except (OSError, UnicodeDecodeError) as err:
             raise DataError(f"{cfg_path}: not valid YAML ({err.__class__.__name__})") from None
         if not isinstance(config, dict):
             raise DataError(f"{cfg_path}: not a mapping ({type(config).__name__}); damaged")

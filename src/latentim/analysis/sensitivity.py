@@ -46,6 +46,7 @@ from latentim.analysis.record_reader import Experiment, load_experiments
 from latentim.analysis.report.compute import Chapter8Report, compute_report
 from latentim.config.base import ConfigError, StrictModel, format_validation_error
 from latentim.config.report import ReportConfig
+from latentim.config.yaml_io import safe_load, yaml_problem
 from latentim.contract import INPUTS_FILE, RUNS_FILE
 from latentim.errors import DataError
 from latentim.reporting.claims import DIFFERS, MISSING, REPRODUCED, UNTESTABLE, Claim
@@ -104,9 +105,9 @@ def load_variants(path: Path) -> list[Variant]:
     if not path.is_file():
         raise ConfigError(f"--variants {str(path)!r}: no such file")
     try:
-        raw = yaml.safe_load(path.read_text())
+        raw = safe_load(path.read_text())
     except yaml.YAMLError as err:
-        raise ConfigError(f"{path}: not valid YAML ({err.__class__.__name__})") from None
+        raise ConfigError(f"{path}: not valid YAML {yaml_problem(err)}") from None
     if not isinstance(raw, list) or not raw:
         raise ConfigError(
             f"{path}: expected a non-empty list of variants "

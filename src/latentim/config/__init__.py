@@ -24,6 +24,7 @@ from latentim.config.iac import IACConfig
 from latentim.config.report import ReportConfig
 from latentim.config.representation import RepresentationConfig
 from latentim.config.tabletop import TableTopConfig
+from latentim.config.yaml_io import safe_load, yaml_problem
 
 __all__ = [
     "PARALLELISM_FIELDS",
@@ -131,12 +132,9 @@ def load_yaml_text(text: str, source: str) -> Any:
     if len(text) > MAX_YAML_BYTES:
         raise ConfigError(f"{source}: {len(text)} characters, more than a config can hold")
     try:
-        data = yaml.safe_load(text)
+        data = safe_load(text)  # duplicate keys refused
     except yaml.YAMLError as err:
-        mark = getattr(err, "problem_mark", None)
-        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
-        problem = getattr(err, "problem", None) or err.__class__.__name__
-        raise ConfigError(f"{source}: not valid YAML{where} ({problem})") from None
+        raise ConfigError(f"{source}: not valid YAML {yaml_problem(err)}") from None
     except RecursionError:
         raise ConfigError(f"{source}: YAML nested too deeply; refused") from None
     _count_values(data, source)

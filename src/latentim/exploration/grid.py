@@ -34,6 +34,7 @@ import yaml
 from latentim.config import LatentIMConfig, comparable_config
 from latentim.config.base import ConfigError
 from latentim.config.exploration import check_epsilon
+from latentim.config.yaml_io import safe_load
 from latentim.contract import (
     EXPERIMENT_FILE,
     MANIFEST_FILE,
@@ -176,7 +177,7 @@ def _check_or_write_header(out_dir: Path, header: dict[str, Any]) -> None:
     path = out_dir / EXPERIMENT_FILE
     if path.is_file():
         try:
-            old = yaml.safe_load(path.read_text()) or {}
+            old = safe_load(path.read_text()) or {}
         except yaml.YAMLError:
             old = {}
         same = all(old.get(k) == header[k] for k in ("grid", "n_runs")) and (

@@ -28,7 +28,7 @@ import torch
 import yaml
 from sklearn.mixture import GaussianMixture
 
-from latentim.config import ConfigError, LatentIMConfig, load_config_dict
+from latentim.config import ConfigError, LatentIMConfig, load_config_dict, load_yaml_text
 from latentim.contract import (
     AUTOENCODER_FILE,
     BUILTIN_METHODS,
@@ -257,7 +257,7 @@ def read_config(folder: str | Path) -> LatentIMConfig:
     path = Path(folder) / CONFIG_FILE
     if not path.is_file():
         raise DataError(f"models folder {folder}: {CONFIG_FILE} is missing")
-    return load_config_dict(yaml.safe_load(path.read_text()), str(path))
+    return load_config_dict(load_yaml_text(path.read_text(), str(path)), str(path))
 
 
 def read_regions(folder: str | Path) -> pd.DataFrame:
