@@ -71,6 +71,7 @@ def check_output_path(
     suffixes the command can write.
     """
     path = Path(path)
+    _check_name_lengths(path, flag)
     if kind == "file" and suffixes and path.suffix.lower() not in suffixes:
         raise ConfigError(
             f"{flag} {str(path)!r}: the file must end in {' or '.join(sorted(suffixes))}"
@@ -87,6 +88,23 @@ def check_output_path(
     if not os.access(folder, os.W_OK | os.X_OK):
         raise ConfigError(f"{flag} {str(path)!r}: cannot write into {str(folder)!r}")
     return path
+
+
+NAME_MAX, PATH_MAX = 255, 4095  # bytes: Linux and macOS file systems
+
+
+def _check_name_lengths(path: Path, flag: str) -> None:
+    """A name the file system cannot hold fails late, in the log handler or halfway
+    through writing (ENAMETOOLONG): refuse it before any work, as a bad value."""
+    short = str(path) if len(str(path)) <= 80 else f"{str(path)[:77]}..."
+    if len(os.fsencode(path)) > PATH_MAX:
+        raise ConfigError(f"{flag} {short!r}: the path is longer than {PATH_MAX} bytes")
+    for part in path.parts:
+        if len(os.fsencode(part)) > NAME_MAX:
+            raise ConfigError(
+                f"{flag} {short!r}: the name {part[:20]!r}... is {len(os.fsencode(part))} "
+                f"bytes long; a file system holds at most {NAME_MAX}"
+            )
 
 
 # ----------------------------------------------------------------------------- ownership

@@ -161,3 +161,95 @@ def test_every_yaml_the_package_reads_refuses_duplicates(
 
     with pytest.raises(ConfigError, match="duplicate key 'exploration'"):
         read_config(models)  # what fit --reuse-encoder and load_fitted read
+
+
+# ------------------------------------------------------------------ log files
+LONG = "n" * 300
+
+
+@pytest.mark.parametrize(
+    ("where", "needle"),
+    [
+        ("folder", "is a folder"),
+        ("long name", "300 bytes long"),
+        ("under a file", "is a file, not a folder"),
+    ],
+)
+def test_an_unusable_log_file_is_one_line_and_exit_2(
+    tmp_path: Path, where: str, needle: str
+) -> None:
+    (tmp_path / "afile").write_text("x")
+    log = {
+        "folder": tmp_path,
+        "long name": tmp_path / LONG,
+        "under a file": tmp_path / "afile" / "x.log",
+    }[where]
+    result = run_cli(["config", "show", "-c", "demo", "--log-file", str(log)])
+    assert result.code == 2, result.err
+    assert needle in result.one_error_line()
+    assert "Logging error" not in result.err
+
+
+def test_a_too_long_out_name_is_one_line_and_exit_2(artefacts: Artefacts, tmp_path: Path) -> None:
+    for args in (
+        ["report", str(artefacts.experiment), "--out", str(tmp_path / LONG)],
+        artefacts.iac_args(tmp_path / LONG / "iac"),
+    ):
+        result = run_cli(args)
+        assert result.code == 2, result.err
+        assert "300 bytes long" in result.one_error_line()
+        assert "Logging error" not in result.err
+
+
+def test_a_log_that_breaks_midway_is_one_warning(tmp_path: Path) -> None:
+    import logging
+
+    from latentim.cli.common import FolderLog
+
+    log = FolderLog(tmp_path / "log", lambda _p: True, logging.INFO)
+    (tmp_path / "log").mkdir()  # now a folder: every append fails
+    import contextlib
+    import io
+
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err):
+        for i in range(3):
+            log.emit(logging.makeLogRecord({"msg": f"line {i}", "levelno": 20}))
+    assert err.getvalue().count("\n") == 1 and "cannot write the log" in err.getvalue()
+
+
+# ------------------------------------------------------------------ signals
+@pytest.mark.parametrize(("name", "code"), [("SIGTERM", 143), ("SIGHUP", 129)])
+def test_sigterm_and_sighup_say_rerun_to_resume(
+    artefacts: Artefacts, tmp_path: Path, name: str, code: int
+) -> None:
+    import signal
+    import time
+
+    from latentim.outputs import lock_path
+
+    from .conftest import LATENTIM
+
+    out = tmp_path / "s.zarr"
+    args = [a.replace("n_per_combination=4", "n_per_combination=40")
+            for a in artefacts.collect_args(out)]  # fmt: skip
+    env = {**os.environ, "PYTHONPATH": str(REPO / "src"), "OMP_NUM_THREADS": "1"}
+    proc = subprocess.Popen(
+        [*LATENTIM, *args], cwd=tmp_path, env=env, stderr=subprocess.PIPE, text=True
+    )
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and proc.poll() is None:
+        if str(proc.pid) in (lock_path(out).read_text() if lock_path(out).is_file() else ""):
+            break
+        time.sleep(0.05)
+    time.sleep(1.0)  # well into the collection
+    proc.send_signal(getattr(signal, name))
+    _, err = proc.communicate(timeout=120)
+    if proc.returncode == 0:
+        pytest.skip("the collection finished before the signal")
+    assert proc.returncode == code, err
+    assert err.strip().splitlines()[-1] == (
+        "interrupted: everything written so far is kept; rerun the command to resume"
+    )
+    assert "Traceback" not in err
+    assert run_cli(args).code == 0  # and it resumes

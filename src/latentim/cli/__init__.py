@@ -7,12 +7,14 @@ Streams: results and paths go to stdout; progress bars and log lines to stderr
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import functools
 import importlib
 import inspect
 import math
 import os
+import signal
 import sys
 import time
 import warnings
@@ -280,11 +282,45 @@ def _fail(message: str, code: int) -> int:
 INTERRUPTED = "interrupted: everything written so far is kept; rerun the command to resume"
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM or SIGHUP: unwound like Ctrl-C (a KeyboardInterrupt, so every ``except
+    KeyboardInterrupt`` that cancels workers and drops staging runs), exit 128 + signal."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signum)
+        self.signum = signum
+
+
+def _raise_terminated(signum: int, _frame: Any) -> None:
+    raise Terminated(signum)
+
+
+@contextlib.contextmanager
+def _signals_as_interrupts() -> Iterator[None]:
+    """SIGTERM (a scheduler's kill, `timeout`) and SIGHUP (a closed terminal) would end
+    the process silently, without the resume line; route them through KeyboardInterrupt."""
+    previous = {}
+    for name in ("SIGTERM", "SIGHUP"):
+        signum = getattr(signal, name, None)
+        if signum is None:  # Windows has no SIGHUP
+            continue
+        try:
+            previous[signum] = signal.signal(signum, _raise_terminated)
+        except ValueError:  # not the main thread: leave the signals alone
+            continue
+    try:
+        yield
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+
+
 def main(argv: Sequence[str] | None = None) -> None:
     """Entry point: user errors become one line on stderr and a non-zero exit.
 
     Exit codes: 0 done, 1 a data error (DataError, LatentIMError, an unwritable file),
-    2 a bad value (ConfigError, a bad option), 130 interrupted (Ctrl-C).
+    2 a bad value (ConfigError, a bad option), 130 interrupted (Ctrl-C), 143 and 129
+    terminated (SIGTERM, SIGHUP: the same resume line).
     """
     if "_LATENTIM_COMPLETE" in os.environ:  # shell completion: click's own entry point
         app(prog_name="latentim")
@@ -298,7 +334,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     try:
         # Not click's standalone main: it turns Ctrl-C into a silent exit 130 (typer) or
         # "Aborted!" (click), and usage errors into a box of several lines.
-        with command.make_context("latentim", args) as ctx:
+        with _signals_as_interrupts(), command.make_context("latentim", args) as ctx:
             command.invoke(ctx)
     except _EXIT as err:
         code = int(err.exit_code or 0)
@@ -314,10 +350,11 @@ def main(argv: Sequence[str] | None = None) -> None:
         code = _fail(_one_line(err), 2)
     except LatentIMError as err:
         code = _fail(_one_line(err), 1)
-    except (KeyboardInterrupt, *_ABORT):
-        typer.echo(f"\n{INTERRUPTED}", err=True)
+    except (KeyboardInterrupt, *_ABORT) as err:
+        with contextlib.suppress(OSError):  # SIGHUP: the terminal may be gone
+            typer.echo(f"\n{INTERRUPTED}", err=True)
         common.LOG.error(INTERRUPTED, extra={"file_only": True})
-        code = 130
+        code = 128 + err.signum if isinstance(err, Terminated) else 130
     except OSError as err:
         if err.errno == errno.EPIPE:  # `latentim ... | head`: not an error
             code = 1

@@ -7,6 +7,7 @@ the only definitions of the shared flags; a command takes the ones that apply to
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import os
 import shlex
@@ -218,6 +219,22 @@ def resolve_config(
 
 
 # ----------------------------------------------------------------------------- log
+def _log_failed(handler: logging.Handler, exc: BaseException | None = None) -> None:
+    """A handler that cannot write: one warning line, then it stays silent. Logging's own
+    handleError prints "--- Logging error ---" and a traceback for every record."""
+    if isinstance(handler, FolderLog):
+        if handler.broken:
+            return
+        handler.broken = True
+        why = f" ({exc.strerror or exc})" if isinstance(exc, OSError) else ""
+        text = f"warning: cannot write the log {handler.path}{why}; it stops here\n"
+    else:
+        text = ""  # stderr itself is gone (a closed pipe): nowhere left to say it
+    with contextlib.suppress(Exception):
+        if text:
+            sys.stderr.write(text)
+
+
 class _Stderr(logging.Handler):
     """Log lines to whatever ``sys.stderr`` is at the time (a live progress bar swaps it)."""
 
@@ -228,7 +245,7 @@ class _Stderr(logging.Handler):
             sys.stderr.write(self.format(record) + "\n")
             sys.stderr.flush()
         except Exception:
-            self.handleError(record)
+            _log_failed(self)
 
 
 class _ConsoleFormat(logging.Formatter):
@@ -254,6 +271,7 @@ class FolderLog(logging.Handler):
         self.lines: list[str] = []
         self.written = 0
         self.folder: tuple[int, int] | None = None
+        self.broken = False
         self.setFormatter(logging.Formatter("%(asctime)s %(levelname)-7s %(message)s"))
 
     def emit(self, record: logging.LogRecord) -> None:
@@ -263,9 +281,18 @@ class FolderLog(logging.Handler):
         except Exception:
             self.handleError(record)
 
+    def handleError(self, record: logging.LogRecord) -> None:
+        _log_failed(self)
+
     def flush(self) -> None:
-        if not self.lines or not self.ready(self.path):
+        if self.broken or not self.lines or not self.ready(self.path):
             return
+        try:
+            self._write()
+        except OSError as exc:
+            _log_failed(self, exc)
+
+    def _write(self) -> None:
         st = os.stat(self.path.parent)
         folder = (st.st_dev, st.st_ino)
         if self.folder is not None and (folder != self.folder or not self.path.exists()):
@@ -276,6 +303,22 @@ class FolderLog(logging.Handler):
             with open(self.path, "a", encoding="utf-8") as f:
                 f.write("\n".join(todo) + "\n")
             self.written = len(self.lines)
+
+
+def _check_log_file(log_file: Path) -> None:
+    """A --log-file that cannot be appended to is a bad value (exit 2), said before the
+    command runs, not a logging traceback on every line."""
+    from latentim.outputs import check_output_path
+
+    check_output_path(log_file, flag="--log-file", kind="file")
+    try:
+        log_file.parent.mkdir(parents=True, exist_ok=True)
+        with open(log_file, "a", encoding="utf-8"):
+            pass
+    except OSError as exc:
+        raise FlagError(
+            f"--log-file {str(log_file)!r}: cannot be written ({exc.strerror})"
+        ) from None
 
 
 def folder_ready(path: Path) -> bool:
@@ -304,7 +347,7 @@ def start_logging(
     if out_log is not None:
         handlers.append(FolderLog(out_log, ready, level))
     if log_file is not None:
-        log_file.parent.mkdir(parents=True, exist_ok=True)
+        _check_log_file(log_file)
         handlers.append(FolderLog(log_file, folder_ready, level))
     for h in handlers:
         root.addHandler(h)
