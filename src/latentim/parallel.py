@@ -54,6 +54,11 @@ def check_backend(backend: str, scheduler: str | None) -> None:
         raise ConfigError(f"--backend = {backend!r}: choose loky, dask or sequential")
     if backend == "dask" and not scheduler:
         raise ConfigError("--backend dask needs --scheduler ADDRESS (e.g. tcp://host:8786)")
+    if scheduler and backend != "dask":  # silently running locally would surprise
+        raise ConfigError(
+            f"--scheduler {scheduler} is used only with --backend dask (the backend is "
+            f"{backend!r}); add --backend dask, or drop --scheduler"
+        )
 
 
 def resolve_n_jobs(n_jobs: int) -> int:
@@ -253,13 +258,28 @@ class DaskPool:
             )
             for i, item in enumerate(items)
         ]
+        done = 0
         try:
-            if ordered:
-                for future in futures:
-                    yield future.result()
-            else:
-                for future in as_completed(futures, loop=client.loop):
-                    yield future.result()
+            try:
+                if ordered:
+                    for future in futures:
+                        result = future.result()
+                        done += 1
+                        yield result
+                else:
+                    for future in as_completed(futures, loop=client.loop):
+                        result = future.result()
+                        done += 1
+                        yield result
+            except Exception as exc:
+                lost = self._lost(exc)
+                if lost is None:
+                    raise  # the job's own error
+                raise LatentIMError(
+                    f"lost the Dask scheduler at {self.address} ({lost}) after {done} of "
+                    f"{len(items)} jobs had finished; what they wrote is kept: rerun the "
+                    "command (with a scheduler up) to resume"
+                ) from None
         finally:
             # Interrupted (Ctrl-C, an error, the caller stopped): nothing keeps running.
             if client.status == "running":
@@ -268,6 +288,20 @@ class DaskPool:
                     client.unsubscribe_topic(topic)
                 if remote_shared is not None:
                     client.cancel(remote_shared)
+
+    def _lost(self, exc: BaseException) -> str | None:
+        """Why the cluster went away, if ``exc`` says it did (a cancelled future, a closed
+        connection, a client that is no longer running); None for a job's own error."""
+        from distributed.comm.core import CommClosedError
+
+        names = {type(exc).__name__, *(t.__name__ for t in type(exc).__mro__)}
+        gone = self.client.status not in ("running", "connecting") or bool(
+            names & {"FutureCancelledError", "CancelledError"}
+        )
+        if not gone and not isinstance(exc, CommClosedError | TimeoutError):
+            return None
+        text = _first_line(exc)
+        return text if text and text != type(exc).__name__ else type(exc).__name__
 
 
 def connect(scheduler: str, timeout: float | None = None) -> Any:
@@ -286,8 +320,7 @@ def connect(scheduler: str, timeout: float | None = None) -> Any:
     reason = _unreachable(scheduler, timeout)
     if reason is None:
         try:
-            extra = {} if timeout is None else {"timeout": timeout}
-            client = Client(scheduler, set_as_default=False, **extra)
+            client = Client(scheduler, set_as_default=False, timeout=_connect_seconds(timeout))
         except (OSError, TimeoutError, ValueError) as exc:  # went away since the probe
             reason = _first_line(exc)
     if reason is not None:
@@ -318,26 +351,44 @@ def _unreachable(scheduler: str, timeout: float | None) -> str | None:
     import asyncio
     from concurrent.futures import ThreadPoolExecutor
 
-    from dask.config import get as dask_config
-    from dask.utils import parse_timedelta
     from distributed.comm import connect as open_comm
 
-    seconds = (
-        timeout
-        if timeout is not None
-        else parse_timedelta(dask_config("distributed.comm.timeouts.connect"), "s")
-    )
+    seconds = _connect_seconds(timeout)
 
-    async def probe() -> None:
+    async def probe() -> Any:
         comm = await open_comm(scheduler, timeout=seconds)
-        await comm.close()
+        try:
+            await comm.write({"op": "identity", "reply": True})
+            return await comm.read()
+        finally:
+            await comm.close()
+
+    async def bounded() -> Any:
+        # The whole exchange, handshake included, within the connect timeout: something
+        # that accepts TCP but never answers (an HTTP server) would hang here for ever.
+        return await asyncio.wait_for(probe(), seconds)
 
     try:  # in a thread of its own: the caller may already run an event loop
         with ThreadPoolExecutor(1) as pool:
-            pool.submit(asyncio.run, probe()).result()
-    except (OSError, TimeoutError, ValueError) as exc:
+            answer = pool.submit(asyncio.run, bounded()).result()
+    except TimeoutError:
+        return f"no Dask answer within {seconds:g} s (distributed.comm.timeouts.connect)"
+    except Exception as exc:  # any failed exchange: not a scheduler we can use
         return _first_line(exc)
+    if not isinstance(answer, dict) or answer.get("type") != "Scheduler":
+        kind = answer.get("type") if isinstance(answer, dict) else type(answer).__name__
+        return f"it answered as {kind!r}, not as a Dask scheduler"
     return None
+
+
+def _connect_seconds(timeout: float | None) -> float:
+    """``timeout``, else Dask's ``distributed.comm.timeouts.connect`` (30 s by default)."""
+    if timeout is not None:
+        return timeout
+    from dask.config import get as dask_config
+    from dask.utils import parse_timedelta
+
+    return float(parse_timedelta(dask_config("distributed.comm.timeouts.connect"), "s"))
 
 
 def _versions() -> dict[str, str]:

@@ -134,7 +134,12 @@ BackendOpt = Annotated[
     str, BACKEND.option("--backend", help="loky (local cores), dask (a cluster) or sequential")
 ]
 SchedulerOpt = Annotated[
-    str | None, typer.Option("--scheduler", help="Dask scheduler address, e.g. tcp://host:8786")
+    str | None,
+    typer.Option(
+        "--scheduler",
+        help="Dask scheduler address, e.g. tcp://host:8786 (with --backend dask only; "
+        "the connection and handshake time out after distributed.comm.timeouts.connect)",
+    ),
 ]
 
 
