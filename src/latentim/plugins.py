@@ -21,8 +21,12 @@ import importlib
 import re
 from collections.abc import Iterable, Sequence
 from importlib.metadata import entry_points
+from typing import Any
+
+import numpy as np
 
 from latentim.config.base import ConfigError
+from latentim.errors import LatentIMError
 
 ENTRY_POINT_GROUP = "latentim.plugins"
 
@@ -101,3 +105,88 @@ def _import(name: str, source: str) -> None:
 def _one_line(err: BaseException) -> str:
     text = " ".join(str(err).split())
     return f"{type(err).__name__}: {text}" if text else type(err).__name__
+
+
+# ----------------------------------------------------------------------------- outputs
+# What a plug-in's function returns is checked where the package receives it: a region
+# index of -1 would silently train the last region (numpy's negative indexing), 1.7 would
+# be truncated, and labels 1..k would fit a folder that every explore then refuses.
+
+
+class PluginError(LatentIMError):
+    """A plug-in's function raised, or returned something unusable (exit code 1)."""
+
+
+def _part(what: str, obj: object) -> str:
+    """``strategy 'greedy' (mymod.Greedy)``: the registered name and the class."""
+    cls = type(obj)
+    return f"{what} ({cls.__module__}.{cls.__qualname__})"
+
+
+def _raising_function(obj: object, exc: BaseException) -> str | None:
+    """The innermost function of ``obj``'s module on the traceback: the plug-in's own."""
+    module, name = type(obj).__module__, None
+    tb = exc.__traceback__
+    while tb is not None:
+        if tb.tb_frame.f_globals.get("__name__") == module:
+            name = tb.tb_frame.f_code.co_name
+        tb = tb.tb_next
+    return name
+
+
+def plugin_raised(what: str, obj: object, function: str, exc: Exception) -> PluginError:
+    """The one line for an exception raised inside a plug-in's ``function``."""
+    inner = _raising_function(obj, exc) or function
+    text = " ".join(str(exc).split())[:200]
+    return PluginError(
+        f"{_part(what, obj)}: {inner} raised {type(exc).__name__}" + (f": {text}" if text else "")
+    )
+
+
+def _shown(value: object) -> str:
+    text = repr(value)
+    return text if len(text) <= 60 else f"{text[:57]}..."
+
+
+def checked_choice(what: str, obj: object, value: object, k: int) -> int:
+    """A strategy's ``select`` result as a region index; PluginError unless an int in 0..k-1."""
+    if (
+        isinstance(value, int | np.integer)
+        and not isinstance(value, bool | np.bool_)
+        and 0 <= value < k
+    ):
+        return int(value)
+    return _refuse_choice(what, obj, value, k)
+
+
+def _refuse_choice(what: str, obj: object, value: object, k: int) -> int:
+    raise PluginError(
+        f"{_part(what, obj)}: select returned {_shown(value)} "
+        f"({type(value).__name__}); it must be an int region index in 0..{k - 1}"
+    )
+
+
+def checked_labels(what: str, obj: object, function: str, value: object, n: int, k: int) -> Any:
+    """A former's labels as an int64 array; PluginError unless ``n`` ints in 0..k-1."""
+    where = f"{_part(what, obj)}: {function} returned"
+    try:
+        labels = np.asarray(value)
+    except Exception:  # a ragged list, an object numpy cannot hold
+        raise PluginError(f"{where} {_shown(value)}, not an array of labels") from None
+    if labels.ndim != 1 or len(labels) != n:
+        raise PluginError(
+            f"{where} labels of shape {labels.shape}; expected ({n},), one per interaction"
+        )
+    if labels.dtype.kind not in "iu":
+        bad = labels[~np.isfinite(labels)] if labels.dtype.kind == "f" else labels[:1]
+        first = (bad if len(bad) else labels).ravel()[:1].tolist() or [None]
+        raise PluginError(
+            f"{where} {labels.dtype} labels (e.g. {_shown(first[0])}); "
+            f"they must be ints in 0..{k - 1}"
+        )
+    if n and (labels.min() < 0 or labels.max() >= k):
+        low, high = int(labels.min()), int(labels.max())
+        raise PluginError(
+            f"{where} labels in {low}..{high}; with {k} regions they must lie in 0..{k - 1}"
+        )
+    return labels.astype(np.int64, copy=False)

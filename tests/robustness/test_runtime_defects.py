@@ -7,6 +7,7 @@ import os
 import shutil
 import subprocess
 import sys
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import pytest
@@ -253,3 +254,150 @@ def test_sigterm_and_sighup_say_rerun_to_resume(
     )
     assert "Traceback" not in err
     assert run_cli(args).code == 0  # and it resumes
+
+
+# ------------------------------------------------------------------ plug-in outputs
+BAD_PLUGIN = """
+import numpy as np
+from latentim.exploration.strategies import register_strategy
+from latentim.regions import RegionFormer, register_former
+
+VALUE = {value}
+
+class Bad:
+    def select(self, step, lp, rng):
+        if VALUE == "raise":
+            raise ValueError("boom at step %d" % step)
+        return VALUE
+
+class BadFormer(RegionFormer):
+    def fit(self, spaces):
+        return self
+    def predict(self, spaces):
+        n = len(spaces)
+        if VALUE == "raise":
+            raise ValueError("no labels today")
+        if VALUE == "1..k":
+            return np.arange(n) % self.n_regions + 1
+        if VALUE == "short":
+            return np.zeros(n - 1, dtype=np.int64)
+        if VALUE == "nan":
+            out = np.zeros(n); out[3] = np.nan; return out
+        if VALUE == "negative":
+            out = np.zeros(n, dtype=np.int64); out[0] = -1; return out
+        if VALUE == "strings":
+            return np.array(["a"] * n)
+        return VALUE
+
+register_strategy("bad", lambda spec: Bad())
+register_former("badformer", lambda n_regions, ctx: BadFormer(n_regions))
+"""
+
+
+@pytest.fixture
+def bad_plugin(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Iterator[Callable[[str], str]]:
+    """``make(value_source)`` writes a plug-in module returning that value; its name."""
+    from latentim import plugins
+    from latentim.exploration import strategies
+    from latentim.regions import formers
+
+    saved = [(d, dict(d)) for d in (formers.REGION_FORMERS, strategies.STRATEGIES)]
+    loaded = dict(plugins._loaded)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    names: list[str] = []
+
+    def make(value: str) -> str:
+        name = f"bad_parts_{len(names)}"
+        (tmp_path / f"{name}.py").write_text(BAD_PLUGIN.format(value=value))
+        names.append(name)
+        return name
+
+    yield make
+    for registry, before in saved:
+        registry.clear()
+        registry.update(before)
+    plugins._loaded.clear()
+    plugins._loaded.update(loaded)
+    for name in names:
+        sys.modules.pop(name, None)
+
+
+@pytest.mark.parametrize("kernel", ["torch", "auto"])
+@pytest.mark.parametrize(
+    ("value", "shown"),
+    [("-1", "-1"), ("1.7", "1.7"), ("99", "99"), ("None", "None"), ("True", "True"),
+     ("np.int64(5)", "np.int64(5)"), ('"raise"', "raised ValueError: boom at step 0")],
+)  # fmt: skip
+def test_a_strategy_returning_a_bad_region_is_one_line_naming_it(
+    bad_plugin: Callable[[str], str], tmp_path: Path, kernel: str, value: str, shown: str
+) -> None:
+    from latentim.exploration.synthetic import write_synthetic_inputs
+
+    module = bad_plugin(value)
+    models = tmp_path / "models"
+    write_synthetic_inputs(models / "exploration_inputs.npz", n=300, region_counts=[3])
+    out = tmp_path / "exp"
+    result = run_cli([
+        "explore", "--inputs", models, "--out", out, "-q", "--runs", "1",
+        "--methods", "random", "--strategies", "bad", "--region-counts", "3",
+        "--set", "exploration.steps=2", "--set", "exploration.probe_every=1",
+        "--set", f"exploration.engine_kernel={kernel}", "--plugin", module,
+    ])  # fmt: skip
+    assert result.code == 1, result.err
+    line = result.one_error_line()
+    assert f"strategy 'bad' ({module}.Bad): " in line, line
+    if value == '"raise"':
+        assert "select raised ValueError: boom at step 0" in line, line
+    else:
+        assert f"select returned {shown} " in line and "int region index in 0..2" in line, line
+    assert not (out / "runs.parquet").exists()
+
+
+FORMER_CASES = {
+    "1..k": "labels in 1..2; with 2 regions they must lie in 0..1",
+    "short": "labels of shape",
+    "nan": "float64 labels (e.g. nan)",
+    "negative": "labels in -1..0",
+    "strings": "<U1 labels",
+    '"raise"': "predict raised ValueError: no labels today",
+    "None": "labels of shape ()",
+    "[[0, 1], [1]]": "not an array of labels",
+}
+
+
+@pytest.mark.parametrize("case", sorted(FORMER_CASES))
+def test_a_former_returning_bad_labels_is_refused(
+    bad_plugin: Callable[[str], str], case: str
+) -> None:
+    import importlib
+
+    import numpy as np
+
+    from latentim.plugins import PluginError
+    from latentim.regions import RegionSpaces
+    from latentim.regions.formers import FormerContext, former_labels, make_former
+
+    value = case if case.startswith(('"', "N", "[")) else f'"{case}"'
+    importlib.import_module(bad_plugin(value))
+    spaces = RegionSpaces(np.zeros((10, 8)), np.zeros((10, 5)), np.zeros((10, 5)))
+    former = make_former("badformer", 2, FormerContext(seed=0))
+    with pytest.raises(PluginError) as err:
+        former_labels("badformer", former, spaces, 2)
+    message = str(err.value)
+    assert "\n" not in message and message.startswith("region former 'badformer' ("), message
+    assert FORMER_CASES[case] in message, message
+
+
+def test_fit_refuses_a_former_with_labels_1_to_k_before_writing(
+    artefacts: Artefacts, bad_plugin: Callable[[str], str], tmp_path: Path
+) -> None:
+    module = bad_plugin('"1..k"')
+    out = tmp_path / "models"
+    args = artefacts.fit_args(artefacts.store, out)
+    args += ["--set", "representation.regions.methods=[latent,badformer]", "--plugin", module]
+    result = run_cli(args)
+    assert result.code == 1, result.err
+    line = result.one_error_line()
+    assert "region former 'badformer'" in line and "fit_predict returned labels in 1..2" in line
+    assert not (out / "exploration_inputs.npz").exists()
+    assert not (out / "manifest.json").exists()

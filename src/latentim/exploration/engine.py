@@ -42,7 +42,7 @@ from latentim.exploration.learning_progress import learning_progress
 from latentim.exploration.native import FusedKernel, NativeKernelUnavailable, load_kernel
 from latentim.exploration.probes import probe_sums, sums_to_metrics
 from latentim.exploration.sampling import RegionSampler, epoch_orders
-from latentim.exploration.strategies import SelectionStrategy, make_strategy
+from latentim.exploration.strategies import SelectionStrategy, make_strategy, select_region
 from latentim.exploration.streams import stream
 
 PROBE_CACHE_FLOATS = 1 << 20  # torch: hidden activations per probe chunk (4 MB)
@@ -471,7 +471,9 @@ class LockstepEngine:
                     picks[r] = int(replay[spec.run_id][s])
                 else:
                     lp = lp_now[r, : spec.n_regions].copy()
-                    picks[r] = self.strategies[r].select(s, lp, stream(spec.seed, "select", g))
+                    picks[r] = select_region(
+                        spec.strategy, self.strategies[r], s, lp, stream(spec.seed, "select", g)
+                    )
             chosen[:, g] = picks
             models = self.offsets + picks
             errors[np.arange(n_runs), g, picks] = self._record_errors(models, g)

@@ -29,7 +29,7 @@ from latentim.exploration.forward_model import (
 from latentim.exploration.learning_progress import learning_progress
 from latentim.exploration.probes import probe_sums, sums_to_metrics
 from latentim.exploration.sampling import RegionSampler, epoch_orders
-from latentim.exploration.strategies import make_strategy
+from latentim.exploration.strategies import make_strategy, select_region
 from latentim.exploration.streams import stream
 
 
@@ -135,7 +135,9 @@ def _run_reference(
         if replay is not None:
             region = int(replay[s])
         else:
-            region = strategy.select(s, lp[g].copy(), stream(spec.seed, "select", g))
+            region = select_region(
+                spec.strategy, strategy, s, lp[g].copy(), stream(spec.seed, "select", g)
+            )
         chosen[g] = region
         explore_region(g, region)
         n_train[g] = [sm.n_train for sm in samplers]

@@ -24,6 +24,7 @@ from typing import Literal, Protocol, runtime_checkable
 import numpy as np
 
 from latentim.config.exploration import check_epsilon
+from latentim.plugins import checked_choice, plugin_raised
 
 
 @runtime_checkable
@@ -124,6 +125,20 @@ def register_strategy(name: str, factory: StrategyFactory) -> None:
 def strategy_names() -> tuple[str, ...]:
     """The names :func:`make_strategy` knows: the built-in strategies, then registered ones."""
     return tuple(STRATEGIES)
+
+
+def select_region(
+    name: str, strategy: SelectionStrategy, step: int, lp: np.ndarray, rng: np.random.Generator
+) -> int:
+    """``strategy.select(...)``, checked: an int region index in 0..len(lp)-1, or a
+    PluginError naming the strategy, ``select`` and the value (or what it raised)."""
+    try:
+        value = strategy.select(step, lp, rng)
+    except Exception as exc:
+        if name in BUILTIN_STRATEGIES:
+            raise  # ours: a bug, with its traceback under LATENTIM_DEBUG
+        raise plugin_raised(f"strategy {name!r}", strategy, "select", exc) from exc
+    return checked_choice(f"strategy {name!r}", strategy, value, len(lp))
 
 
 def make_strategy(name: str, spec: _SpecLike, tie_break: TieBreak = "random") -> SelectionStrategy:

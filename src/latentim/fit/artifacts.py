@@ -57,6 +57,7 @@ from latentim.regions.formers import (
     LatentGMMFormer,
     RandomFormer,
     SpaceGMMFormer,
+    former_labels,
     make_former,
 )
 from latentim.regions.gmm import GMMParams
@@ -420,7 +421,7 @@ class FittedModels:
             raise DataError(
                 f"models: no {method!r} former with {n_regions} regions was fitted"
             ) from None
-        return former.predict(self.spaces(data))
+        return former_labels(method, former, self.spaces(data), n_regions, fit=False)
 
 
 def load_fitted(models_dir: str | Path) -> FittedModels:

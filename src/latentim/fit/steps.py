@@ -32,6 +32,7 @@ from latentim.regions.formers import (
     FormerContext,
     empty_region_reason,
     empty_regions,
+    former_labels,
     make_former,
 )
 from latentim.regions.gmm import GMMParams, fit_gmm
@@ -283,7 +284,7 @@ def form_regions(
                 random_balanced=rcfg.random_balanced,
             )
             former = make_former(method, k, ctx)
-            labels = former.fit_predict(spaces).astype(np.int64)
+            labels = former_labels(method, former, spaces, k)
             out.formers[(method, k)] = former
             out.labels[(method, k)] = labels
             out.rows += profile_rows(

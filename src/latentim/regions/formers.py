@@ -26,6 +26,7 @@ from sklearn.mixture import GaussianMixture
 
 from latentim.config.representation import RegionsConfig
 from latentim.errors import DataError
+from latentim.plugins import checked_labels, plugin_raised
 from latentim.regions.base import RegionFormer, RegionSpaces, SpaceName
 from latentim.regions.gmm import GMMParams, fit_gmm
 
@@ -180,6 +181,26 @@ def register_former(name: str, factory: FormerFactory) -> None:
 def former_names() -> tuple[str, ...]:
     """The names :func:`make_former` knows: the built-in formers, then the registered ones."""
     return tuple(REGION_FORMERS)
+
+
+BUILTIN_FORMERS = frozenset(REGION_FORMERS)
+
+
+def former_labels(
+    method: str, former: RegionFormer, spaces: RegionSpaces, k: int, *, fit: bool = True
+) -> np.ndarray:
+    """``former.fit_predict(spaces)`` (or ``predict``), checked where the package receives
+    it: ``len(spaces)`` int labels in 0..k-1, or a PluginError naming the former, the
+    function and the value (or what it raised), before anything is written."""
+    function = "fit_predict" if fit else "predict"
+    try:
+        value = former.fit_predict(spaces) if fit else former.predict(spaces)
+    except Exception as exc:
+        if method in BUILTIN_FORMERS:
+            raise  # ours: a bug, with its traceback under LATENTIM_DEBUG
+        raise plugin_raised(f"region former {method!r}", former, function, exc) from exc
+    n = len(spaces.state)
+    return checked_labels(f"region former {method!r}", former, function, value, n, k)
 
 
 def make_former(method: str, n_regions: int, context: FormerContext) -> RegionFormer:
