@@ -520,8 +520,11 @@ def reader_lock(target: str | Path, what: str = "") -> Iterator[None]:
         return
     target = Path(target)
     lock_file = lock_path(target)
+    if not target.exists():  # nothing to protect: the reader fails on its own
+        yield
+        return
     try:
-        lock_file.parent.mkdir(parents=True, exist_ok=True)
+        lock_file.parent.mkdir(exist_ok=True)  # beside an existing target: no new parents
         fd = os.open(lock_file, os.O_RDWR | os.O_CREAT, 0o644)
     except OSError:
         yield
