@@ -85,6 +85,7 @@ def test_an_explore_into_an_experiment_being_reported_is_refused(
 
 def test_readers_share_and_a_killed_reader_frees_the_lock(tmp_path: Path) -> None:
     target = tmp_path / "models"
+    target.mkdir()  # a reader of a folder that does not exist locks nothing
     other = _hold(target, "read")
     try:
         with (
