@@ -21,9 +21,8 @@ import importlib
 import re
 from collections.abc import Iterable, Sequence
 from importlib.metadata import entry_points
+from numbers import Integral
 from typing import Any
-
-import numpy as np
 
 from latentim.config.base import ConfigError
 from latentim.errors import LatentIMError
@@ -150,11 +149,9 @@ def _shown(value: object) -> str:
 
 def checked_choice(what: str, obj: object, value: object, k: int) -> int:
     """A strategy's ``select`` result as a region index; PluginError unless an int in 0..k-1."""
-    if (
-        isinstance(value, int | np.integer)
-        and not isinstance(value, bool | np.bool_)
-        and 0 <= value < k
-    ):
+    # numbers.Integral covers numpy's ints, not numpy's bool; numpy itself is not imported
+    # here: importing it before torch changes the demo's numbers (BLAS load order).
+    if isinstance(value, Integral) and not isinstance(value, bool) and 0 <= value < k:
         return int(value)
     return _refuse_choice(what, obj, value, k)
 
@@ -168,6 +165,8 @@ def _refuse_choice(what: str, obj: object, value: object, k: int) -> int:
 
 def checked_labels(what: str, obj: object, function: str, value: object, n: int, k: int) -> Any:
     """A former's labels as an int64 array; PluginError unless ``n`` ints in 0..k-1."""
+    import numpy as np  # lazily: see checked_choice
+
     where = f"{_part(what, obj)}: {function} returned"
     try:
         labels = np.asarray(value)
