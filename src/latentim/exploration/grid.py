@@ -34,6 +34,7 @@ import yaml
 from latentim.config import LatentIMConfig, comparable_config
 from latentim.config.base import ConfigError
 from latentim.config.exploration import check_epsilon
+from latentim.config.yaml_io import safe_load
 from latentim.contract import (
     EXPERIMENT_FILE,
     MANIFEST_FILE,
@@ -55,7 +56,7 @@ from latentim.exploration.shards import (
 from latentim.exploration.strategies import BUILTIN_STRATEGIES, STRATEGIES, strategy_names
 from latentim.exploration.streams import run_seed, stream
 from latentim.names import name_problem
-from latentim.outputs import file_sha256
+from latentim.outputs import file_sha256, reader_lock
 from latentim.parallel import DaskPool, Pool, open_pool
 from latentim.plugins import check_registered, loaded_plugins
 from latentim.provenance import PROVENANCE_KEY, library_versions
@@ -179,7 +180,7 @@ def _check_or_write_header(out_dir: Path, header: dict[str, Any]) -> None:
     path = out_dir / EXPERIMENT_FILE
     if path.is_file():
         try:
-            old = yaml.safe_load(path.read_text()) or {}
+            old = safe_load(path.read_text()) or {}
         except yaml.YAMLError:
             old = {}
         same = all(old.get(k) == header[k] for k in ("grid", "n_runs")) and (
@@ -342,7 +343,31 @@ def run_grid(
     shards of an earlier, interrupted call with the same grid, config and inputs are
     kept and skipped. ``log`` gets one line per worker naming its training kernel
     (Dask; default: the ``latentim`` logger).
+
+    The models folder is read under its shared lock from start to end: a ``fit`` into
+    it meanwhile is refused, so that the runs and the copied ``regions.parquet`` come
+    from one fit.
     """
+    folder = inputs_file(Path(inputs)).parent
+    with reader_lock(folder, f"--inputs {folder}"):
+        return _run_grid(
+            config, inputs, out_dir, grid, n_jobs, progress, on_shard, backend, scheduler, log
+        )
+
+
+def _run_grid(
+    config: LatentIMConfig,
+    inputs: Path,
+    out_dir: Path,
+    grid: Grid,
+    n_jobs: int = 1,
+    progress: bool = True,
+    on_shard: Callable[[int, int, float], None] | None = None,
+    backend: str = "loky",
+    scheduler: str | None = None,
+    log: Callable[[str], None] | None = None,
+) -> Path:
+    """:func:`run_grid`, with the inputs' lock held."""
     inputs = inputs_file(Path(inputs))
     out_dir = Path(out_dir)
     say = log if log is not None else logging.getLogger("latentim").info

@@ -28,7 +28,7 @@ import torch
 import yaml
 from sklearn.mixture import GaussianMixture
 
-from latentim.config import ConfigError, LatentIMConfig, load_config_dict
+from latentim.config import ConfigError, LatentIMConfig, load_config_dict, load_yaml_text
 from latentim.contract import (
     AUTOENCODER_FILE,
     BUILTIN_METHODS,
@@ -57,6 +57,7 @@ from latentim.regions.formers import (
     LatentGMMFormer,
     RandomFormer,
     SpaceGMMFormer,
+    former_labels,
     make_former,
 )
 from latentim.regions.gmm import GMMParams
@@ -257,7 +258,7 @@ def read_config(folder: str | Path) -> LatentIMConfig:
     path = Path(folder) / CONFIG_FILE
     if not path.is_file():
         raise DataError(f"models folder {folder}: {CONFIG_FILE} is missing")
-    return load_config_dict(yaml.safe_load(path.read_text()), str(path))
+    return load_config_dict(load_yaml_text(path.read_text(), str(path)), str(path))
 
 
 def read_regions(folder: str | Path) -> pd.DataFrame:
@@ -420,7 +421,7 @@ class FittedModels:
             raise DataError(
                 f"models: no {method!r} former with {n_regions} regions was fitted"
             ) from None
-        return former.predict(self.spaces(data))
+        return former_labels(method, former, self.spaces(data), n_regions, fit=False)
 
 
 def load_fitted(models_dir: str | Path) -> FittedModels:
