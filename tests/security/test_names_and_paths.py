@@ -25,12 +25,14 @@ from latentim.config import load_config_dict
 from latentim.config.base import ConfigError
 from latentim.errors import DataError
 from latentim.names import MAX_NAME_CHARS, check_stored_name, contained, name_problem
+from latentim.outputs import LOCK_DIR
 
 TRAVERSALS = ["../../victim/pwned", "/tmp/latentim-abs/pwned", "a/b", "..", ".hidden", "a\\b"]
 
 
 def _files(root: Path) -> set[Path]:
-    return {p for p in root.rglob("*") if p.is_file()}
+    """Every file under ``root`` but latentim's lock files (a reader's lock is not output)."""
+    return {p for p in root.rglob("*") if p.is_file() and LOCK_DIR not in p.parts}
 
 
 @pytest.mark.parametrize("column", ["grid", "method", "strategy"])
