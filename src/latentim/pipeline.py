@@ -9,7 +9,7 @@
 Each stage is resumable: it skips work whose output is complete, so rerunning the same
 command after an interruption continues where it stopped. With ``backend='dask'`` the
 collection and the exploration grids run on the cluster at ``scheduler`` (docs/cluster.md);
-IAC, the fit and the report run here.
+IAC, the fit (on ``n_jobs`` local processes) and the report run here.
 """
 
 from __future__ import annotations
@@ -177,7 +177,12 @@ def _run_stages(config: LatentIMConfig, plan: PipelinePlan, out: Path) -> dict[s
             else:
                 data = open_interactions(data_path, only_valid=True)
                 products["fit"] = fit_all(
-                    config, data, models, progress=plan.progress, data_path=str(data_path)
+                    config,
+                    data,
+                    models,
+                    progress=plan.progress,
+                    data_path=str(data_path),
+                    n_jobs=plan.n_jobs,
                 )
                 owned.inputs = fit_inputs(config, data_path)
     if "explore" in plan.stages:

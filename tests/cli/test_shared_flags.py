@@ -37,7 +37,7 @@ EXPECTED = {
     ("iac-readings",): {"--n-jobs", *CONFIG, *STAGE},
     ("collect",): {"--n-jobs", *CONFIG, *STAGE},
     ("show",): {*CONFIG, *STAGE},
-    ("fit",): {*CONFIG, *STAGE},
+    ("fit",): {"--n-jobs", *CONFIG, *STAGE},
     ("explore",): {"--n-jobs", *CONFIG, *STAGE},
     ("report",): {"--config", "--set", *STAGE},
     ("sensitivity",): {"--config", "--set", *STAGE},

@@ -8,9 +8,11 @@ from typing import Annotated, Any
 import typer
 
 from latentim.cli.common import (
+    DEFAULT_JOBS,
     LOG,
     LOG_NAME,
     ConfigOpt,
+    JobsOpt,
     LogFileOpt,
     QuietOpt,
     SeedOpt,
@@ -59,6 +61,7 @@ def fit(
             f" MODELS/{VAE_SEEDS_DIR}/seed_<k> per seed",
         ),
     ] = 0,
+    n_jobs: JobsOpt = DEFAULT_JOBS,
     quiet: QuietOpt = False,
     verbose: VerboseOpt = 0,
     log_file: LogFileOpt = None,
@@ -93,6 +96,7 @@ def fit(
                 figures=figures,
                 reuse_encoder=reuse_encoder,
                 vae_seeds=vae_seeds,
+                n_jobs=n_jobs,
             )
             owned.inputs = fit_inputs(cfg, data)
     _summary(out_dir, cfg.representation.regions.n_regions)

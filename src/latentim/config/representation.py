@@ -233,3 +233,13 @@ class RepresentationConfig(StrictModel):
     scaling: ScalingConfig = Field(default_factory=ScalingConfig)
     vae: VAEConfig = Field(default_factory=VAEConfig)
     regions: RegionsConfig = Field(default_factory=RegionsConfig)
+    fit_threads: int = Field(
+        1,
+        ge=1,
+        le=1024,
+        description=(
+            "torch and BLAS/OpenMP threads of every fit process, whatever OMP_NUM_THREADS"
+            " says: a sum split over more threads is added in another order, so the models"
+            " depend on it (1: the documented numbers); `latentim fit -j N` gives the speed"
+        ),
+    )

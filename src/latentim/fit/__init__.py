@@ -6,6 +6,7 @@
 * :mod:`latentim.fit.artifacts` -- the models folder on disk: write, read, :func:`load_fitted`;
 * :mod:`latentim.fit.vae_seeds` -- the VAE seed study;
 * :mod:`latentim.fit.seeding` -- the named random streams;
+* :mod:`latentim.fit.threads` -- the pinned thread count, the pool of independent fits;
 * :mod:`latentim.fit.figures` -- the figures and tables of a fit.
 """
 

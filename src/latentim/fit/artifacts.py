@@ -372,6 +372,15 @@ def reuse_source(path: Path, config: LatentIMConfig) -> ReuseSource:
             f"{where}: {STATE_CODES_FILE} is missing (fitted by an older latentim);"
             " refit it once with `latentim fit`"
         )
+    # The autoencoder's convolutions sum in the order of the thread count: another count
+    # trains another encoder (a folder from before the setting existed: count unknown).
+    threads = manifest.get("fit_threads")
+    if threads != config.representation.fit_threads:
+        raise ConfigError(
+            f"{where}: fitted with fit_threads {threads if threads is not None else 'unknown'},"
+            f" this config has representation.fit_threads = {config.representation.fit_threads};"
+            " its autoencoder is not the one this config trains"
+        )
     return ReuseSource(path, manifest)
 
 

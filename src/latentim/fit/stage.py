@@ -54,7 +54,9 @@ from latentim.fit.steps import (
     form_regions,
     train_vae,
 )
+from latentim.fit.threads import FitJobs, pinned_threads
 from latentim.fit.vae_seeds import vae_seed_study
+from latentim.parallel import open_pool
 from latentim.provenance import PROVENANCE_KEY, library_versions
 from latentim.representation.vae import LatentVAE
 
@@ -68,14 +70,19 @@ def fit_all(
     figures: bool = True,
     reuse_encoder: str | Path | None = None,
     vae_seeds: int = 0,
+    n_jobs: int = 1,
 ) -> Path:
     """Fit the autoencoder, scaling, VAE and every region former; write the models folder.
 
     ``reuse_encoder``: a models folder fitted on the same data with the same seed and
     autoencoder config; its autoencoder and state codes are taken instead of training
     (only the data hash is computed). ``vae_seeds`` >= 2: also run the VAE seed study
-    (:func:`~latentim.fit.vae_seeds.vae_seed_study`). Returns ``out_dir``. Raises DataError
-    (naming the field and value) on bad data, ConfigError on an unusable option.
+    (:func:`~latentim.fit.vae_seeds.vae_seed_study`). ``n_jobs`` local processes (<= 0:
+    one per core) run the independent fits: the elbow's GMMs, the formers, the VAE seeds.
+    Every process, this one included, runs at ``representation.fit_threads`` threads, so
+    the models are the same bytes for any ``n_jobs`` and any machine. Returns ``out_dir``.
+    Raises DataError (naming the field and value) on bad data, ConfigError on an unusable
+    option.
     """
     out_dir = Path(out_dir)
     rep = config.representation
@@ -98,7 +105,15 @@ def fit_all(
         )
     timings: dict[str, float] = {}
     seed = config.seed
-    with Progress(progress) as bar, staging(out_dir) as stage:
+    threads = rep.fit_threads
+    with (
+        pinned_threads(threads),
+        open_pool("loky", n_jobs) as pool,  # its processes start at the first job
+        Progress(progress) as bar,
+        staging(out_dir) as stage,
+    ):
+        jobs = FitJobs(pool, threads)
+        jobs.warm_up()  # the workers import torch while the autoencoder trains here
         t0 = time.perf_counter()
         hasher = data_hash_start(data)
         rows_kept = valid_rows if source is None else np.empty(0, dtype=np.int64)
@@ -130,11 +145,11 @@ def fit_all(
         timings["scaling_and_vae"] = time.perf_counter() - t0
 
         t0 = time.perf_counter()
-        elbow = elbow_scan(rcfg, spaces, latent, seed, bar)
+        elbow = elbow_scan(rcfg, spaces, latent, seed, bar, jobs)
         timings["elbow"] = time.perf_counter() - t0
 
         t0 = time.perf_counter()
-        regions = form_regions(config, spaces, vae, list(rcfg.methods), counts, valid, bar)
+        regions = form_regions(config, spaces, vae, list(rcfg.methods), counts, valid, bar, jobs)
         timings["region_formers"] = time.perf_counter() - t0
 
         def write(
@@ -166,6 +181,8 @@ def fit_all(
                     "n_interactions": len(data),
                     "n_valid": n_valid,
                     "seed": seed,
+                    # decides the numbers (the order of every parallel sum), as the seed does
+                    "fit_threads": threads,
                     "methods": [
                         m
                         for m in methods_in_order(cfg)
@@ -199,6 +216,7 @@ def fit_all(
                 elbow=elbow.without("latent"),
                 write=write,
                 bar=bar,
+                jobs=jobs,
             )
             timings["vae_seed_study"] = time.perf_counter() - t0
         t0 = time.perf_counter()

@@ -25,6 +25,7 @@ from latentim.config.representation import AutoencoderConfig, RegionsConfig
 from latentim.envs.tabletop.names import APERTURE_NAMES, OBJECT_NAMES
 from latentim.fit.progress import Progress
 from latentim.fit.seeding import derive_seed, vae_streams
+from latentim.fit.threads import FitJobs
 from latentim.regions.base import RegionFormer, RegionSpaces, SpaceName
 from latentim.regions.characterise import characterise_regions
 from latentim.regions.elbow import find_elbow
@@ -231,29 +232,43 @@ def train_vae(
 
 
 def elbow_scan(
-    rcfg: RegionsConfig, spaces: RegionSpaces, latent: np.ndarray, seed: int, bar: Progress
+    rcfg: RegionsConfig,
+    spaces: RegionSpaces,
+    latent: np.ndarray,
+    seed: int,
+    bar: Progress,
+    jobs: FitJobs,
 ) -> ElbowScan:
-    """Section 6.4: per-sample average log-likelihood for elbow_min..elbow_max Gaussians."""
+    """Section 6.4: per-sample average log-likelihood for elbow_min..elbow_max Gaussians.
+
+    One job per (space, count) on ``jobs``."""
     params = replace(GMMParams.from_config(rcfg), n_init=rcfg.elbow_n_init)
     counts = [k for k in range(rcfg.elbow_min, rcfg.elbow_max + 1) if k <= len(latent)]
     methods = [m for m in rcfg.elbow_methods if m != "random"]
+    task = bar.task("elbow scan (GMM fits)", len(methods) * len(counts))
+    xs = {
+        m: latent.astype(np.float64) if m == "latent" else spaces.space(cast(SpaceName, m))
+        for m in methods
+    }
+    items = [
+        (xs[m], k, params, derive_seed(seed, f"elbow.{m}.k{k}")) for m in methods for k in counts
+    ]
+    scores = iter(jobs.map(_elbow_job, items, None, lambda: bar.advance(task)))
     rows: list[dict[str, Any]] = []
     found: dict[str, int | None] = {}
-    task = bar.task("elbow scan (GMM fits)", len(methods) * len(counts))
     for method in methods:
-        x = (
-            latent.astype(np.float64)
-            if method == "latent"
-            else spaces.space(cast(SpaceName, method))
-        )
-        scores = []
-        for k in counts:
-            gmm = fit_gmm(x, k, params, derive_seed(seed, f"elbow.{method}.k{k}"))
-            scores.append(float(gmm.score(x)))
-            rows.append({"method": method, "n_components": k, "score": scores[-1]})
-            bar.advance(task)
-        found[method] = find_elbow(counts, scores) if len(scores) >= 3 else None
+        curve = [next(scores) for _ in counts]
+        rows += [
+            {"method": method, "n_components": k, "score": v}
+            for k, v in zip(counts, curve, strict=True)
+        ]
+        found[method] = find_elbow(counts, curve) if len(curve) >= 3 else None
     return ElbowScan(pd.DataFrame(rows, columns=["method", "n_components", "score"]), counts, found)
+
+
+def _elbow_job(item: tuple[np.ndarray, int, GMMParams, int], _shared: None) -> float:
+    x, k, params, seed = item
+    return float(fit_gmm(x, k, params, seed).score(x))
 
 
 def form_regions(
@@ -264,43 +279,47 @@ def form_regions(
     counts: list[int],
     valid: ValidInteractions,
     bar: Progress,
+    jobs: FitJobs,
 ) -> FittedRegions:
     """Every former of ``methods`` for every count: labels, profiles (8.1), empty regions.
 
-    An empty region is recorded (method, count, regions, why), never refused: the
-    exploration grid skips that cell and says so.
+    One job per (method, count) on ``jobs``. An empty region is recorded (method, count,
+    regions, why), never refused: the exploration grid skips that cell and says so.
     """
     rcfg = config.representation.regions
-    params = GMMParams.from_config(rcfg)
-    out = FittedRegions()
     task = bar.task("fitting region formers", len(methods) * len(counts))
-    for method in methods:
-        for k in counts:
-            ctx = FormerContext(
-                seed=derive_seed(config.seed, f"regions.{method}.k{k}"),
-                gmm=params,
-                latent_encoder=vae.encode,
-                random_balanced=rcfg.random_balanced,
+    keys = [(method, k) for method in methods for k in counts]
+    items = [(m, k, derive_seed(config.seed, f"regions.{m}.k{k}")) for m, k in keys]
+    shared = (spaces, vae, GMMParams.from_config(rcfg), rcfg.random_balanced)
+    fitted = jobs.map(_former_job, items, shared, lambda: bar.advance(task))
+    out = FittedRegions()
+    for (method, k), (former, labels) in zip(keys, fitted, strict=True):
+        out.formers[(method, k)] = former
+        out.labels[(method, k)] = labels
+        out.rows += profile_rows(
+            method, k, labels, valid.aperture, valid.object_type, valid.effect, rcfg
+        )
+        empty = empty_regions(labels, k)
+        if empty:
+            out.empty.append(
+                {
+                    "method": method,
+                    "n_regions": k,
+                    "regions": empty,
+                    "reason": empty_region_reason(former, empty),
+                }
             )
-            former = make_former(method, k, ctx)
-            labels = former.fit_predict(spaces).astype(np.int64)
-            out.formers[(method, k)] = former
-            out.labels[(method, k)] = labels
-            out.rows += profile_rows(
-                method, k, labels, valid.aperture, valid.object_type, valid.effect, rcfg
-            )
-            empty = empty_regions(labels, k)
-            if empty:
-                out.empty.append(
-                    {
-                        "method": method,
-                        "n_regions": k,
-                        "regions": empty,
-                        "reason": empty_region_reason(former, empty),
-                    }
-                )
-            bar.advance(task)
     return out
+
+
+def _former_job(
+    item: tuple[str, int, int], shared: tuple[RegionSpaces, LatentVAE, GMMParams, bool]
+) -> tuple[RegionFormer, np.ndarray]:
+    method, k, seed = item
+    spaces, vae, params, balanced = shared
+    ctx = FormerContext(seed=seed, gmm=params, latent_encoder=vae.encode, random_balanced=balanced)
+    former = make_former(method, k, ctx)
+    return former, former.fit_predict(spaces).astype(np.int64)
 
 
 def profile_rows(

@@ -25,6 +25,7 @@ from latentim.contract import VAE_SEEDS_DIR, VAE_SEEDS_FILE, VAE_SEEDS_SUMMARY
 from latentim.fit.progress import Progress
 from latentim.fit.seeding import with_vae_seed
 from latentim.fit.steps import ElbowScan, FittedRegions, ValidInteractions, form_regions, train_vae
+from latentim.fit.threads import FitJobs
 from latentim.regions.base import RegionSpaces
 from latentim.representation.vae import LatentVAE
 
@@ -52,6 +53,7 @@ def vae_seed_study(
     elbow: ElbowScan,
     write: Callable[..., None],
     bar: Progress,
+    jobs: FitJobs,
 ) -> None:
     """VAE seeds 0..n_seeds-1 on the same state codes, scaling and subset: for each, the
     latent usage (KL per dimension), the latent regions of every count and their profiles,
@@ -60,25 +62,30 @@ def vae_seed_study(
 
     The seed of the main fit (``vae.seed_index``) is not retrained; its folder equals the
     main one except for the elbow scan, which the seed folders hold for the non-latent
-    spaces only (the latent scan is not repeated per seed).
+    spaces only (the latent scan is not repeated per seed). Each other seed is one job on
+    ``jobs`` (its VAE and latent regions); the folders are written here, in seed order.
     """
     main_vae, main_latent, main_summary, main_regions = main
     main_index = config.representation.vae.seed_index
     base = main_regions.without("latent")
     main_latent_regions = main_regions.only("latent")
+    # Every other seed is one job (its VAE, its latent regions), run on ``jobs``; the main
+    # seed is one only when its latent regions were not fitted (latent not in methods).
+    todo = [s for s in range(n_seeds) if s != main_index or not main_latent_regions.formers]
+    task = bar.task("VAE seed study", len(todo))
+    shared = (config, spaces, vae_rows, valid, counts, main_vae)
+    fitted = dict(
+        zip(todo, jobs.map(_seed_job, todo, shared, lambda: bar.advance(task)), strict=True)
+    )
     records: list[dict[str, Any]] = []
     latent_labels: dict[int, list[np.ndarray]] = {k: [] for k in counts}
     for s in range(n_seeds):
         cfg = with_vae_seed(config, s)
         if s == main_index:
             vae, latent, summary = main_vae, main_latent, main_summary
+            latent_regions = fitted[s][3] if s in fitted else main_latent_regions
         else:
-            vae, summary = train_vae(cfg, spaces, vae_rows, bar)
-            latent = vae.encode(spaces.concatenated())
-        if s == main_index and main_latent_regions.formers:
-            latent_regions = main_latent_regions
-        else:
-            latent_regions = form_regions(cfg, spaces, vae, ["latent"], counts, valid, bar)
+            vae, latent, summary, latent_regions = fitted[s]
         folder = stage / VAE_SEEDS_DIR / f"seed_{s}"
         folder.mkdir(parents=True)
         write(
@@ -126,6 +133,29 @@ def vae_seed_study(
     }
     (stage / VAE_SEEDS_FILE).write_text(json.dumps(study, indent=1))
     (stage / VAE_SEEDS_SUMMARY).write_text(seed_study_markdown(study))
+
+
+SeedJobShared = tuple[
+    LatentIMConfig, RegionSpaces, np.ndarray, ValidInteractions, list[int], LatentVAE
+]
+
+
+def _seed_job(
+    s: int, shared: SeedJobShared
+) -> tuple[LatentVAE, np.ndarray, dict[str, Any], FittedRegions]:
+    """VAE seed ``s`` (the main VAE when it is the main seed) and its latent regions."""
+    config, spaces, vae_rows, valid, counts, main_vae = shared
+    cfg = with_vae_seed(config, s)
+    quiet = Progress(False)  # a worker draws no bar; the caller advances one per seed
+    summary: dict[str, Any] = {}
+    if s == config.representation.vae.seed_index:  # only its regions are missing
+        vae = main_vae
+    else:
+        vae, summary = train_vae(cfg, spaces, vae_rows, quiet)
+    latent = vae.encode(spaces.concatenated())
+    here = FitJobs.here(cfg.representation.fit_threads)  # already pinned by the caller
+    regions = form_regions(cfg, spaces, vae, ["latent"], counts, valid, quiet, here)
+    return vae, latent, summary, regions
 
 
 def read_seed_study(folder: str | Path, manifest: dict[str, Any]) -> dict[str, Any] | None:
