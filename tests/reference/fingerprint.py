@@ -47,18 +47,25 @@ def _arrays(path: Path) -> dict[str, str]:
         }
 
 
+def models_fingerprint(models: Path) -> dict[str, str]:
+    """``{result: sha256}`` of a models folder: every array of its npz files, its tables."""
+    out: dict[str, str] = {}
+    for name in ("exploration_inputs.npz", "gmms.npz", "scaling.npz", "state_codes.npz"):
+        for key, digest in _arrays(Path(models) / name).items():
+            out[f"{name}:{key}"] = digest
+    for name in ("regions.parquet", "elbow.csv"):
+        out[name] = _table(Path(models) / name)
+    return out
+
+
 def fingerprint(demo_out: Path) -> dict[str, str]:
     """``{result: sha256}`` for the demo folder ``demo_out`` (``latentim demo --out``)."""
     demo_out = Path(demo_out)
     out: dict[str, str] = {}
     store = zarr.open_group(str(demo_out / "data.zarr"), mode="r")
     out["data.zarr content_hash"] = str(store.attrs["content_hash"])
-    models = demo_out / "models"
-    for name in ("exploration_inputs.npz", "gmms.npz", "scaling.npz", "state_codes.npz"):
-        for key, digest in _arrays(models / name).items():
-            out[f"models/{name}:{key}"] = digest
-    for name in ("regions.parquet", "elbow.csv"):
-        out[f"models/{name}"] = _table(models / name)
+    for key, digest in models_fingerprint(demo_out / "models").items():
+        out[f"models/{key}"] = digest
     for grid in sorted(p for p in (demo_out / "experiments").iterdir() if p.is_dir()):
         for table in sorted(grid.glob("*.parquet")):
             out[f"experiments/{grid.name}/{table.name}"] = _table(table)
