@@ -42,6 +42,8 @@ STATE_CODES_FILE = "state_codes.npz"
 AUTOENCODER_FILE = "autoencoder.pt"
 VAE_FILE = "vae.pt"
 SCALING_FILE = "scaling.npz"
+# Every region former's fitted state (its attributes ending in "_"), as arrays named
+# "<method>_k<K>_<attribute without its _>"; the GMMs' arrays gave the file its name.
 GMMS_FILE = "gmms.npz"
 CONFIG_FILE = "config.yaml"
 ELBOW_FILE = "elbow.csv"

@@ -13,3 +13,7 @@ class DataError(LatentIMError):
 
 class SimulationError(LatentIMError):
     """The simulator produced NaN/inf or otherwise unusable results."""
+
+
+class NotFittedError(LatentIMError):
+    """A region former was asked for labels (or its state) before it was fitted."""

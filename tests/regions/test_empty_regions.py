@@ -22,10 +22,10 @@ def test_empty_regions_are_found_and_explained() -> None:
     spaces = RegionSpaces(rng.uniform(size=(100, 8)), rng.uniform(size=(100, 5)), effect)
     params = GMMParams.from_config(RegionsConfig(n_init=2))
     former = SpaceGMMFormer("effect", 3, params, seed=0).fit(spaces)
-    assert former.gmm is not None
+    assert former.is_fitted()
     # move the third Gaussian far away with a tiny weight: the most probable for no one
-    former.gmm.means_[2] = 50.0
-    former.gmm.weights_ = np.array([0.5, 0.5 - 1e-9, 1e-9])
+    former.means_[2] = 50.0
+    former.weights_ = np.array([0.5, 0.5 - 1e-9, 1e-9])
     labels = former.predict(spaces)
     assert empty_regions(labels, 3) == [2]
     assert empty_regions(np.array([0, 1, 2]), 3) == []

@@ -26,12 +26,10 @@ import numpy as np
 import pandas as pd
 import torch
 import yaml
-from sklearn.mixture import GaussianMixture
 
 from latentim.config import ConfigError, LatentIMConfig, load_config_dict
 from latentim.contract import (
     AUTOENCODER_FILE,
-    BUILTIN_METHODS,
     CONFIG_FILE,
     ELBOW_FILE,
     FIGURES_DIR,
@@ -49,17 +47,15 @@ from latentim.data.interactions import Interactions
 from latentim.envs.tabletop.names import APERTURE_NAMES
 from latentim.errors import DataError
 from latentim.fit.seeding import derive_seed
-from latentim.fit.steps import ElbowScan, FittedRegions, StateEncoding, ValidInteractions
-from latentim.regions.base import RegionFormer, RegionSpaces
-from latentim.regions.formers import (
-    FormerContext,
-    GMMFormer,
-    LatentGMMFormer,
-    RandomFormer,
-    SpaceGMMFormer,
-    make_former,
+from latentim.fit.steps import (
+    ElbowScan,
+    FittedRegions,
+    StateEncoding,
+    ValidInteractions,
+    former_context,
 )
-from latentim.regions.gmm import GMMParams
+from latentim.regions.base import RegionFormer, RegionSpaces
+from latentim.regions.formers import former_names, make_former
 from latentim.representation.autoencoder import DepthAutoencoder
 from latentim.representation.scaling import SAEScaling
 from latentim.representation.vae import LatentVAE
@@ -166,21 +162,56 @@ def write_models(
     torch.save(vae.state(), folder / VAE_FILE)
     scaling_arrays: dict[str, Any] = scaling.to_arrays()
     np.savez(folder / SCALING_FILE, **scaling_arrays)
-    _save_gmms(folder / GMMS_FILE, regions.formers)
+    save_former_states(folder / GMMS_FILE, regions.formers)
     (folder / CONFIG_FILE).write_text(yaml.safe_dump(config.model_dump(mode="json")))
     if figures:
         _write_figures(folder / FIGURES_DIR, config, encoding, latent, inputs, elbow)
     write_manifest(folder, manifest)
 
 
-def _save_gmms(path: Path, formers: dict[tuple[str, int], RegionFormer]) -> None:
-    arrays: dict[str, Any] = {}
+def _prefix(key: tuple[str, int]) -> str:
+    """The start of the npz names of one former's fitted state: ``latent_k5_``."""
+    method, n_regions = key
+    return f"{method}_k{n_regions}_"
+
+
+def _owner(name: str, keys: list[tuple[str, int]]) -> tuple[str, int] | None:
+    """The former whose state ``name`` is: the longest prefix it begins with (a method
+    name may hold ``_``: ``a_k2_`` is also the start of ``a_k2_b_k3_...``)."""
+    owners = [key for key in keys if name.startswith(_prefix(key))]
+    return max(owners, key=lambda key: len(_prefix(key)), default=None)
+
+
+def save_former_states(path: Path, formers: dict[tuple[str, int], RegionFormer]) -> None:
+    """Write every former's fitted state (:meth:`RegionFormer.fitted_state`) into one npz.
+
+    The GMMs' keys are those this file always had (``<method>_k<K>_weights``, ...).
+    """
+    arrays: dict[str, Any] = {}  # Any: numpy's stubs take savez's **kwds for allow_pickle
+    keys = list(formers)
     for (method, k), former in formers.items():
-        if isinstance(former, GMMFormer) and former.gmm is not None:
-            g = former.gmm
-            for attr in ("weights_", "means_", "covariances_", "precisions_cholesky_"):
-                arrays[f"{method}_k{k}_{attr.rstrip('_')}"] = np.asarray(getattr(g, attr))
+        for attr, value in former.fitted_state().items():
+            key = _prefix((method, k)) + attr[:-1]  # means_ -> latent_k5_means
+            owner = _owner(key, keys)
+            if owner != (method, k):
+                raise DataError(
+                    f"region former {method!r} (k={k}): its fitted attribute {attr!r} would be"
+                    f" stored as {key!r}, which reads back as former {owner}'s; rename it"
+                )
+            arrays[key] = value
     np.savez(path, **arrays)
+
+
+def load_former_states(
+    path: Path, keys: list[tuple[str, int]]
+) -> dict[tuple[str, int], dict[str, np.ndarray]]:
+    """The fitted state of each (method, k) of ``keys``, as :func:`save_former_states` wrote."""
+    states: dict[tuple[str, int], dict[str, np.ndarray]] = {key: {} for key in keys}
+    for name, value in _load_npz(path).items():
+        owner = _owner(name, keys)
+        if owner is not None:
+            states[owner][name.removeprefix(_prefix(owner)) + "_"] = value
+    return states
 
 
 def _write_figures(
@@ -271,7 +302,7 @@ def _load_npz(path: Path) -> dict[str, np.ndarray]:
     if not path.is_file():
         raise DataError(f"models folder: {path.name} is missing ({path})")
     try:
-        with np.load(path) as z:
+        with np.load(path, allow_pickle=False) as z:  # arrays only, never pickles
             return {name: z[name] for name in z.files}
     except (OSError, ValueError, zlib.error) as err:
         raise DataError(f"models folder: {path} is corrupted ({err})") from None
@@ -284,21 +315,6 @@ def _load_torch(path: Path) -> dict[str, Any]:
         return dict(torch.load(path, weights_only=True))
     except Exception as err:  # torch raises many types on a damaged file
         raise DataError(f"models folder: {path} is corrupted ({type(err).__name__})") from None
-
-
-def _rebuild_gmm(
-    arrays: dict[str, np.ndarray], prefix: str, covariance_type: str
-) -> GaussianMixture:
-    try:
-        weights = arrays[f"{prefix}_weights"]
-        g = GaussianMixture(n_components=len(weights), covariance_type=covariance_type)
-        g.weights_ = weights
-        g.means_ = arrays[f"{prefix}_means"]
-        g.covariances_ = arrays[f"{prefix}_covariances"]
-        g.precisions_cholesky_ = arrays[f"{prefix}_precisions_cholesky"]
-    except KeyError as err:
-        raise DataError(f"models folder: {GMMS_FILE} lacks {err.args[0]!r}") from None
-    return g
 
 
 # ----------------------------------------------------------------------------- reusing an encoder
@@ -424,43 +440,36 @@ class FittedModels:
 
 
 def load_fitted(models_dir: str | Path) -> FittedModels:
-    """Load a models folder written by ``fit_all``; its formers give the same labels."""
+    """Load a models folder written by ``fit_all``; its formers give the same labels.
+
+    Every former is built by its factory and given its stored fitted state: none is
+    fitted again. A plug-in's former needs its plug-in imported first
+    (:func:`latentim.plugins.load_plugins`).
+    """
     d = Path(models_dir)
     manifest = read_manifest(d)
     config = read_config(d)
-    rcfg = config.representation.regions
     ae = DepthAutoencoder.from_state(_load_torch(d / AUTOENCODER_FILE))
     vae = LatentVAE.from_state(_load_torch(d / VAE_FILE))
     scaling = SAEScaling.from_arrays(
         _load_npz(d / SCALING_FILE), clip=config.representation.scaling.clip
     )
-    gmms = _load_npz(d / GMMS_FILE)
+    keys = [(m, int(k)) for m in manifest["methods"] for k in manifest["region_counts"]]
+    states = load_former_states(d / GMMS_FILE, keys)
     inputs = _load_npz(d / INPUTS_FILE)
-    params = GMMParams.from_config(rcfg)
     formers: dict[tuple[str, int], RegionFormer] = {}
-    for method in manifest["methods"]:
-        for k in manifest["region_counts"]:
-            s = derive_seed(config.seed, f"regions.{method}.k{k}")
-            if method not in BUILTIN_METHODS:
-                # A plug-in's former has no stored state of ours: fit it again, on the same
-                # spaces with the same seed, as the fit did (its plug-in must be loaded).
-                context = FormerContext(
-                    seed=s,
-                    gmm=params,
-                    latent_encoder=vae.encode,
-                    random_balanced=rcfg.random_balanced,
-                )
-                spaces = RegionSpaces(inputs["state"], inputs["action"], inputs["effect"])
-                formers[(method, k)] = make_former(method, k, context).fit(spaces)
-                continue
-            if method == "random":
-                formers[(method, k)] = RandomFormer(k, s, rcfg.random_balanced)
-                continue
-            gmm_former: GMMFormer = (
-                LatentGMMFormer(vae.encode, k, params, s)
-                if method == "latent"
-                else SpaceGMMFormer(method, k, params, s)
+    for method, k in keys:
+        if method not in former_names():
+            raise DataError(
+                f"models folder {d}: its region former {method!r} is no registered one;"
+                " import the plug-in that registers it (latentim.plugins.load_plugins) first"
             )
-            gmm_former.gmm = _rebuild_gmm(gmms, f"{method}_k{k}", rcfg.covariance_type)
-            formers[(method, k)] = gmm_former
+        former = make_former(method, k, former_context(config, method, k, vae))
+        former.load_state(states[(method, k)])
+        if not former.is_fitted():
+            raise DataError(
+                f"models folder {d}: {GMMS_FILE} holds no fitted state of region former"
+                f" {method!r} with {k} regions; refit with `latentim fit`"
+            )
+        formers[(method, k)] = former
     return FittedModels(config, ae, scaling, vae, formers, inputs, manifest, read_regions(d))

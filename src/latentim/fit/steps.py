@@ -256,6 +256,19 @@ def elbow_scan(
     return ElbowScan(pd.DataFrame(rows, columns=["method", "n_components", "score"]), counts, found)
 
 
+def former_context(
+    config: LatentIMConfig, method: str, n_regions: int, vae: LatentVAE
+) -> FormerContext:
+    """What the factory of ``method`` gets at ``n_regions`` (the fit and the loading alike)."""
+    rcfg = config.representation.regions
+    return FormerContext(
+        seed=derive_seed(config.seed, f"regions.{method}.k{n_regions}"),
+        gmm=GMMParams.from_config(rcfg),
+        latent_encoder=vae.encode,
+        random_balanced=rcfg.random_balanced,
+    )
+
+
 def form_regions(
     config: LatentIMConfig,
     spaces: RegionSpaces,
@@ -271,18 +284,11 @@ def form_regions(
     exploration grid skips that cell and says so.
     """
     rcfg = config.representation.regions
-    params = GMMParams.from_config(rcfg)
     out = FittedRegions()
     task = bar.task("fitting region formers", len(methods) * len(counts))
     for method in methods:
         for k in counts:
-            ctx = FormerContext(
-                seed=derive_seed(config.seed, f"regions.{method}.k{k}"),
-                gmm=params,
-                latent_encoder=vae.encode,
-                random_balanced=rcfg.random_balanced,
-            )
-            former = make_former(method, k, ctx)
+            former = make_former(method, k, former_context(config, method, k, vae))
             labels = former.fit_predict(spaces).astype(np.int64)
             out.formers[(method, k)] = former
             out.labels[(method, k)] = labels

@@ -18,12 +18,13 @@ A region former cuts the interactions into ``n_regions`` exploration regions
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Literal
+from typing import Literal, Self
 
 import numpy as np
 
-from latentim.errors import DataError
+from latentim.errors import DataError, NotFittedError
 
 SpaceName = Literal["state", "action", "effect"]
 SPACE_NAMES: tuple[SpaceName, ...] = ("state", "action", "effect")
@@ -92,9 +93,64 @@ class RegionFormer(ABC):
     def fit_predict(self, spaces: RegionSpaces) -> np.ndarray:
         return self.fit(spaces).predict(spaces)
 
+    # ------------------------------------------------------------------ fitted state
+
+    def is_fitted(self) -> bool:
+        """True once ``fit`` has set an attribute ending in ``_`` (scikit-learn's rule).
+
+        A former that learns nothing from the data (its labels depend only on its
+        parameters) overrides this to return True.
+        """
+        return any(_is_state_name(name) for name in vars(self))
+
+    def check_is_fitted(self) -> None:
+        """Raise NotFittedError, in one line naming the former, unless it is fitted."""
+        if not self.is_fitted():
+            raise NotFittedError(
+                f"{type(self).__name__} region former is not fitted: call fit before predict"
+            )
+
+    def fitted_state(self) -> dict[str, np.ndarray]:
+        """What ``fit`` learned: every attribute ending in ``_``, as a numpy array.
+
+        Arrays and scalars only (a models folder stores them in an npz, without pickles);
+        anything else is refused, naming the former and the attribute.
+        """
+        self.check_is_fitted()
+        state: dict[str, np.ndarray] = {}
+        for name, value in vars(self).items():
+            if not _is_state_name(name):
+                continue
+            numeric = isinstance(value, np.ndarray | np.generic | bool | int | float)
+            if not numeric or np.asarray(value).dtype.hasobject:
+                raise DataError(
+                    f"{type(self).__name__} region former: fitted attribute {name!r} is a"
+                    f" {type(value).__name__}; a former's fitted state (its attributes ending"
+                    " in '_') must be numpy arrays or numbers, which a models folder stores"
+                )
+            state[name] = np.asarray(value)
+        return state
+
+    def load_state(self, state: Mapping[str, np.ndarray]) -> Self:
+        """Set the fitted state :meth:`fitted_state` gave (no fitting); returns self."""
+        for name, value in state.items():
+            if not (_is_state_name(name) and name.isidentifier()):
+                raise DataError(
+                    f"{type(self).__name__} region former: {name!r} is no fitted attribute"
+                    " (a name ending in '_')"
+                )
+            arr = np.asarray(value)
+            setattr(self, name, arr[()] if arr.ndim == 0 else arr)  # a number comes back one
+        return self
+
     def check_enough_points(self, n_points: int) -> None:
         if n_points < self.n_regions:
             raise DataError(
                 f"{type(self).__name__}: {n_points} valid interactions are too few for"
                 f" {self.n_regions} regions (need at least one per region)"
             )
+
+
+def _is_state_name(name: str) -> bool:
+    """scikit-learn's fitted attributes: ``name_``, not a dunder."""
+    return name.endswith("_") and not name.startswith("__")

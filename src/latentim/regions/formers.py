@@ -34,14 +34,21 @@ LatentEncoding = Callable[[np.ndarray], np.ndarray]
 
 
 class GMMFormer(RegionFormer):
-    """GMM regions (Section 6.4) of some feature space; subclasses say which features."""
+    """GMM regions (Section 6.4) of some feature space; subclasses say which features.
+
+    The fitted state is the mixture's arrays (``weights_``, ``means_``, ``covariances_``,
+    ``precisions_cholesky_``, scikit-learn's names), all that predicting needs.
+    """
 
     name = "gmm"
+    weights_: np.ndarray
+    means_: np.ndarray
+    covariances_: np.ndarray
+    precisions_cholesky_: np.ndarray
 
     def __init__(self, n_regions: int, params: GMMParams, seed: int) -> None:
         super().__init__(n_regions)
         self.params, self.seed = params, seed
-        self.gmm: GaussianMixture | None = None
 
     @abstractmethod
     def features(self, spaces: RegionSpaces) -> np.ndarray:
@@ -49,12 +56,30 @@ class GMMFormer(RegionFormer):
 
     def fit(self, spaces: RegionSpaces) -> GMMFormer:
         self.check_enough_points(len(spaces))
-        self.gmm = fit_gmm(self.features(spaces), self.n_regions, self.params, self.seed)
+        gmm = fit_gmm(self.features(spaces), self.n_regions, self.params, self.seed)
+        self.weights_, self.means_ = gmm.weights_, gmm.means_
+        self.covariances_, self.precisions_cholesky_ = gmm.covariances_, gmm.precisions_cholesky_
         return self
 
+    @property
+    def gmm(self) -> GaussianMixture:
+        """The fitted mixture, rebuilt from the fitted state (it predicts the same labels)."""
+        self.check_is_fitted()
+        p = self.params
+        gmm = GaussianMixture(
+            n_components=self.n_regions,
+            covariance_type=p.covariance_type,
+            n_init=p.n_init,
+            max_iter=p.max_iter,
+            tol=p.tol,
+            reg_covar=p.reg_covar,
+            random_state=self.seed,
+        )
+        gmm.weights_, gmm.means_ = self.weights_, self.means_
+        gmm.covariances_, gmm.precisions_cholesky_ = self.covariances_, self.precisions_cholesky_
+        return gmm
+
     def predict(self, spaces: RegionSpaces) -> np.ndarray:
-        if self.gmm is None:
-            raise DataError(f"{self.name} region former: predict called before fit")
         return self.gmm.predict(self.features(spaces)).astype(np.int64)
 
 
@@ -101,6 +126,9 @@ class RandomFormer(RegionFormer):
         super().__init__(n_regions)
         self.seed, self.balanced = seed, balanced
 
+    def is_fitted(self) -> bool:
+        return True  # it learns nothing: its labels depend on the seed and N alone
+
     def fit(self, spaces: RegionSpaces) -> RandomFormer:
         self.check_enough_points(len(spaces))
         return self
@@ -121,8 +149,8 @@ def empty_regions(labels: np.ndarray, n_regions: int) -> list[int]:
 
 def empty_region_reason(former: RegionFormer, regions: list[int]) -> str:
     """Why ``regions`` of a fitted former hold no interaction, in one line for the records."""
-    if isinstance(former, GMMFormer) and former.gmm is not None:
-        weights = ", ".join(f"R{r + 1} {float(former.gmm.weights_[r]):.3g}" for r in regions)
+    if isinstance(former, GMMFormer) and former.is_fitted():
+        weights = ", ".join(f"R{r + 1} {float(former.weights_[r]):.3g}" for r in regions)
         return (
             f"GMM component(s) with weight {weights} are the most probable component of no"
             f" interaction (best of n_init = {former.params.n_init} fits)"

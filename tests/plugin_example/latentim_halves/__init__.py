@@ -23,19 +23,18 @@ class EffectHalves(RegionFormer):
     def __init__(self, n_regions: int, dim: int = 2) -> None:
         super().__init__(n_regions)
         self.dim = dim
-        self.edges: np.ndarray | None = None
 
     def fit(self, spaces: RegionSpaces) -> EffectHalves:
         self.check_enough_points(len(spaces))
         quantiles = np.linspace(0, 1, self.n_regions + 1)[1:-1]
-        self.edges = np.quantile(spaces.effect[:, self.dim], quantiles)
+        # What fit learns ends in "_": the models folder stores it and loads it back.
+        self.edges_ = np.quantile(spaces.effect[:, self.dim], quantiles)
         return self
 
     def predict(self, spaces: RegionSpaces) -> np.ndarray:
-        if self.edges is None:
-            raise RuntimeError("EffectHalves: call fit before predict")
+        self.check_is_fitted()
         values = spaces.effect[:, self.dim]
-        return np.searchsorted(self.edges, values, side="right").astype(np.int64)
+        return np.searchsorted(self.edges_, values, side="right").astype(np.int64)
 
 
 class GreedyLP:
