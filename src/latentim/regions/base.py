@@ -123,10 +123,11 @@ class RegionFormer(ABC):
                 continue
             numeric = isinstance(value, np.ndarray | np.generic | bool | int | float)
             if not numeric or np.asarray(value).dtype.hasobject:
+                what = "an array of objects" if numeric else f"a {type(value).__name__}"
                 raise DataError(
-                    f"{type(self).__name__} region former: fitted attribute {name!r} is a"
-                    f" {type(value).__name__}; a former's fitted state (its attributes ending"
-                    " in '_') must be numpy arrays or numbers, which a models folder stores"
+                    f"{type(self).__name__} region former: fitted attribute {name!r} is"
+                    f" {what}; a former's fitted state (its attributes ending in '_') must be"
+                    " numpy arrays or numbers, which a models folder stores without pickles"
                 )
             state[name] = np.asarray(value)
         return state
