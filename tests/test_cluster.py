@@ -29,6 +29,7 @@ from latentim.cli import main
 from latentim.cli.common import resolve_config
 from latentim.config import LatentIMConfig, load_config_dict
 from latentim.data.collect import collect
+from latentim.data.integrity import hashes
 from latentim.data.store import InteractionStore
 from latentim.errors import LatentIMError
 from latentim.exploration import grid as grid_module
@@ -359,7 +360,7 @@ def test_a_collection_on_the_cluster_has_the_local_content_hash(
     )  # fmt: skip
     a, b = InteractionStore.open(here), InteractionStore.open(there)
     assert a.complete and b.complete
-    assert a.attrs["content_hash"] == b.attrs["content_hash"] == b.content_hash()
+    assert a.attrs["content_hash"] == b.attrs["content_hash"] == hashes(b)[0]
     for folder in cluster.folders.values():  # the workers only simulated
         assert not list(folder.rglob("*.zarr")) and not list(folder.rglob("zarr.json"))
 

@@ -22,6 +22,9 @@ from __future__ import annotations
 
 # ----------------------------------------------------------------------------- data set
 
+# The data set's schema: its store's root attribute ``schema``, and part of its content hash.
+DATASET_SCHEMA = "latentim.tabletop.v1"
+
 # One row per robot interaction (Section 7.2), in the order the store and the .npz hold them.
 INTERACTION_FIELDS: tuple[str, ...] = (
     "depth",

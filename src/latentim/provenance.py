@@ -12,8 +12,11 @@ True
 
 from __future__ import annotations
 
+import subprocess
 from importlib import metadata
+from pathlib import Path
 
+from latentim import __version__
 from latentim.errors import DataError
 
 # distribution name -> why it decides numbers (shown nowhere; kept for the reader)
@@ -37,6 +40,22 @@ def library_versions() -> dict[str, str]:
         except metadata.PackageNotFoundError:
             out[name] = "not installed"
     return out
+
+
+def code_version() -> str:
+    """latentim's version, plus the git commit when run from a checkout."""
+    try:
+        sha = subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"],
+            cwd=Path(__file__).parent,
+            capture_output=True,
+            text=True,
+            timeout=5,
+            check=False,
+        ).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        sha = ""
+    return f"{__version__}+{sha}" if sha else __version__
 
 
 def check_same_mujoco(recorded: dict[str, str] | None, what: str, *, allow: bool) -> None:

@@ -16,8 +16,7 @@ from latentim.analysis.report.provenance import (
     report_provenance,
 )
 from latentim.config import LatentIMConfig, load_config
-from latentim.data.store import code_version
-from latentim.provenance import library_versions
+from latentim.provenance import code_version, library_versions
 
 
 def _header(text: str) -> str:

@@ -16,9 +16,11 @@ import pytest
 import zarr
 
 from latentim.config import LatentIMConfig, load_config_dict
+from latentim.contract import DATASET_SCHEMA
 from latentim.data.check import check_store
 from latentim.data.collect import ChunkJob, collect, collect_iter, run_chunk
-from latentim.data.store import SCHEMA, InteractionStore, dataset_hash, open_interactions
+from latentim.data.integrity import hashes
+from latentim.data.store import InteractionStore, dataset_hash, open_interactions
 from latentim.envs.tabletop.names import OBJECT_NAMES
 from latentim.errors import DataError
 
@@ -47,7 +49,7 @@ def tiny_store(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 def test_layout_and_attributes(tiny_store: Path) -> None:
     g = zarr.open_group(str(tiny_store), mode="r")
-    assert g.attrs["schema"] == SCHEMA
+    assert g.attrs["schema"] == DATASET_SCHEMA
     assert g.attrs["n"] == 18 and g.attrs["seed"] == 0
     assert g.attrs["config"]["tabletop"]["collection"]["n_per_combination"] == 2
     assert g.attrs["code_version"].startswith("0.")
@@ -60,7 +62,7 @@ def test_open_interactions_matches_a_fresh_recomputation(tiny_store: Path) -> No
     data = open_interactions(tiny_store)
     assert len(data) == 18
     assert data.depth.shape == (18, 128, 128)
-    chunk = run_chunk(ChunkJob(tiny_config().tabletop, 0, 6, 12))
+    chunk = run_chunk(ChunkJob(tiny_config().tabletop, 0, 6, 12)).rows
     np.testing.assert_array_equal(data.effect[6:12], chunk.effect)
     np.testing.assert_array_equal(data.action[6:12], chunk.action)
     depth = data.depth[6:12]
@@ -102,7 +104,7 @@ def test_only_valid_drops_flagged_rows(tmp_path: Path, tiny_store: Path) -> None
 
 def test_dataset_hash_is_stable_and_follows_content(tmp_path: Path, tiny_store: Path) -> None:
     h = dataset_hash(tiny_store)
-    assert h == dataset_hash(tiny_store) == InteractionStore.open(tiny_store).content_hash()
+    assert h == dataset_hash(tiny_store) == hashes(InteractionStore.open(tiny_store))[0]
     other = tmp_path / "seed1.zarr"
     collect(tiny_config(n_per=1, chunk=9, seed=1), other, n_jobs=1, progress=False)
     assert dataset_hash(other) != h
@@ -110,7 +112,7 @@ def test_dataset_hash_is_stable_and_follows_content(tmp_path: Path, tiny_store: 
     shutil.copytree(tiny_store, copy)
     g = zarr.open_group(str(copy), mode="r+")
     g["effect"][0, 0] = np.float32(g["effect"][0, 0]) + 1e-3
-    assert InteractionStore.open(copy).content_hash() != h
+    assert hashes(InteractionStore.open(copy))[0] != h
 
 
 def test_check_summarises_and_finds_nan(tmp_path: Path, tiny_store: Path) -> None:
@@ -133,8 +135,8 @@ def test_check_summarises_and_finds_nan(tmp_path: Path, tiny_store: Path) -> Non
 
 
 def test_identical_chunks_whatever_the_chunking(tmp_path: Path) -> None:
-    a = run_chunk(ChunkJob(tiny_config().tabletop, 0, 3, 5))
-    b = run_chunk(ChunkJob(tiny_config().tabletop, 0, 0, 6))
+    a = run_chunk(ChunkJob(tiny_config().tabletop, 0, 3, 5)).rows
+    b = run_chunk(ChunkJob(tiny_config().tabletop, 0, 0, 6)).rows
     assert a.depth.tobytes() == b.depth[3:5].tobytes()
     assert a.effect.tobytes() == b.effect[3:5].tobytes()
 
@@ -191,7 +193,7 @@ def test_resume_after_kill_does_not_redo_finished_chunks(tmp_path: Path) -> None
     for c, eff in kept.items():
         np.testing.assert_array_equal(final.effect[c * 4 : c * 4 + 4], eff)
     # a chunk done after the restart equals its recomputation: nothing half-written
-    last = run_chunk(ChunkJob(cfg.tabletop, cfg.seed, 68, 72))
+    last = run_chunk(ChunkJob(cfg.tabletop, cfg.seed, 68, 72)).rows
     np.testing.assert_array_equal(final.effect[68:72], last.effect)
 
 
@@ -286,5 +288,5 @@ def test_dask_backend_on_a_local_cluster(tmp_path: Path) -> None:
             progress=False,
         )
     data = open_interactions(out)
-    ref = run_chunk(ChunkJob(tiny_config(n_per=1, chunk=5).tabletop, 0, 0, 5))
+    ref = run_chunk(ChunkJob(tiny_config(n_per=1, chunk=5).tabletop, 0, 0, 5)).rows
     np.testing.assert_array_equal(data.effect[:5], ref.effect)

@@ -446,7 +446,8 @@ def test_a_store_whose_every_interaction_is_flagged_is_not_ok(
         import dataclasses
 
         chunk = original(job)
-        return dataclasses.replace(chunk, flags=np.full_like(chunk.flags, 4))
+        rows = dataclasses.replace(chunk.rows, flags=np.full_like(chunk.rows.flags, 4))
+        return dataclasses.replace(chunk, rows=rows)
 
     monkeypatch.setattr(collect_mod, "run_chunk", all_unstable)
     cfg = load_config_dict({"tabletop": {"collection": {"n_per_combination": 1, "chunk_size": 9}}})

@@ -29,6 +29,7 @@ import yaml
 
 from latentim.config import load_config_dict
 from latentim.data.collect import collect, collect_iter
+from latentim.data.integrity import hashes
 from latentim.data.store import InteractionStore
 from latentim.outputs import remove_stale_staging
 
@@ -111,8 +112,8 @@ def test_a_store_left_by_the_old_non_atomic_creation_is_recreated(tmp_path: Path
     (out / "zarr.json").write_text(json.dumps(root))
     collect(_tiny(), out, n_jobs=1, progress=False)
     assert (
-        InteractionStore.open(out).content_hash()
-        == InteractionStore.open(tmp_path / "ref.zarr").content_hash()
+        hashes(InteractionStore.open(out))[0]
+        == hashes(InteractionStore.open(tmp_path / "ref.zarr"))[0]
     )
 
 

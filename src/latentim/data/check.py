@@ -7,21 +7,14 @@ gives, per object and aperture, the share lifted (dz above the lift threshold), 
 
 from __future__ import annotations
 
-import hashlib
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from latentim.config.base import ConfigError
-from latentim.data.store import (
-    CHUNK_HASHES_KEY,
-    DEPTH_SCALE,
-    HASHED_ARRAYS,
-    SCHEMA,
-    InteractionStore,
-)
+from latentim.data.integrity import HASHED_ARRAYS, verify_integrity
+from latentim.data.store import DEPTH_SCALE, InteractionStore
 from latentim.envs.tabletop.names import (
     APERTURE_NAMES,
     FLAG_IK_FAILED,
@@ -55,70 +48,6 @@ class CheckReport:
     code_version: str = ""
     carrier: str = ""
     verified: bool = True  # every chunk decoded, the index and the hashes matched
-
-
-def verify_integrity(store: InteractionStore) -> list[str]:
-    """What can be verified of the files themselves, one line per problem naming the
-    array, the chunk and its file: every chunk decodes, no done chunk's file is missing,
-    the index is 0..N-1 chunk by chunk, and the digests recorded when the collection
-    finished (per chunk, and the content hash) still match."""
-    problems: list[str] = []
-    attrs = store.attrs
-    recorded = attrs.get(CHUNK_HASHES_KEY)
-    if recorded is not None and not (
-        isinstance(recorded, dict)
-        and all(
-            isinstance(recorded.get(name), list) and len(recorded[name]) == store.n_chunks
-            for name in HASHED_ARRAYS
-        )
-    ):
-        problems.append(f"{store.path / 'zarr.json'}: root attribute {CHUNK_HASHES_KEY!r} is "
-                        "malformed; the store is corrupted")  # fmt: skip
-        recorded = None
-    content = hashlib.sha256()
-    content.update(json.dumps({"schema": SCHEMA, "n": store.n}, sort_keys=True).encode())
-    decodable = True
-    mismatched = 0
-    for name in (*HASHED_ARRAYS, "done"):
-        if name != "done":
-            content.update(name.encode())
-        for c in range(store.n_chunks):
-            try:
-                chunk = store.read_chunk(name, c)
-            except DataError as err:
-                problems.append(str(err))
-                decodable = False
-                continue
-            if name == "done":
-                continue
-            raw = np.ascontiguousarray(chunk).tobytes()
-            content.update(raw)
-            lo, hi = store.chunk_bounds(c)
-            where = (
-                f"array {name!r} chunk {c} (interactions {lo}..{hi - 1}), file "
-                f"{store.chunk_file(name, c).relative_to(store.path)}"
-            )
-            if name == "index" and not np.array_equal(chunk, np.arange(lo, hi)):
-                problems.append(f"{store.path}: {where}: does not hold {lo}..{hi - 1}")
-            if recorded is not None and hashlib.sha256(raw).hexdigest()[:32] != recorded[name][c]:
-                mismatched += 1
-                problems.append(
-                    f"{store.path}: {where}: content differs from the digest recorded when "
-                    "the collection finished"
-                )
-    problems += [f"{store.path}: {m}" for m in store.missing_chunks()]
-    stored = attrs.get("content_hash")
-    if stored is not None and not isinstance(stored, str):
-        problems.append(f"{store.path / 'zarr.json'}: root attribute 'content_hash' is not a "
-                        "string; the store is corrupted")  # fmt: skip
-    elif isinstance(stored, str) and decodable and not mismatched and content.hexdigest() != stored:
-        problems.append(
-            f"{store.path}: content hash differs from the one recorded when the collection "
-            "finished (this store has no chunk digests to say where)"
-            if recorded is None
-            else f"{store.path}: content hash differs from the recorded one (zarr.json)"
-        )
-    return problems
 
 
 def check_store(

@@ -30,6 +30,8 @@ import numpy as np
 
 from latentim.config import LatentIMConfig, comparable_config
 from latentim.config.tabletop import TableTopConfig
+from latentim.data.integrity import CONTENT_HASH_KEY, damaged_chunks, record_hashes
+from latentim.data.interactions import Interactions
 from latentim.data.store import Chunk, InteractionStore
 from latentim.errors import DataError
 from latentim.outputs import check_output_path, remove_stale_staging, writer_lock
@@ -61,8 +63,7 @@ def run_chunk(job: ChunkJob) -> Chunk:
         sim.run(sample_interaction(job.cfg, job.seed, i)) for i in range(job.start, job.stop)
     ]
     mujoco_warnings = tuple(drain_mujoco_warnings())
-    return Chunk(
-        start=job.start,
+    rows = Interactions(
         depth=np.stack([r.depth for r in results]),
         object_type=np.array([r.spec.object.type_index for r in results], dtype=np.int8),
         object_params=np.stack([r.spec.object.as_array() for r in results]),
@@ -70,8 +71,8 @@ def run_chunk(job: ChunkJob) -> Chunk:
         effect=np.stack([r.effect for r in results]),
         flags=np.array([r.flags for r in results], dtype=np.uint8),
         index=np.arange(job.start, job.stop, dtype=np.int64),
-        warnings=mujoco_warnings,
     )
+    return Chunk(start=job.start, rows=rows, warnings=mujoco_warnings)
 
 
 def report_mujoco_warnings(messages: list[str], what: str) -> None:
@@ -128,7 +129,7 @@ def open_or_create(
         check_same_mujoco(
             store.attrs.get(PROVENANCE_KEY), f"store {out}", allow=allow_version_mismatch
         )
-        damaged = store.damaged_chunks()
+        damaged = damaged_chunks(store)
         if damaged:  # every chunk derives from (seed, index): collect them again
             first = next(iter(damaged.values()))
             warnings.warn(
@@ -201,11 +202,11 @@ def collect_iter(
             for chunk in chunks:
                 store.write_chunk(chunk)
                 mujoco_warnings.extend(chunk.warnings)
-                finished += len(chunk.index)
-                yield finished, store.n, len(chunk.index)
+                finished += len(chunk.rows)
+                yield finished, store.n, len(chunk.rows)
         report_mujoco_warnings(mujoco_warnings, f"while collecting {out}")
-        if store.complete and "content_hash" not in store.attrs:
-            store.record_hashes()
+        if store.complete and CONTENT_HASH_KEY not in store.attrs:
+            record_hashes(store)
 
 
 def collect(

@@ -12,9 +12,10 @@ by ``chunk_size`` interactions)::
     index          [N]       int64   interaction index (seed, index -> parameters)
     done           [n_chunks] bool   set after a chunk's data: resume skips these
 
-Root attributes: ``schema`` (SCHEMA), ``config`` (the full config that made it),
-``code_version``, ``libraries`` (the versions that decide the numbers, see
-``latentim.provenance``), ``seed``, ``n``, ``chunk_size``, ``image_size``.
+Root attributes: ``schema`` (``contract.DATASET_SCHEMA``), ``config`` (the full config
+that made it), ``code_version``, ``libraries`` (the versions that decide the numbers, see
+``latentim.provenance``), ``seed``, ``n``, ``chunk_size``, ``image_size``; once complete,
+the content hash and chunk digests of :mod:`latentim.data.integrity`, which reading checks.
 
 A ``kill -9`` loses at most the chunks in flight: every chunk is its own file, and a
 chunk counts only once its ``done`` flag, written after its data, is on disk.
@@ -22,13 +23,10 @@ chunk counts only once its ``done`` flag, written after its data, is on disk.
 
 from __future__ import annotations
 
-import hashlib
-import json
 import os
 import re
 import shutil
-import subprocess
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -36,18 +34,16 @@ import numpy as np
 import zarr
 from zarr.codecs import BloscCodec
 
-from latentim import __version__
-from latentim.contract import INTERACTION_FIELDS
+from latentim.contract import DATASET_SCHEMA, INTERACTION_FIELDS
+from latentim.data.integrity import CONTENT_HASH_KEY, chunk_digest, hashes, recorded_digests
 from latentim.data.interactions import Interactions
 from latentim.errors import DataError
-from latentim.provenance import PROVENANCE_KEY, library_versions
+from latentim.provenance import PROVENANCE_KEY, code_version, library_versions
 
 if TYPE_CHECKING:
     from latentim.config import LatentIMConfig
 
-SCHEMA = "latentim.tabletop.v1"
 _ZARR_PARTIAL = re.compile(r"\.[0-9a-f]{32}\.partial$")  # zarr's atomic-write temporaries
-CHUNK_HASHES_KEY = "chunk_hashes"  # {array: [digest of chunk 0, 1, ...]}, set when complete
 DEPTH_SCALE = 1000.0  # stored uint16 millimetres per metre
 # How each column of INTERACTION_FIELDS but depth is stored: name -> (dtype, shape after N).
 # Depth is laid out apart: uint16 millimetres, its shape that of the image.
@@ -59,50 +55,18 @@ FIELDS: dict[str, tuple[str, tuple[int, ...]]] = {
     "flags": ("uint8", ()),
     "index": ("int64", ()),
 }
-# The data arrays in the order the content hash and the chunk digests read them.
-HASHED_ARRAYS: tuple[str, ...] = (*FIELDS, "depth")
-
-
-def code_version() -> str:
-    """latentim's version, plus the git commit when run from a checkout."""
-    try:
-        sha = subprocess.run(
-            ["git", "rev-parse", "--short", "HEAD"],
-            cwd=Path(__file__).parent,
-            capture_output=True,
-            text=True,
-            timeout=5,
-            check=False,
-        ).stdout.strip()
-    except (OSError, subprocess.SubprocessError):
-        sha = ""
-    return f"{__version__}+{sha}" if sha else __version__
+if ("depth", *FIELDS) != INTERACTION_FIELDS:  # the store's columns are the contract's
+    raise ImportError("data.store's FIELDS differ from contract.INTERACTION_FIELDS")
 
 
 @dataclass(frozen=True)
 class Chunk:
-    """The columns of interactions ``start .. start + len`` (one chunk of the store)."""
+    """The interactions ``start .. start + len(rows)``: one chunk of the store."""
 
     start: int
-    depth: np.ndarray  # [n, H, W] float32 metres
-    object_type: np.ndarray
-    object_params: np.ndarray
-    action: np.ndarray
-    effect: np.ndarray
-    flags: np.ndarray
-    index: np.ndarray
+    rows: Interactions  # depth as float32 metres
     # MuJoCo's warnings while simulating it (not stored: the flags record the outcome)
     warnings: tuple[str, ...] = ()
-
-
-def _check_schema() -> None:
-    """The store's columns and :class:`Chunk`'s are the contract's, in its order."""
-    chunk_columns = tuple(f.name for f in fields(Chunk) if f.name not in ("start", "warnings"))
-    if ("depth", *FIELDS) != INTERACTION_FIELDS or chunk_columns != INTERACTION_FIELDS:
-        raise ImportError("data.store's FIELDS or Chunk differ from contract.INTERACTION_FIELDS")
-
-
-_check_schema()
 
 
 def _chunk_key(array: zarr.Array, c: int) -> str:
@@ -189,8 +153,7 @@ class DepthArray:
             lo, hi = c * size, min((c + 1) * size, n)
             if lo < start or hi > stop or lo >= hi or c >= len(self._digests):
                 continue
-            block = np.ascontiguousarray(raw[lo - start : hi - start]).tobytes()
-            if hashlib.sha256(block).hexdigest()[:32] != self._digests[c]:
+            if chunk_digest(raw[lo - start : hi - start]) != self._digests[c]:
                 raise DataError(
                     f"{self._where}: array 'depth' chunk {c} (interactions {lo}..{hi - 1}): "
                     "content differs from the digest recorded when the collection finished; "
@@ -298,7 +261,7 @@ class InteractionStore:
         # attributes last: a store without them is an unfinished creation, refused on open
         group.attrs.update(
             {
-                "schema": SCHEMA,
+                "schema": DATASET_SCHEMA,
                 "n": n,
                 "chunk_size": chunk_size,
                 "image_size": image_size,
@@ -359,10 +322,10 @@ class InteractionStore:
                 f"{self.path / 'zarr.json'}: a latentim store whose creation was interrupted "
                 "(no schema attribute); nothing was collected into it: delete it and rerun"
             )
-        if attrs.get("schema") != SCHEMA:
+        if attrs.get("schema") != DATASET_SCHEMA:
             raise DataError(
                 f"{self.path / 'zarr.json'}: not a latentim table-top data set (schema is "
-                f"{attrs.get('schema')!r}, expected {SCHEMA!r})"
+                f"{attrs.get('schema')!r}, expected {DATASET_SCHEMA!r})"
             )
         for key in ("n", "chunk_size", "image_size", "seed", "config"):
             if key not in attrs:
@@ -516,35 +479,10 @@ class InteractionStore:
                 f"{self.path}: array {name!r} rows {lo}..{hi - 1} cannot be read"
             ) from None
 
-    def damaged_chunks(self) -> dict[int, str]:
-        """Done chunks whose files are missing, undecodable or differ from their recorded
-        digest: ``{chunk: why}`` (a resume collects them again)."""
-        digests = self.recorded_digests()
-        damaged: dict[int, str] = {}
-        done = np.zeros(self.n_chunks, dtype=bool)
-        for c in range(self.n_chunks):
-            try:
-                done[c] = bool(self.read_chunk("done", c)[0])
-            except DataError as err:
-                damaged[c] = str(err)
-        for c in map(int, np.flatnonzero(done)):
-            for name in HASHED_ARRAYS:
-                try:
-                    raw = np.ascontiguousarray(self.read_chunk(name, c)).tobytes()
-                except DataError as err:
-                    damaged[c] = str(err)
-                    break
-                if digests is not None and hashlib.sha256(raw).hexdigest()[:32] != digests[name][c]:
-                    damaged[c] = f"array {name!r} chunk {c} differs from its recorded digest"
-                    break
-        for c, line in self._missing(done):
-            damaged.setdefault(c, line)
-        return damaged
-
     def refuse_lost_done(self, done: np.ndarray) -> None:
         """A finished collection (its content hash is recorded) whose done flags say
         otherwise lost a ``done`` chunk: name it, rather than call the store unfinished."""
-        if done.all() or "content_hash" not in self.attrs:
+        if done.all() or CONTENT_HASH_KEY not in self.attrs:
             return
         c = int(np.flatnonzero(~done)[0])
         rel = self.chunk_file("done", c).relative_to(self.path)
@@ -574,9 +512,10 @@ class InteractionStore:
         effect (cos of the rotation), object_params (sizes > 0) and index (0..N-1) are
         never all zero; flags and object_type can be, so only their digest can tell.
         """
-        return [line for _c, line in self._missing(self.done())]
+        return [line for _c, line in self.missing_chunk_files(self.done())]
 
-    def _missing(self, done: np.ndarray) -> list[tuple[int, str]]:
+    def missing_chunk_files(self, done: np.ndarray) -> list[tuple[int, str]]:
+        """(chunk, why) for each chunk file :meth:`missing_chunks` looks for among ``done``."""
         out = []
         for name in ("depth", "action", "effect", "object_params", "index"):
             for c in map(int, np.flatnonzero(done)):
@@ -602,32 +541,36 @@ class InteractionStore:
             raise ValueError(
                 f"chunk start {start} is not a multiple of chunk_size {self.chunk_size}"
             )
-        stop = start + len(chunk.index)
+        stop = start + len(chunk.rows)
         if stop > self.n:
             raise ValueError(f"chunk [{start}, {stop}) exceeds the store's {self.n} interactions")
+        rows = chunk.rows
         for name, arr in (
-            ("effect", chunk.effect),
-            ("action", chunk.action),
-            ("object_params", chunk.object_params),
+            ("effect", rows.effect),
+            ("action", rows.action),
+            ("object_params", rows.object_params),
         ):
             if not np.isfinite(arr).all():
                 raise DataError(
                     f"refusing to store NaN/inf in {name} of interactions {start}..{stop - 1}"
                 )
-        if not np.isfinite(chunk.depth).all():
+        if not np.isfinite(rows.depth).all():
             raise DataError(
                 f"refusing to store NaN/inf in depth of interactions {start}..{stop - 1}"
             )
-        mm = np.clip(np.rint(chunk.depth * DEPTH_SCALE), 0, np.iinfo(np.uint16).max).astype(
+        mm = np.clip(np.rint(rows.depth * DEPTH_SCALE), 0, np.iinfo(np.uint16).max).astype(
             np.uint16
         )
         self.array("depth")[start:stop] = mm
         for name, (dtype, _tail) in FIELDS.items():
-            self.array(name)[start:stop] = getattr(chunk, name).astype(dtype)
+            self.array(name)[start:stop] = getattr(rows, name).astype(dtype)
         self.array("done")[start // self.chunk_size] = True
 
     def set_attr(self, key: str, value: Any) -> None:
         self.group.attrs[key] = value
+
+    def set_attrs(self, values: dict[str, Any]) -> None:
+        self.group.attrs.update(values)
 
     # -- reading ------------------------------------------------------------------------------
     def interactions(self, only_valid: bool = False, allow_partial: bool = False) -> Interactions:
@@ -647,13 +590,12 @@ class InteractionStore:
         if missing:
             raise DataError(f"{self.path}: {missing[0]}; run `latentim data check` on it")
         columns = {name: self.read(name, 0, self.n) for name in FIELDS}
-        digests = self.recorded_digests()
+        digests = recorded_digests(self)
         if digests is not None:  # cheap for these small arrays; depth is checked as read
             for name in FIELDS:
                 for c in np.flatnonzero(done):
                     lo, hi = self.chunk_bounds(int(c))
-                    raw = np.ascontiguousarray(columns[name][lo:hi]).tobytes()
-                    if hashlib.sha256(raw).hexdigest()[:32] != digests[name][c]:
+                    if chunk_digest(columns[name][lo:hi]) != digests[name][c]:
                         raise DataError(
                             f"{self.path}: array {name!r} chunk {c} (interactions {lo}..{hi - 1}), "
                             f"file {self.chunk_file(name, int(c)).relative_to(self.path)}: content "
@@ -670,48 +612,6 @@ class InteractionStore:
             digests=None if digests is None else digests["depth"],
         )
         return Interactions(depth=depth, **{name: columns[name][keep] for name in FIELDS})
-
-    def hashes(self) -> tuple[str, dict[str, list[str]]]:
-        """(content hash, per-array per-chunk digests) of the decoded content, one pass.
-
-        The content hash is sha256 of the schema and every array chunk by chunk (it does
-        not depend on compression); a chunk's digest is the first 32 hex digits of the
-        sha256 of its decoded bytes. DataError naming the chunk if one cannot be decoded.
-        """
-        h = hashlib.sha256()
-        h.update(json.dumps({"schema": SCHEMA, "n": self.n}, sort_keys=True).encode())
-        per_chunk: dict[str, list[str]] = {}
-        for name in HASHED_ARRAYS:
-            h.update(name.encode())
-            digests = []
-            for c in range(self.n_chunks):
-                data = np.ascontiguousarray(self.read_chunk(name, c)).tobytes()
-                h.update(data)
-                digests.append(hashlib.sha256(data).hexdigest()[:32])
-            per_chunk[name] = digests
-        return h.hexdigest(), per_chunk
-
-    def content_hash(self) -> str:
-        """sha256 of every array's decoded content and the schema (chunk by chunk)."""
-        return self.hashes()[0]
-
-    def recorded_digests(self) -> dict[str, list[str]] | None:
-        """The per-chunk digests recorded when the collection finished (None: not recorded,
-        or malformed, which ``latentim data check`` reports)."""
-        rec = self.attrs.get(CHUNK_HASHES_KEY)
-        if not isinstance(rec, dict) or not all(
-            isinstance(rec.get(k), list)
-            and len(rec[k]) == self.n_chunks
-            and all(isinstance(d, str) for d in rec[k])
-            for k in HASHED_ARRAYS
-        ):
-            return None
-        return {k: list(rec[k]) for k in HASHED_ARRAYS}
-
-    def record_hashes(self) -> None:
-        """Store the content hash and the chunk digests (once the collection is complete)."""
-        content, per_chunk = self.hashes()
-        self.group.attrs.update({"content_hash": content, CHUNK_HASHES_KEY: per_chunk})
 
 
 def open_interactions(
@@ -744,7 +644,7 @@ def dataset_hash(path: str | Path) -> str:
     the root attribute ``content_hash`` once the collection is complete.
     """
     store = InteractionStore.open(path)
-    cached = store.attrs.get("content_hash")
+    cached = store.attrs.get(CONTENT_HASH_KEY)
     if isinstance(cached, str) and store.complete:
         return cached
-    return store.content_hash()
+    return hashes(store)[0]
