@@ -22,6 +22,9 @@ from __future__ import annotations
 
 # ----------------------------------------------------------------------------- data set
 
+# The data set's schema: its store's root attribute ``schema``, and part of its content hash.
+DATASET_SCHEMA = "latentim.tabletop.v1"
+
 # One row per robot interaction (Section 7.2), in the order the store and the .npz hold them.
 INTERACTION_FIELDS: tuple[str, ...] = (
     "depth",
@@ -42,6 +45,8 @@ STATE_CODES_FILE = "state_codes.npz"
 AUTOENCODER_FILE = "autoencoder.pt"
 VAE_FILE = "vae.pt"
 SCALING_FILE = "scaling.npz"
+# Every region former's fitted state (its attributes ending in "_"), as arrays named
+# "<method>_k<K>_<attribute without its _>"; the GMMs' arrays gave the file its name.
 GMMS_FILE = "gmms.npz"
 CONFIG_FILE = "config.yaml"
 ELBOW_FILE = "elbow.csv"

@@ -272,6 +272,19 @@ def _elbow_job(item: tuple[np.ndarray, int, GMMParams, int], _shared: None) -> f
     return float(fit_gmm(x, k, params, seed).score(x))
 
 
+def former_context(
+    config: LatentIMConfig, method: str, n_regions: int, vae: LatentVAE
+) -> FormerContext:
+    """What the factory of ``method`` gets at ``n_regions`` (the fit and the loading alike)."""
+    rcfg = config.representation.regions
+    return FormerContext(
+        seed=derive_seed(config.seed, f"regions.{method}.k{n_regions}"),
+        gmm=GMMParams.from_config(rcfg),
+        latent_encoder=vae.encode,
+        random_balanced=rcfg.random_balanced,
+    )
+
+
 def form_regions(
     config: LatentIMConfig,
     spaces: RegionSpaces,
@@ -290,9 +303,7 @@ def form_regions(
     rcfg = config.representation.regions
     task = bar.task("fitting region formers", len(methods) * len(counts))
     keys = [(method, k) for method in methods for k in counts]
-    items = [(m, k, derive_seed(config.seed, f"regions.{m}.k{k}")) for m, k in keys]
-    shared = (spaces, vae, GMMParams.from_config(rcfg), rcfg.random_balanced)
-    fitted = jobs.map(_former_job, items, shared, lambda: bar.advance(task))
+    fitted = jobs.map(_former_job, keys, (spaces, vae, config), lambda: bar.advance(task))
     out = FittedRegions()
     for (method, k), (former, labels) in zip(keys, fitted, strict=True):
         out.formers[(method, k)] = former
@@ -314,12 +325,11 @@ def form_regions(
 
 
 def _former_job(
-    item: tuple[str, int, int], shared: tuple[RegionSpaces, LatentVAE, GMMParams, bool]
+    item: tuple[str, int], shared: tuple[RegionSpaces, LatentVAE, LatentIMConfig]
 ) -> tuple[RegionFormer, np.ndarray]:
-    method, k, seed = item
-    spaces, vae, params, balanced = shared
-    ctx = FormerContext(seed=seed, gmm=params, latent_encoder=vae.encode, random_balanced=balanced)
-    former = make_former(method, k, ctx)
+    method, k = item
+    spaces, vae, config = shared
+    former = make_former(method, k, former_context(config, method, k, vae))
     return former, former_labels(method, former, spaces, k)
 
 
