@@ -163,9 +163,8 @@ def _shown(value: object) -> str:
 
 def checked_choice(what: str, obj: object, value: object, k: int) -> int:
     """A strategy's ``select`` result as a region index; PluginError unless an int in 0..k-1."""
-    # numbers.Integral covers numpy's ints, not numpy's bool; numpy itself is not imported
-    # here: importing it before torch changes the demo's numbers (BLAS load order).
-    if isinstance(value, Integral) and not isinstance(value, bool) and 0 <= value < k:
+    # numbers.Integral covers numpy's ints, not numpy's bool (nor Python's, refused below)
+    if isinstance(value, Integral) and not isinstance(value, bool) and 0 <= int(value) < k:
         return int(value)
     return _refuse_choice(what, obj, value, k)
 
