@@ -10,7 +10,8 @@ Four promises, one place each:
   user's file in ``OUT`` survives, and a file the user changed is never replaced.
 * :func:`writer_lock` is a real lock (``filelock``) beside a store or folder, so a second
   writer is refused with one line naming the holder (pid, host, command).
-* :func:`remove_stale_staging` removes ``.NAME.partial-PID`` folders whose process died.
+* :func:`latentim.atomic.remove_stale_staging` removes ``.NAME.partial-PID`` folders whose
+  process died.
 
 >>> import tempfile
 >>> root = Path(tempfile.mkdtemp())
@@ -30,7 +31,6 @@ import itertools
 import json
 import os
 import re
-import shutil
 import socket
 import sys
 import time
@@ -39,6 +39,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from latentim.atomic import atomic_write, pid_alive, remove_stale_staging
 from latentim.config.base import ConfigError
 from latentim.errors import DataError
 
@@ -258,9 +259,7 @@ class OwnedFiles:
             "files": self.files,
             "inputs": self.inputs,
         }
-        tmp = self.path.with_name(f"{self.path.name}.tmp-{os.getpid()}")
-        tmp.write_text(json.dumps(payload, indent=1))
-        os.replace(tmp, self.path)
+        atomic_write(self.path, json.dumps(payload, indent=1))
         self.exists = True
 
     def record_tree(self, names: Iterable[str] | None = None) -> None:
@@ -577,7 +576,7 @@ def _readers(lock_file: Path) -> list[dict[str, Any]]:
     found = []
     for note in sorted(lock_file.parent.glob(f"{glob.escape(lock_file.name)}{_READER}*")):
         info = _lock_info(note)
-        if isinstance(info.get("pid"), int) and _alive(info["pid"]):
+        if isinstance(info.get("pid"), int) and pid_alive(info["pid"]):
             found.append(info)
     return found
 
@@ -664,40 +663,3 @@ def writer_lock(target: str | Path, what: str = "") -> Iterator[None]:
         with contextlib.suppress(OSError), open(lock_file, "r+") as f:
             f.truncate(0)
         lock.release()
-
-
-# ----------------------------------------------------------------------------- staging
-
-_STAGING = re.compile(r"^\.(?P<name>.+)\.(?:partial|old|creating)-(?P<pid>\d+)$")
-
-
-def _alive(pid: int) -> bool:
-    if pid == os.getpid():
-        return True
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:  # someone else's live process
-        return True
-    return True
-
-
-def remove_stale_staging(target: str | Path) -> list[Path]:
-    """Delete ``.NAME.partial-PID`` (and ``.old-`` / ``.creating-``) folders beside
-    ``target`` whose process is gone: what a kill -9 left of an atomic write."""
-    target = Path(target)
-    parent = target.parent
-    removed: list[Path] = []
-    if not parent.is_dir():
-        return removed
-    for entry in parent.iterdir():
-        m = _STAGING.match(entry.name)
-        if m is None or m.group("name") != target.name or _alive(int(m.group("pid"))):
-            continue
-        if entry.is_dir() and not entry.is_symlink():
-            shutil.rmtree(entry, ignore_errors=True)
-        else:
-            entry.unlink(missing_ok=True)
-        removed.append(entry)
-    return removed

@@ -14,12 +14,12 @@ IAC, the fit (on ``n_jobs`` local processes) and the report run here.
 
 from __future__ import annotations
 
-import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from latentim.atomic import atomic_write
 from latentim.config import LatentIMConfig
 from latentim.config.base import ConfigError
 from latentim.contract import BUILTIN_METHODS
@@ -127,9 +127,7 @@ def _write_config(config: LatentIMConfig, out: Path) -> None:
     """``OUT/config.yaml``: the resolved config, replaced only if the pipeline wrote it."""
     owned = _owned_config(out)
     out.mkdir(parents=True, exist_ok=True)
-    tmp = out / f".config.yaml.tmp-{os.getpid()}"
-    tmp.write_text(_dump(config))
-    os.replace(tmp, out / "config.yaml")
+    atomic_write(out / "config.yaml", _dump(config))
     owned.write(["config.yaml"])
 
 

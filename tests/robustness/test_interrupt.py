@@ -27,11 +27,11 @@ import pandas as pd
 import pytest
 import yaml
 
+from latentim.atomic import remove_stale_staging
 from latentim.config import load_config_dict
 from latentim.data.collect import collect, collect_iter
 from latentim.data.integrity import hashes
 from latentim.data.store import InteractionStore
-from latentim.outputs import remove_stale_staging
 
 from .conftest import LATENTIM, REPO, TINY, Artefacts, run_cli
 

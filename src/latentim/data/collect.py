@@ -28,13 +28,14 @@ from typing import Any
 
 import numpy as np
 
+from latentim.atomic import remove_stale_staging
 from latentim.config import LatentIMConfig, comparable_config
 from latentim.config.tabletop import TableTopConfig
 from latentim.data.integrity import CONTENT_HASH_KEY, damaged_chunks, record_hashes
 from latentim.data.interactions import Interactions
 from latentim.data.store import Chunk, InteractionStore
 from latentim.errors import DataError
-from latentim.outputs import check_output_path, remove_stale_staging, writer_lock
+from latentim.outputs import check_output_path, writer_lock
 from latentim.parallel import check_backend, open_pool
 from latentim.provenance import PROVENANCE_KEY, check_same_mujoco
 

@@ -23,9 +23,7 @@ chunk counts only once its ``done`` flag, written after its data, is on disk.
 
 from __future__ import annotations
 
-import os
 import re
-import shutil
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -34,6 +32,7 @@ import numpy as np
 import zarr
 from zarr.codecs import BloscCodec
 
+from latentim.atomic import staged_folder
 from latentim.contract import DATASET_SCHEMA, INTERACTION_FIELDS
 from latentim.data.integrity import CONTENT_HASH_KEY, chunk_digest, hashes, recorded_digests
 from latentim.data.interactions import Interactions
@@ -227,15 +226,8 @@ class InteractionStore:
             raise DataError(
                 f"{path} already exists; resume it with the same config or choose another --out"
             )
-        staging = path.parent / f".{path.name}.creating-{os.getpid()}"
-        if staging.exists():
-            shutil.rmtree(staging)
-        try:
+        with staged_folder(path, tag="creating") as staging:
             cls._build(staging, n, chunk_size, image_size, seed, config)
-            os.rename(staging, path)
-        except BaseException:
-            shutil.rmtree(staging, ignore_errors=True)
-            raise
         return cls(path, zarr.open_group(str(path), mode="r+"))
 
     @staticmethod

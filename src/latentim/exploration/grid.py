@@ -31,6 +31,7 @@ from typing import Any
 import pandas as pd
 import yaml
 
+from latentim.atomic import atomic_write
 from latentim.config import LatentIMConfig, comparable_config
 from latentim.config.base import ConfigError
 from latentim.config.exploration import check_epsilon
@@ -194,9 +195,7 @@ def _check_or_write_header(out_dir: Path, header: dict[str, Any]) -> None:
             )
         return
     out_dir.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".yaml.tmp")
-    tmp.write_text(yaml.safe_dump(header, sort_keys=False))
-    tmp.replace(path)
+    atomic_write(path, yaml.safe_dump(header, sort_keys=False))
 
 
 def _copy_regions(inputs: Path, out_dir: Path, specs: Sequence[RunSpec]) -> None:

@@ -31,7 +31,6 @@ import shutil
 import stat
 import subprocess
 import sys
-import tempfile
 from dataclasses import dataclass
 from functools import cache
 from importlib import resources
@@ -39,6 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
+from latentim.atomic import atomic_path, atomic_write
 from latentim.errors import LatentIMError
 
 SOURCE = "fused_mlp.c"
@@ -133,34 +133,33 @@ def _verified(path: Path) -> bool:
 def _compile(cc: str, source: Path, flags: list[str], out: Path) -> str | None:
     """Build ``out`` and record its SHA-256 beside it; None on success, else the
     compiler's last line."""
+    failed: str | None = None
     try:
-        fd, tmp = tempfile.mkstemp(dir=out.parent, suffix=".tmp")
-        os.close(fd)
-    except OSError as exc:
-        return f"cannot write to {out.parent} ({exc.strerror}); set LATENTIM_CACHE_DIR"
-    cmd = [cc, *flags, "-shared", "-fPIC", "-o", tmp, str(source), "-lm"]
-    try:
-        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
-    except (OSError, subprocess.TimeoutExpired) as exc:
-        Path(tmp).unlink(missing_ok=True)
-        return str(exc)
-    if proc.returncode != 0:
-        Path(tmp).unlink(missing_ok=True)
-        lines = (proc.stderr or proc.stdout).strip().splitlines()
-        return lines[-1] if lines else f"exit code {proc.returncode}"
-    try:
-        digest = _sha256(Path(tmp))
-        fd, side = tempfile.mkstemp(dir=out.parent, suffix=".tmp")
-        with os.fdopen(fd, "w") as fh:
-            fh.write(digest + "\n")
         # Both atomic: concurrent workers never load a half-written file. A worker that
         # reads the library of one build and the digest of another rebuilds: no harm.
-        os.replace(tmp, out)
-        os.replace(side, _sidecar(out))
+        with atomic_path(out) as tmp:
+            tmp.touch()  # an unwritable cache says so, not as the compiler's last line
+            cmd = [cc, *flags, "-shared", "-fPIC", "-o", str(tmp), str(source), "-lm"]
+            try:
+                proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+            except (OSError, subprocess.TimeoutExpired) as exc:
+                failed = str(exc)
+                raise _NotBuilt from None
+            if proc.returncode != 0:
+                lines = (proc.stderr or proc.stdout).strip().splitlines()
+                failed = lines[-1] if lines else f"exit code {proc.returncode}"
+                raise _NotBuilt
+            digest = _sha256(tmp)
+        atomic_write(_sidecar(out), digest + "\n")
+    except _NotBuilt:
+        return failed
     except OSError as exc:
-        Path(tmp).unlink(missing_ok=True)
         return f"cannot write to {out.parent} ({exc.strerror}); set LATENTIM_CACHE_DIR"
     return None
+
+
+class _NotBuilt(Exception):
+    """The compiler failed; _compile returns its reason."""
 
 
 @dataclass(frozen=True)

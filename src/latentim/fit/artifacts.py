@@ -5,19 +5,17 @@ A models folder holds :data:`~latentim.contract.INPUTS_FILE` and
 (autoencoder, VAE, scaling, GMMs), the resolved config, the elbow scan, the figures and, last,
 :data:`~latentim.contract.MANIFEST_FILE`, which marks the folder complete.
 
-:func:`staging` writes the folder beside its place and moves it in at the end, so an
-interrupted or failed fit leaves an earlier models folder untouched. :func:`load_fitted`
+The fit writes the folder beside its place and moves it in at the end
+(:func:`latentim.atomic.staged_folder`), so an interrupted or failed fit leaves an earlier
+models folder untouched. :func:`load_fitted`
 rebuilds every model; its region formers give the stored labels again.
 """
 
 from __future__ import annotations
 
 import json
-import os
 import shutil
 import zlib
-from collections.abc import Iterator
-from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -81,27 +79,6 @@ def check_out_dir(out_dir: Path) -> None:
                 f"--out {out_dir}: not empty and not a latentim models folder (no"
                 f" {MANIFEST_FILE}); refusing to overwrite it (choose a new or empty folder)"
             )
-
-
-@contextmanager
-def staging(out_dir: Path) -> Iterator[Path]:
-    """Yield a fresh folder next to ``out_dir``; on success it replaces ``out_dir``."""
-    out_dir.parent.mkdir(parents=True, exist_ok=True)
-    stage = out_dir.parent / f".{out_dir.name}.partial-{os.getpid()}"
-    if stage.exists():
-        shutil.rmtree(stage)
-    stage.mkdir()
-    try:
-        yield stage
-    except BaseException:
-        shutil.rmtree(stage, ignore_errors=True)
-        raise
-    old = out_dir.parent / f".{out_dir.name}.old-{os.getpid()}"
-    if out_dir.exists():
-        out_dir.rename(old)
-    stage.rename(out_dir)
-    if old.exists():
-        shutil.rmtree(old, ignore_errors=True)
 
 
 def methods_in_order(config: LatentIMConfig) -> list[str]:

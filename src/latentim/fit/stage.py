@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from latentim.atomic import staged_folder
 from latentim.config import ConfigError, LatentIMConfig
 from latentim.contract import VAE_SEEDS_FILE
 from latentim.data.interactions import Interactions
@@ -37,7 +38,6 @@ from latentim.fit.artifacts import (
     methods_in_order,
     read_manifest,
     reuse_source,
-    staging,
     write_manifest,
     write_models,
 )
@@ -110,7 +110,7 @@ def fit_all(
         pinned_threads(threads),
         open_pool("loky", n_jobs) as pool,  # its processes start at the first job
         Progress(progress) as bar,
-        staging(out_dir) as stage,
+        staged_folder(out_dir) as stage,
     ):
         jobs = FitJobs(pool, threads)
         jobs.warm_up()  # the workers import torch while the autoencoder trains here

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 from collections.abc import Iterable, Sequence
 from dataclasses import asdict
 from pathlib import Path
@@ -18,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from latentim.atomic import atomic_write
 from latentim.config import ConfigError, LatentIMConfig
 from latentim.errors import DataError
 from latentim.iac.agent import Method
@@ -99,9 +99,7 @@ def _run_path(out_dir: Path, method: str, seed: int) -> Path:
 
 def _write_json(path: Path, payload: dict[str, Any]) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(payload, allow_nan=False))
-    os.replace(tmp, path)
+    atomic_write(path, json.dumps(payload, allow_nan=False))
 
 
 def _clean_nans(x: Any) -> Any:
