@@ -91,7 +91,7 @@ def ae_compare(data_path: str, n_images: int, epochs: int, allow_partial: bool) 
 
 
 def main(argv: list[str]) -> None:
-    from latentim.cli.common import resolve_config
+    from latentim.stages import load_config
 
     if "--ae-compare" in argv:
         ae_compare(
@@ -110,7 +110,7 @@ def main(argv: list[str]) -> None:
     config = _option(argv, "config", "thesis")
     threads = int(_option(argv, "threads", "1"))
     torch.set_num_threads(threads)
-    cfg = resolve_config(config)
+    cfg = load_config(config)
     data = read_interactions(data_path, allow_partial="--allow-partial" in argv)
     print(f"data {data_path}: {len(data)} interactions, config {config}, torch threads {threads}")
     print("(timings on a shared machine are pessimistic: other jobs compete for the cores)")

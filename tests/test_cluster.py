@@ -26,7 +26,6 @@ import pandas as pd
 import pytest
 
 from latentim.cli import main
-from latentim.cli.common import resolve_config
 from latentim.config import LatentIMConfig, load_config_dict
 from latentim.data.collect import collect
 from latentim.data.integrity import hashes
@@ -38,6 +37,7 @@ from latentim.exploration.grid import Grid, run_grid
 from latentim.exploration.shards import GridProgress
 from latentim.exploration.synthetic import write_synthetic_inputs
 from latentim.parallel import open_pool
+from latentim.stages import load_config as resolve_config
 
 distributed = pytest.importorskip("distributed")
 

@@ -3,10 +3,11 @@ from __future__ import annotations
 import pytest
 
 from latentim.cli import main
-from latentim.cli.common import parse_overrides, resolve_config
 from latentim.config import ConfigError, LatentIMConfig, load_config, load_config_dict
+from latentim.config.overrides import parse_overrides
 from latentim.contract import BUILTIN_METHODS
 from latentim.regions.formers import REGION_FORMERS, RandomFormer
+from latentim.stages import load_config as resolve_config
 
 
 def test_defaults_are_the_thesis_config() -> None:

@@ -22,16 +22,22 @@ from typing import TYPE_CHECKING
 from latentim.atomic import atomic_write
 from latentim.config import LatentIMConfig
 from latentim.config.base import ConfigError
-from latentim.contract import BUILTIN_METHODS
+from latentim.contract import THESIS_GRIDS
 from latentim.errors import DataError
 from latentim.parallel import check_backend, check_scheduler
-from latentim.plugins import check_registered
+from latentim.stages import (
+    check_region_formers,
+    run_collect,
+    run_explore,
+    run_fit,
+    run_iac,
+    run_report,
+)
 
 if TYPE_CHECKING:
     from latentim.outputs import OwnedFiles
 
 STAGES: tuple[str, ...] = ("iac", "collect", "fit", "explore", "report")
-THESIS_GRIDS: tuple[str, ...] = ("fig8_2", "table8_1", "table8_2", "strategies")
 
 
 @dataclass
@@ -58,17 +64,6 @@ class PipelinePlan:
             )
         if not self.stages:
             raise ConfigError(f"--stages: empty; choose from {', '.join(STAGES)}")
-
-
-def check_region_formers(config: LatentIMConfig, source: str = "config") -> None:
-    """ConfigError (one line) unless every former of ``representation.regions.methods`` is
-    registered: built in, or by a plug-in loaded by now (latentim.plugins)."""
-    methods = config.representation.regions.methods
-    if all(m in BUILTIN_METHODS for m in methods):
-        return  # always registered: no need to import the registry (torch, scikit-learn)
-    from latentim.regions.formers import former_names
-
-    check_registered(f"{source}: representation.regions.methods", methods, former_names())
 
 
 def run_pipeline(config: LatentIMConfig, plan: PipelinePlan) -> dict[str, Path]:
@@ -132,7 +127,7 @@ def _write_config(config: LatentIMConfig, out: Path) -> None:
 
 
 def _run_stages(config: LatentIMConfig, plan: PipelinePlan, out: Path) -> dict[str, Path]:
-    from latentim.outputs import EXPLORE, FIT, IAC, writing_folder
+    from latentim.exploration.grid import named_grid
 
     _write_config(config, out)
     products: dict[str, Path] = {}
@@ -141,19 +136,13 @@ def _run_stages(config: LatentIMConfig, plan: PipelinePlan, out: Path) -> dict[s
     experiments = [out / "experiments" / g for g in plan.grids]
 
     if "iac" in plan.stages:
-        from latentim.iac.experiment import compare_methods
-
         plan.log("[1/5] Chapter 5: V-IAC vs PE-IAC in the 2D playground")
-        seeds = plan.iac_seeds if plan.iac_seeds is not None else config.iac.n_seeds
-        with writing_folder(out / "iac", IAC):
-            products["iac"] = compare_methods(
-                config, seeds, out / "iac", n_jobs=plan.n_jobs, progress=plan.progress
-            )
+        products["iac"] = run_iac(
+            config, out / "iac", seeds=plan.iac_seeds, n_jobs=plan.n_jobs, progress=plan.progress
+        )
     if "collect" in plan.stages and plan.data is None:
-        from latentim.data.collect import collect
-
         plan.log("[2/5] Chapter 7: collecting table-top interactions")
-        products["collect"] = collect(
+        products["collect"] = run_collect(
             config,
             data_path,
             n_jobs=plan.n_jobs,
@@ -162,53 +151,36 @@ def _run_stages(config: LatentIMConfig, plan: PipelinePlan, out: Path) -> dict[s
             progress=plan.progress,
         )
     if "fit" in plan.stages:
-        from latentim.data.store import open_interactions
-        from latentim.fit import fit_all
-
         plan.log("[3/5] Chapter 6: depth encoder, VAE latent space, GMM regions")
-        from latentim.resume import fit_inputs, fit_is_current
-
-        with writing_folder(models, FIT) as owned:
-            if fit_is_current(models, config, data_path):  # a rerun: keep them, so that
-                plan.log(f"      {models}: already fitted from this config and data; kept")
-                products["fit"] = models  # the experiments' inputs stay the same file
-            else:
-                data = open_interactions(data_path, only_valid=True)
-                products["fit"] = fit_all(
-                    config,
-                    data,
-                    models,
-                    progress=plan.progress,
-                    data_path=str(data_path),
-                    n_jobs=plan.n_jobs,
-                )
-                owned.inputs = fit_inputs(config, data_path)
+        # a rerun keeps a current models folder, so the experiments' inputs stay the same file
+        products["fit"] = run_fit(
+            config,
+            data_path,
+            models,
+            valid_only=True,
+            progress=plan.progress,
+            n_jobs=plan.n_jobs,
+            log=lambda line: plan.log(f"      {line}"),
+        )
     if "explore" in plan.stages:
-        from latentim.exploration.grid import named_grid, run_grid
-
         for grid_name, exp_dir in zip(plan.grids, experiments, strict=True):
             plan.log(f"[4/5] Chapter 8: exploration grid {grid_name}")
-            with writing_folder(exp_dir, EXPLORE):
-                products[f"explore:{grid_name}"] = run_grid(
-                    config,
-                    models,
-                    exp_dir,
-                    named_grid(config, grid_name),
-                    n_jobs=plan.n_jobs,
-                    progress=plan.progress,
-                    backend=plan.backend,
-                    scheduler=plan.scheduler,
-                    log=plan.log,
-                )
+            products[f"explore:{grid_name}"] = run_explore(
+                config,
+                models,
+                exp_dir,
+                named_grid(config, grid_name),
+                n_jobs=plan.n_jobs,
+                progress=plan.progress,
+                backend=plan.backend,
+                scheduler=plan.scheduler,
+                log=plan.log,
+            )
     if "report" in plan.stages:
-        from latentim.analysis.report import build_report
-
         plan.log("[5/5] Chapter 8: figures, tables, statistics -> HTML report")
         present = [d for d in experiments if d.exists()]
         iac_dir = out / "iac" if (out / "iac" / "summary.json").is_file() else None
-        products["report"] = build_report(
-            present, out / "report", settings=config.report, iac_dir=iac_dir
-        )
+        products["report"] = run_report(present, out / "report", config.report, iac_dir=iac_dir)
     return products
 
 

@@ -11,7 +11,7 @@ import pytest
 
 import latentim
 from latentim.cli import build_command, main
-from latentim.cli import common as c
+from latentim.cli import options as c
 
 REPO = Path(__file__).resolve().parents[2]
 

@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from latentim.cli import main
-from latentim.cli.common import FolderLog
+from latentim.cli.log import FolderLog
 
 REPO = Path(__file__).resolve().parents[2]
 TWO_STEP_IAC = [

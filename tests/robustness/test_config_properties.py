@@ -25,8 +25,10 @@ from pydantic import BaseModel
 from pydantic.fields import FieldInfo
 
 from latentim.cli import NUMERIC_OPTIONS, build_command, numeric_options
-from latentim.cli.common import _merge, parse_overrides, resolve_config
 from latentim.config import ConfigError, LatentIMConfig, load_config_dict
+from latentim.config.overrides import merge as _merge
+from latentim.config.overrides import parse_overrides
+from latentim.stages import load_config as resolve_config
 
 from .conftest import LATENTIM, REPO, run_cli, yaml_value
 

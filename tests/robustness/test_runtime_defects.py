@@ -206,7 +206,7 @@ def test_a_too_long_out_name_is_one_line_and_exit_2(artefacts: Artefacts, tmp_pa
 def test_a_log_that_breaks_midway_is_one_warning(tmp_path: Path) -> None:
     import logging
 
-    from latentim.cli.common import FolderLog
+    from latentim.cli.log import FolderLog
 
     log = FolderLog(tmp_path / "log", lambda _p: True, logging.INFO)
     (tmp_path / "log").mkdir()  # now a folder: every append fails

@@ -198,7 +198,7 @@ def test_object_sets_name_the_sizes_and_an_unknown_set_is_refused() -> None:
     ).tabletop.resolved_object_model()
     assert (own.sphere_radius.low, own.cylinder_radius.high) == (0.04, 0.05)
     # the set named last wins, also over a dumped config (what `--set` merges into)
-    from latentim.cli.common import resolve_config
+    from latentim.stages import load_config as resolve_config
 
     via_cli = resolve_config("thesis", ["tabletop.object_set=small"]).tabletop
     assert via_cli.resolved_object_model().sphere_radius == small.sphere_radius

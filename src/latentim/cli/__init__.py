@@ -26,7 +26,8 @@ from typing import Annotated, Any, Union, get_args, get_origin, get_type_hints
 import typer
 
 from latentim import __version__
-from latentim.cli import common
+from latentim.cli.log import COMMAND_LINE, LOG, stop_logging
+from latentim.cli.options import FlagError, load_user_parts, plugin_option
 from latentim.config import ConfigError
 from latentim.errors import LatentIMError
 
@@ -221,7 +222,7 @@ def takes_plugins(command: Any) -> bool:
 def _loading_plugins(callback: Callable[..., Any]) -> Callable[..., Any]:
     @functools.wraps(callback)
     def run(*args: Any, plugin: Sequence[str] | None = None, **kwargs: Any) -> Any:
-        common.load_user_parts(plugin)  # before the config is read: it may name their parts
+        load_user_parts(plugin)  # before the config is read: it may name their parts
         return callback(*args, **kwargs)
 
     return run
@@ -238,7 +239,7 @@ def build_command() -> Any:
     outputs = output_options(command)
     for path, cmd in _commands(command, "latentim"):
         if takes_plugins(cmd):
-            cmd.params.append(common.plugin_option())
+            cmd.params.append(plugin_option())
             cmd.callback = _loading_plugins(cmd.callback)
         mine = [o for o in options if o.command == path]
         my_outputs = [o for o in outputs if o[0] == path]
@@ -275,7 +276,7 @@ def _fail(message: str, code: int) -> int:
     """Say ``message`` as one line on stderr (and in the log file); return ``code``."""
     if message:
         typer.echo(f"error: {message}", err=True)
-        common.LOG.error(message, extra={"file_only": True})
+        LOG.error(message, extra={"file_only": True})
     return code
 
 
@@ -326,7 +327,7 @@ def main(argv: Sequence[str] | None = None) -> None:
         app(prog_name="latentim")
         return
     args = sys.argv[1:] if argv is None else list(argv)
-    common.COMMAND_LINE[:] = args
+    COMMAND_LINE[:] = args
     warnings.formatwarning = _one_line_warning
     command = build_command()
     start = time.perf_counter()
@@ -346,14 +347,14 @@ def main(argv: Sequence[str] | None = None) -> None:
             where = err.ctx.command_path if getattr(err, "ctx", None) is not None else "latentim"
             message = " ".join(err.format_message().split())
             code = _fail(f"{message} (`{where} -h` lists the options)", 2)
-    except (ConfigError, common.FlagError) as err:
+    except (ConfigError, FlagError) as err:
         code = _fail(_one_line(err), 2)
     except LatentIMError as err:
         code = _fail(_one_line(err), 1)
     except (KeyboardInterrupt, *_ABORT) as err:
         with contextlib.suppress(OSError):  # SIGHUP: the terminal may be gone
             typer.echo(f"\n{INTERRUPTED}", err=True)
-        common.LOG.error(INTERRUPTED, extra={"file_only": True})
+        LOG.error(INTERRUPTED, extra={"file_only": True})
         code = 128 + err.signum if isinstance(err, Terminated) else 130
     except OSError as err:
         if err.errno == errno.EPIPE:  # `latentim ... | head`: not an error
@@ -372,8 +373,8 @@ def main(argv: Sequence[str] | None = None) -> None:
         )
     finally:
         seconds = time.perf_counter() - start
-        common.LOG.info(f"finished in {seconds:.1f} s, exit {code}", extra={"file_only": True})
-        common.stop_logging()
+        LOG.info(f"finished in {seconds:.1f} s, exit {code}", extra={"file_only": True})
+        stop_logging()
     sys.exit(code)
 
 

@@ -7,17 +7,10 @@ from typing import Annotated
 import typer
 import yaml
 
-from latentim.cli.common import (
-    CONFIG_HELP,
-    LogFileOpt,
-    QuietOpt,
-    SeedOpt,
-    SetOpt,
-    VerboseOpt,
-    resolve_config,
-    start_logging,
-)
+from latentim.cli.log import start_logging
+from latentim.cli.options import CONFIG_HELP, LogFileOpt, QuietOpt, SeedOpt, SetOpt, VerboseOpt
 from latentim.config import ConfigError
+from latentim.stages import load_config
 
 config_app = typer.Typer(help="Inspect configs.", no_args_is_help=True)
 
@@ -40,7 +33,7 @@ def show(
     start_logging(verbose, quiet, log_file)
     if config is not None and config_opt is not None and config != config_opt:
         raise ConfigError(f"config {config!r} and --config {config_opt!r}: give one of them")
-    cfg = resolve_config(config or config_opt or "thesis", set_, seed)
+    cfg = load_config(config or config_opt or "thesis", set_, seed)
     typer.echo(yaml.safe_dump(cfg.model_dump(mode="json"), sort_keys=False))
 
 

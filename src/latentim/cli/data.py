@@ -7,7 +7,8 @@ from typing import Annotated
 
 import typer
 
-from latentim.cli.common import (
+from latentim.cli.log import result, start_logging
+from latentim.cli.options import (
     DEFAULT_JOBS,
     BackendOpt,
     ConfigOpt,
@@ -18,13 +19,10 @@ from latentim.cli.common import (
     SeedOpt,
     SetOpt,
     VerboseOpt,
-    check_backend_options,
     out_option,
-    resolve_config,
-    result,
-    start_logging,
 )
 from latentim.config import ConfigError
+from latentim.stages import load_config, run_collect
 
 
 def _store_log(store: Path) -> Path:
@@ -58,11 +56,8 @@ def collect_cmd(
 ) -> None:
     """Collect the interaction data set (Section 7.2); rerun the same command to resume."""
     start_logging(verbose, quiet, log_file, _store_log(out), ready=lambda _: out.is_dir())
-    check_backend_options(backend, scheduler)
-    cfg = resolve_config(config, set_, seed)
-    from latentim.data.collect import collect
-
-    path = collect(
+    cfg = load_config(config, set_, seed)
+    path = run_collect(
         cfg,
         out,
         n_jobs=n_jobs,
@@ -189,7 +184,7 @@ def show_cmd(
 
         cfg = world_config(data)
     else:
-        cfg = resolve_config(config, set_, seed)
+        cfg = load_config(config, set_, seed)
     if index < 0:
         raise ConfigError(f"--index = {index}: must be >= 0")
     tt = cfg.tabletop

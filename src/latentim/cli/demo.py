@@ -7,10 +7,9 @@ from typing import Annotated, Any
 
 import typer
 
-from latentim.cli.common import (
+from latentim.cli.log import LOG, LOG_NAME, result, start_logging
+from latentim.cli.options import (
     DEFAULT_JOBS,
-    LOG,
-    LOG_NAME,
     BackendOpt,
     Choice,
     ConfigOpt,
@@ -21,13 +20,10 @@ from latentim.cli.common import (
     SeedOpt,
     SetOpt,
     VerboseOpt,
-    check_backend_options,
     out_option,
-    resolve_config,
-    result,
-    start_logging,
 )
 from latentim.pipeline import STAGES, PipelinePlan, run_pipeline
+from latentim.stages import load_config
 
 STAGE_CHOICE = Choice("--stages", STAGES, many=True)
 StagesOpt = Annotated[Any, STAGE_CHOICE.option("--stages", help="stages to run, in this order")]
@@ -49,9 +45,8 @@ def demo(
     log_file: LogFileOpt = None,
 ) -> None:
     """Run every stage on the bundled demo config: IAC, collect, fit, explore, report."""
-    check_backend_options(backend, scheduler)
     start_logging(verbose, quiet, log_file, out / LOG_NAME)
-    cfg = resolve_config(config, set_, seed)
+    cfg = load_config(config, set_, seed)
     plan = PipelinePlan(
         out=out,
         stages=list(stages),

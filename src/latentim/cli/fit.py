@@ -3,14 +3,13 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated
 
 import typer
 
-from latentim.cli.common import (
+from latentim.cli.log import LOG_NAME, result, start_logging
+from latentim.cli.options import (
     DEFAULT_JOBS,
-    LOG,
-    LOG_NAME,
     ConfigOpt,
     JobsOpt,
     LogFileOpt,
@@ -19,11 +18,10 @@ from latentim.cli.common import (
     SetOpt,
     VerboseOpt,
     out_option,
-    resolve_config,
-    result,
-    start_logging,
 )
 from latentim.contract import MANIFEST_FILE, VAE_SEEDS_DIR, VAE_SEEDS_FILE, VAE_SEEDS_SUMMARY
+from latentim.stages import load_config, run_fit
+from latentim.stages.fit import fit_summary
 
 
 def _models_folder(log: Path) -> bool:
@@ -71,100 +69,22 @@ def fit(
 ) -> None:
     """Fit the depth autoencoder, the VAE and every region former; write MODELS."""
     start_logging(verbose, quiet, log_file, out / LOG_NAME, ready=_models_folder)
-    from latentim.fit import fit_all, read_interactions
-    from latentim.outputs import FIT, writing_folder
-    from latentim.resume import fit_inputs, fit_is_current
-
-    cfg = resolve_config(config, set_, seed)
-    with writing_folder(out, FIT) as owned:  # lock, never delete a file fit did not write
-        if data.suffix == ".npz" and data.is_file():
-            from latentim.data.interactions import check_npz
-
-            check_npz(data)
-        interactions = read_interactions(data, allow_partial=allow_partial)
-        _note_world(cfg, data)
-        if not allow_partial and fit_is_current(out, cfg, data):
-            LOG.warning(f"{out}: already fitted from this config and data; kept")
-            out_dir = out
-        else:
-            out_dir = fit_all(
-                cfg,
-                interactions,
-                out,
-                progress=progress and not quiet,
-                data_path=str(data),
-                figures=figures,
-                reuse_encoder=reuse_encoder,
-                vae_seeds=vae_seeds,
-                n_jobs=n_jobs,
-            )
-            owned.inputs = fit_inputs(cfg, data)
-    _summary(out_dir, cfg.representation.regions.n_regions)
+    cfg = load_config(config, set_, seed)
+    out_dir = run_fit(
+        cfg,
+        data,
+        out,
+        allow_partial=allow_partial,
+        figures=figures,
+        reuse_encoder=reuse_encoder,
+        vae_seeds=vae_seeds,
+        n_jobs=n_jobs,
+        progress=progress and not quiet,
+        note=lambda text: typer.echo(text, err=True),
+    )
+    for line in fit_summary(out_dir, cfg.representation.regions.n_regions):
+        result(line)
     result(f"models written to {out_dir}")
-
-
-def _note_world(cfg: Any, data: Path) -> None:
-    """Say so when the data set was collected with another world than --config describes:
-    fit uses the data as collected and --config for everything it fits."""
-    if data.suffix == ".npz":
-        return
-    from latentim.config import comparable_config
-    from latentim.data.store import InteractionStore
-
-    stored = InteractionStore.open(data).attrs.get("config", {})
-    theirs = comparable_config({"seed": stored.get("seed"), "tabletop": stored.get("tabletop")})
-    ours = comparable_config({"seed": cfg.seed, "tabletop": cfg.tabletop.model_dump(mode="json")})
-    if theirs != ours:
-        keys = sorted(
-            k
-            for k in set(ours["tabletop"]) | set(theirs.get("tabletop") or {})
-            if (theirs.get("tabletop") or {}).get(k) != ours["tabletop"].get(k)
-        )
-        what = ["seed"] if theirs.get("seed") != ours["seed"] else []
-        what += [f"tabletop.{k}" for k in keys]
-        typer.echo(
-            f"note: {data} was collected with another world ({', '.join(what)} differ from "
-            "--config); fit uses the data as collected and --config for the models",
-            err=True,
-        )
-
-
-def _summary(out_dir: Path, n_regions: int) -> None:
-    """A few lines for the user: reconstruction error, elbow, the latent regions."""
-    from latentim.fit import read_manifest, read_regions, read_seed_study
-    from latentim.fit.figures import purity_table_markdown
-
-    manifest = read_manifest(out_dir)
-    ae = manifest["autoencoder"]
-    result(
-        f"autoencoder: reconstruction RMSE {100 * ae['recon_rmse_m_all']:.2f} cm"
-        f" over {manifest['n_valid']} valid images"
-    )
-    counts = manifest["elbow"]["counts"]
-    found = ", ".join(f"{m} {k}" for m, k in manifest["elbow"]["found"].items())
-    if counts and found:
-        result(f"elbow of the GMM log-likelihood, k = {counts[0]}..{counts[-1]}: {found}")
-    usage = manifest["vae"]["latent_usage"]
-    kl = ", ".join(f"{v:.3f}" for v in usage["kl_per_dim_nats"])
-    result(
-        f"VAE ({manifest['vae']['variant']}): KL per latent dimension {kl} nats,"
-        f" {usage['n_active']} active (> {usage['threshold_nats']})"
-    )
-    for e in manifest["empty_regions"]:
-        result(f"note: {e['method']} k = {e['n_regions']}: empty region(s), {e['reason']}")
-    regions = read_regions(out_dir)
-    if not regions.empty and "latent" in set(regions["method"]):
-        result(purity_table_markdown(regions, "latent", n_regions))
-    study = read_seed_study(out_dir, manifest)
-    if study is not None:
-        active = ", ".join(str(s["latent_usage"]["n_active"]) for s in study["seeds"])
-        ari = study["ari"][str(n_regions)]
-        result(
-            f"VAE seed study, {study['n_seeds']} seeds: active dimensions {active};"
-            f" ARI of the {n_regions} latent regions between seeds: mean {ari['mean']:.3f},"
-            f" min {ari['min']:.3f}, max {ari['max']:.3f} ({VAE_SEEDS_SUMMARY})"
-        )
-    LOG.debug(f"manifest: {out_dir / MANIFEST_FILE}")
 
 
 def register(app: typer.Typer) -> None:

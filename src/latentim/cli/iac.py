@@ -7,9 +7,9 @@ from typing import TYPE_CHECKING, Annotated, cast
 
 import typer
 
-from latentim.cli.common import (
+from latentim.cli.log import LOG_NAME, result, start_logging
+from latentim.cli.options import (
     DEFAULT_JOBS,
-    LOG_NAME,
     Choice,
     ConfigOpt,
     JobsOpt,
@@ -19,12 +19,9 @@ from latentim.cli.common import (
     SetOpt,
     VerboseOpt,
     out_option,
-    resolve_config,
-    result,
-    start_logging,
 )
-from latentim.config import ConfigError
 from latentim.config.iac import PE_AGGREGATES
+from latentim.stages import load_config, run_iac, run_iac_readings
 
 if TYPE_CHECKING:
     from latentim.iac.agent import Method
@@ -34,13 +31,6 @@ OutOpt = Annotated[Path, out_option("output folder (runs, figures, summary.md; r
 SeedsOpt = Annotated[
     int | None, typer.Option("--seeds", help="runs per method (default: iac.n_seeds)")
 ]
-
-
-def _seeds(seeds: int | None, default: int) -> int:
-    n = default if seeds is None else seeds
-    if n < 1:
-        raise ConfigError(f"--seeds = {n}: must be >= 1")
-    return n
 
 
 def iac(
@@ -57,20 +47,11 @@ def iac(
 ) -> None:
     """Run one IAC method (Chapter 5) over seeds; write its runs, figures and summary."""
     start_logging(verbose, quiet, log_file, out / LOG_NAME)
-    cfg = resolve_config(config, set_, seed)
-    from latentim.iac.experiment import run_methods, write_outputs
-    from latentim.outputs import IAC, writing_folder
-
-    with writing_folder(out, IAC):  # lock, never overwrite a file iac did not write
-        runs = run_methods(
-            cfg,
-            [cast("Method", method)],
-            _seeds(seeds, cfg.iac.n_seeds),
-            out,
-            n_jobs=n_jobs,
-            progress=not quiet,
-        )
-        result(str(write_outputs(cfg, runs, out)))
+    cfg = load_config(config, set_, seed)
+    path = run_iac(
+        cfg, out, methods=[cast("Method", method)], seeds=seeds, n_jobs=n_jobs, progress=not quiet
+    )
+    result(str(path))
 
 
 def iac_compare(
@@ -86,15 +67,8 @@ def iac_compare(
 ) -> None:
     """Run PE-IAC and V-IAC over seeds; write Figures 5.2-5.5 and the Mann-Whitney summary."""
     start_logging(verbose, quiet, log_file, out / LOG_NAME)
-    cfg = resolve_config(config, set_, seed)
-    from latentim.iac.experiment import compare_methods
-    from latentim.outputs import IAC, writing_folder
-
-    with writing_folder(out, IAC):
-        summary = compare_methods(
-            cfg, _seeds(seeds, cfg.iac.n_seeds), out, n_jobs=n_jobs, progress=not quiet
-        )
-    result(str(summary))
+    cfg = load_config(config, set_, seed)
+    result(str(run_iac(cfg, out, seeds=seeds, n_jobs=n_jobs, progress=not quiet)))
 
 
 def iac_readings(
@@ -116,21 +90,17 @@ def iac_readings(
 ) -> None:
     """Compare PE-IAC and V-IAC once per reading of PE-IAC's split rule; write the table."""
     start_logging(verbose, quiet, log_file, out / LOG_NAME)
-    cfg = resolve_config(config, set_, seed)
-    from latentim.iac.experiment import compare_readings
-    from latentim.outputs import IAC, writing_folder
-
-    n = _seeds(seeds, cfg.iac.n_seeds)
-    with writing_folder(out, IAC):
-        path = compare_readings(
-            cfg,
-            n,
-            out,
-            readings=[r.strip() for r in readings.split(",") if r.strip()],
-            n_jobs=n_jobs,
-            progress=not quiet,
-            command=f"latentim iac-readings --seeds {n} --config {config} --out {out}",
-        )
+    cfg = load_config(config, set_, seed)
+    n = cfg.iac.n_seeds if seeds is None else seeds
+    path = run_iac_readings(
+        cfg,
+        out,
+        [r.strip() for r in readings.split(",") if r.strip()],
+        seeds=seeds,
+        n_jobs=n_jobs,
+        progress=not quiet,
+        command=f"latentim iac-readings --seeds {n} --config {config} --out {out}",
+    )
     result(str(path))
 
 

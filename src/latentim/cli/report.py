@@ -6,21 +6,11 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
-from pydantic import ValidationError
 
-from latentim.cli.common import (
-    LOG_NAME,
-    ConfigOpt,
-    LogFileOpt,
-    QuietOpt,
-    SetOpt,
-    VerboseOpt,
-    out_option,
-    resolve_config,
-    result,
-    start_logging,
-)
-from latentim.config.base import ConfigError, format_validation_error
+from latentim.cli.log import LOG_NAME, result, start_logging
+from latentim.cli.options import ConfigOpt, LogFileOpt, QuietOpt, SetOpt, VerboseOpt, out_option
+from latentim.config.overrides import with_values
+from latentim.stages import load_config, run_report
 
 if TYPE_CHECKING:
     from latentim.config.report import ReportConfig
@@ -88,17 +78,10 @@ def report(
     ``report:`` section; the flags override them.
     """
     start_logging(verbose, quiet, log_file, out / LOG_NAME)
-    from latentim.analysis.report import build_report
-
     settings = report_settings(
         "report", config, set_, smoothing_window, smoothing_mode, kruskal_from, kruskal_to, dpi
     )
-    sensitivity = None
-    if variants is not None:  # computed first: a bad variant leaves no half-written report
-        from latentim.analysis.sensitivity import compute_sensitivity, load_variants
-
-        sensitivity = compute_sensitivity(load_variants(variants), settings)
-    path = build_report(list(experiments), out, settings, sensitivity, iac_dir=iac)
+    path = run_report(experiments, out, settings, iac_dir=iac, variants=variants)
     result(f"report written to {path}")
 
 
@@ -114,9 +97,6 @@ def report_settings(
 ) -> ReportConfig:
     """The config's ``report:`` section (``--config``, ``--set``), then the command's flags
     over it; ConfigError (one line) if a value is refused."""
-    from latentim.config.report import ReportConfig
-
-    section = resolve_config(config, overrides).report
     flags: dict[str, Any] = {
         "smoothing_window": smoothing_window,
         "smoothing_mode": smoothing_mode,
@@ -124,11 +104,7 @@ def report_settings(
         "kruskal_to": kruskal_to,
         "dpi": dpi,
     }
-    given = {k: v for k, v in flags.items() if v is not None}
-    try:
-        return ReportConfig.model_validate({**section.model_dump(), **given})
-    except ValidationError as err:
-        raise ConfigError(f"{command} options: {format_validation_error(err)}") from None
+    return with_values(load_config(config, overrides).report, flags, f"{command} options")
 
 
 def register(app: typer.Typer) -> None:

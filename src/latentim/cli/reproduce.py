@@ -7,10 +7,10 @@ from typing import Annotated, Any
 
 import typer
 
-from latentim.cli.common import (
+from latentim.cli.demo import StagesOpt
+from latentim.cli.log import LOG, LOG_NAME, result, start_logging
+from latentim.cli.options import (
     DEFAULT_JOBS,
-    LOG,
-    LOG_NAME,
     BackendOpt,
     Choice,
     ConfigOpt,
@@ -21,14 +21,11 @@ from latentim.cli.common import (
     SeedOpt,
     SetOpt,
     VerboseOpt,
-    check_backend_options,
     out_option,
-    resolve_config,
-    result,
-    start_logging,
 )
-from latentim.cli.demo import StagesOpt
-from latentim.pipeline import STAGES, THESIS_GRIDS, PipelinePlan, run_pipeline
+from latentim.contract import THESIS_GRIDS
+from latentim.pipeline import STAGES, PipelinePlan, run_pipeline
+from latentim.stages import load_config
 
 GRIDS_CHOICE = Choice("--grids", THESIS_GRIDS, many=True, open_=True)
 
@@ -58,9 +55,8 @@ def reproduce(
     log_file: LogFileOpt = None,
 ) -> None:
     """Run the thesis's experiments; rerun the same command to resume after an interruption."""
-    check_backend_options(backend, scheduler)
     start_logging(verbose, quiet, log_file, out / LOG_NAME)
-    cfg = resolve_config(config, set_, seed)
+    cfg = load_config(config, set_, seed)
     plan = PipelinePlan(
         out=out,
         stages=list(stages),

@@ -7,17 +7,8 @@ from typing import Annotated
 
 import typer
 
-from latentim.cli.common import (
-    LOG_NAME,
-    ConfigOpt,
-    LogFileOpt,
-    QuietOpt,
-    SetOpt,
-    VerboseOpt,
-    out_option,
-    result,
-    start_logging,
-)
+from latentim.cli.log import LOG_NAME, result, start_logging
+from latentim.cli.options import ConfigOpt, LogFileOpt, QuietOpt, SetOpt, VerboseOpt, out_option
 from latentim.cli.report import (
     DpiOpt,
     KruskalFromOpt,
