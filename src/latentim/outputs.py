@@ -41,6 +41,23 @@ from typing import Any
 
 from latentim.atomic import atomic_write, pid_alive, remove_stale_staging
 from latentim.config.base import ConfigError
+from latentim.contract import (
+    AUTOENCODER_FILE,
+    CONFIG_FILE,
+    ELBOW_FILE,
+    EXPERIMENT_FILE,
+    FIGURES_DIR,
+    GMMS_FILE,
+    INPUTS_FILE,
+    MANIFEST_FILE,
+    PROBES_FILE,
+    REGIONS_FILE,
+    RUNS_FILE,
+    SCALING_FILE,
+    SHARDS_DIR,
+    STEPS_FILE,
+    VAE_FILE,
+)
 from latentim.errors import DataError
 
 RECORD_NAME = ".latentim-outputs.json"
@@ -447,32 +464,25 @@ class FolderSpec:
 FIT = FolderSpec(
     "fit",
     products=None,
-    marker="manifest.json",
+    marker=MANIFEST_FILE,
     legacy=(
-        "autoencoder.pt",
-        "config.yaml",
-        "elbow.csv",
-        "exploration_inputs.npz",
-        "figures",
-        "gmms.npz",
-        "manifest.json",
-        "regions.parquet",
-        "scaling.npz",
-        "vae.pt",
+        AUTOENCODER_FILE,
+        CONFIG_FILE,
+        ELBOW_FILE,
+        INPUTS_FILE,
+        FIGURES_DIR,
+        GMMS_FILE,
+        MANIFEST_FILE,
+        REGIONS_FILE,
+        SCALING_FILE,
+        VAE_FILE,
     ),
     record=True,
 )
 EXPLORE = FolderSpec(
     "explore",
-    products=(
-        "experiment.yaml",
-        "shards",
-        "runs.parquet",
-        "steps.parquet",
-        "probes.parquet",
-        "regions.parquet",
-    ),
-    marker="experiment.yaml",
+    products=(EXPERIMENT_FILE, SHARDS_DIR, RUNS_FILE, STEPS_FILE, PROBES_FILE, REGIONS_FILE),
+    marker=EXPERIMENT_FILE,
     record=True,
     marker_keys=EXPERIMENT_HEADER_KEYS,
 )
@@ -485,8 +495,8 @@ IAC = FolderSpec(
 
 # What marks a folder as another command's output (besides an output record).
 OUTPUT_MARKERS: dict[str, str] = {
-    "manifest.json": "fit",
-    "experiment.yaml": "explore",
+    MANIFEST_FILE: "fit",
+    EXPERIMENT_FILE: "explore",
     "zarr.json": "collect",
     "summary.md": "iac",
     "index.html": "report",

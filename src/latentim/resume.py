@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from latentim.config import LatentIMConfig, comparable_config
+from latentim.contract import MANIFEST_FILE
 from latentim.outputs import RECORD_NAME, OwnedFiles
 
 
@@ -41,9 +42,9 @@ def fit_inputs(config: LatentIMConfig, data: str | Path) -> dict[str, Any]:
 def fit_is_current(models: str | Path, config: LatentIMConfig, data: str | Path) -> bool:
     """True if ``models`` is a whole models folder fitted from this config and data."""
     models = Path(models)
-    if not (models / RECORD_NAME).is_file() or not (models / "manifest.json").is_file():
+    if not (models / RECORD_NAME).is_file() or not (models / MANIFEST_FILE).is_file():
         return False
     owned = OwnedFiles(models, "fit")
-    if "manifest.json" not in owned.files or not owned.all_ours():
+    if MANIFEST_FILE not in owned.files or not owned.all_ours():
         return False
     return owned.inputs == fit_inputs(config, data)

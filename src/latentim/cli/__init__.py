@@ -24,11 +24,16 @@ from types import UnionType
 from typing import Annotated, Any, Union, get_args, get_origin, get_type_hints
 
 import typer
+from pydantic import BaseModel
 
 from latentim import __version__
 from latentim.cli.log import COMMAND_LINE, LOG, stop_logging
 from latentim.cli.options import FlagError, load_user_parts, plugin_option
 from latentim.config import ConfigError
+from latentim.config.exploration import GridSpec
+from latentim.config.iac import IACConfig
+from latentim.config.report import ReportConfig
+from latentim.config.tabletop import CollectionConfig
 from latentim.errors import LatentIMError
 
 app = typer.Typer(
@@ -87,20 +92,35 @@ def _register_commands() -> None:
 _register_commands()
 
 
+def field_range(model: type[BaseModel], name: str) -> tuple[float | None, float | None]:
+    """The ``ge``/``le`` bounds of a pydantic Field: a flag that sets it takes the same range.
+
+    >>> from latentim.config.report import ReportConfig
+    >>> field_range(ReportConfig, "dpi")
+    (50, 300)
+    """
+    low = high = None
+    for bound in model.model_fields[name].metadata:
+        low = getattr(bound, "ge", low)
+        high = getattr(bound, "le", high)
+    return low, high
+
+
 # Numeric options by name: the same name means the same thing in every command. An option
 # with no range of its own gets this one; ``None`` bounds: any finite value, the command
-# checks it against the config (e.g. --r-path against tabletop.path.r_path).
+# checks it against the config (e.g. --r-path against tabletop.path.r_path). An option that
+# stands for a config value takes that Field's range.
 NUMERIC_OPTIONS: dict[str, tuple[float | None, float | None]] = {
-    "--n-jobs": (-1024, 1024),  # <= 0: all cores
-    "--seeds": (1, 10_000),
-    "--runs": (1, 1_000_000),
-    "--seed": (0, 2**32 - 1),
+    "--n-jobs": field_range(CollectionConfig, "n_jobs"),  # <= 0: all cores
+    "--seeds": field_range(IACConfig, "n_seeds"),
+    "--runs": field_range(GridSpec, "runs"),
+    "--seed": (0, 2**32 - 1),  # narrower than the config field seed (up to 2**63 - 1)
     "--vae-seeds": (0, 1000),
     "--index": (0, 2**63 - 1),
-    "--dpi": (50, 300),
-    "--smoothing-window": (1, 100_000),
-    "--kruskal-from": (0, 10_000_000),
-    "--kruskal-to": (0, 10_000_000),
+    "--dpi": field_range(ReportConfig, "dpi"),
+    "--smoothing-window": field_range(ReportConfig, "smoothing_window"),
+    "--kruskal-from": field_range(ReportConfig, "kruskal_from"),
+    "--kruskal-to": field_range(ReportConfig, "kruskal_to"),
     "--lift-threshold": (0, 1),  # (0, 1] m
     "--r-path": (None, None),
     "--phi-path": (None, None),
