@@ -24,10 +24,16 @@ from types import UnionType
 from typing import Annotated, Any, Union, get_args, get_origin, get_type_hints
 
 import typer
+from pydantic import BaseModel
 
 from latentim import __version__
-from latentim.cli import common
+from latentim.cli.log import COMMAND_LINE, LOG, stop_logging
+from latentim.cli.options import FlagError, load_user_parts, plugin_option
 from latentim.config import ConfigError
+from latentim.config.exploration import GridSpec
+from latentim.config.iac import IACConfig
+from latentim.config.report import ReportConfig
+from latentim.config.tabletop import CollectionConfig
 from latentim.errors import LatentIMError
 
 app = typer.Typer(
@@ -86,20 +92,35 @@ def _register_commands() -> None:
 _register_commands()
 
 
+def field_range(model: type[BaseModel], name: str) -> tuple[float | None, float | None]:
+    """The ``ge``/``le`` bounds of a pydantic Field: a flag that sets it takes the same range.
+
+    >>> from latentim.config.report import ReportConfig
+    >>> field_range(ReportConfig, "dpi")
+    (50, 300)
+    """
+    low = high = None
+    for bound in model.model_fields[name].metadata:
+        low = getattr(bound, "ge", low)
+        high = getattr(bound, "le", high)
+    return low, high
+
+
 # Numeric options by name: the same name means the same thing in every command. An option
 # with no range of its own gets this one; ``None`` bounds: any finite value, the command
-# checks it against the config (e.g. --r-path against tabletop.path.r_path).
+# checks it against the config (e.g. --r-path against tabletop.path.r_path). An option that
+# stands for a config value takes that Field's range.
 NUMERIC_OPTIONS: dict[str, tuple[float | None, float | None]] = {
-    "--n-jobs": (-1024, 1024),  # <= 0: all cores
-    "--seeds": (1, 10_000),
-    "--runs": (1, 1_000_000),
-    "--seed": (0, 2**32 - 1),
+    "--n-jobs": field_range(CollectionConfig, "n_jobs"),  # <= 0: all cores
+    "--seeds": field_range(IACConfig, "n_seeds"),
+    "--runs": field_range(GridSpec, "runs"),
+    "--seed": (0, 2**32 - 1),  # narrower than the config field seed (up to 2**63 - 1)
     "--vae-seeds": (0, 1000),
     "--index": (0, 2**63 - 1),
-    "--dpi": (50, 300),
-    "--smoothing-window": (1, 100_000),
-    "--kruskal-from": (0, 10_000_000),
-    "--kruskal-to": (0, 10_000_000),
+    "--dpi": field_range(ReportConfig, "dpi"),
+    "--smoothing-window": field_range(ReportConfig, "smoothing_window"),
+    "--kruskal-from": field_range(ReportConfig, "kruskal_from"),
+    "--kruskal-to": field_range(ReportConfig, "kruskal_to"),
     "--lift-threshold": (0, 1),  # (0, 1] m
     "--r-path": (None, None),
     "--phi-path": (None, None),
@@ -221,7 +242,7 @@ def takes_plugins(command: Any) -> bool:
 def _loading_plugins(callback: Callable[..., Any]) -> Callable[..., Any]:
     @functools.wraps(callback)
     def run(*args: Any, plugin: Sequence[str] | None = None, **kwargs: Any) -> Any:
-        common.load_user_parts(plugin)  # before the config is read: it may name their parts
+        load_user_parts(plugin)  # before the config is read: it may name their parts
         return callback(*args, **kwargs)
 
     return run
@@ -238,7 +259,7 @@ def build_command() -> Any:
     outputs = output_options(command)
     for path, cmd in _commands(command, "latentim"):
         if takes_plugins(cmd):
-            cmd.params.append(common.plugin_option())
+            cmd.params.append(plugin_option())
             cmd.callback = _loading_plugins(cmd.callback)
         mine = [o for o in options if o.command == path]
         my_outputs = [o for o in outputs if o[0] == path]
@@ -275,7 +296,7 @@ def _fail(message: str, code: int) -> int:
     """Say ``message`` as one line on stderr (and in the log file); return ``code``."""
     if message:
         typer.echo(f"error: {message}", err=True)
-        common.LOG.error(message, extra={"file_only": True})
+        LOG.error(message, extra={"file_only": True})
     return code
 
 
@@ -326,7 +347,7 @@ def main(argv: Sequence[str] | None = None) -> None:
         app(prog_name="latentim")
         return
     args = sys.argv[1:] if argv is None else list(argv)
-    common.COMMAND_LINE[:] = args
+    COMMAND_LINE[:] = args
     warnings.formatwarning = _one_line_warning
     command = build_command()
     start = time.perf_counter()
@@ -346,14 +367,14 @@ def main(argv: Sequence[str] | None = None) -> None:
             where = err.ctx.command_path if getattr(err, "ctx", None) is not None else "latentim"
             message = " ".join(err.format_message().split())
             code = _fail(f"{message} (`{where} -h` lists the options)", 2)
-    except (ConfigError, common.FlagError) as err:
+    except (ConfigError, FlagError) as err:
         code = _fail(_one_line(err), 2)
     except LatentIMError as err:
         code = _fail(_one_line(err), 1)
     except (KeyboardInterrupt, *_ABORT) as err:
         with contextlib.suppress(OSError):  # SIGHUP: the terminal may be gone
             typer.echo(f"\n{INTERRUPTED}", err=True)
-        common.LOG.error(INTERRUPTED, extra={"file_only": True})
+        LOG.error(INTERRUPTED, extra={"file_only": True})
         code = 128 + err.signum if isinstance(err, Terminated) else 130
     except OSError as err:
         if err.errno == errno.EPIPE:  # `latentim ... | head`: not an error
@@ -372,8 +393,8 @@ def main(argv: Sequence[str] | None = None) -> None:
         )
     finally:
         seconds = time.perf_counter() - start
-        common.LOG.info(f"finished in {seconds:.1f} s, exit {code}", extra={"file_only": True})
-        common.stop_logging()
+        LOG.info(f"finished in {seconds:.1f} s, exit {code}", extra={"file_only": True})
+        stop_logging()
     sys.exit(code)
 
 
