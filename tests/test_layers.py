@@ -44,10 +44,10 @@ def test_a_backward_import_breaks_the_contract(tmp_path: Path) -> None:
     shutil.copytree(REPO / "src" / "latentim", tmp_path / "src" / "latentim",
                     ignore=shutil.ignore_patterns("__pycache__"))  # fmt: skip
     (tmp_path / "src" / "latentim" / "data" / "backward.py").write_text(
-        "from latentim.analysis import record_reader  # the data set reading Chapter 8\n"
+        "from latentim.report import records  # the data set reading Chapter 8\n"
     )
     (tmp_path / "pyproject.toml").write_text(_contracts_only((REPO / "pyproject.toml").read_text()))
     run = _lint(tmp_path, tmp_path / "src")
     assert run.returncode != 0
-    assert "latentim.data is not allowed to import latentim.analysis" in run.stdout
-    assert "latentim.data.backward -> latentim.analysis.record_reader" in run.stdout
+    assert "latentim.data is not allowed to import latentim.report" in run.stdout
+    assert "latentim.data.backward -> latentim.report.records" in run.stdout

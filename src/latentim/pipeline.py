@@ -203,7 +203,7 @@ def _run_stages(config: LatentIMConfig, plan: PipelinePlan, out: Path) -> dict[s
                     log=plan.log,
                 )
     if "report" in plan.stages:
-        from latentim.analysis.report import build_report
+        from latentim.report import build_report
 
         plan.log("[5/5] Chapter 8: figures, tables, statistics -> HTML report")
         present = [d for d in experiments if d.exists()]

@@ -6,7 +6,7 @@ import json
 from pathlib import Path
 
 import pandas as pd
-from tests.analysis.conftest import write_experiment
+from tests.report.conftest import write_experiment
 
 # Every HTML-significant character, and a payload that runs when a page is opened raw.
 PAYLOAD = "<img src=x onerror=alert(1)>\"'&"

@@ -11,8 +11,8 @@ import yaml
 from tests.robustness.conftest import run_cli
 from tests.security.conftest import PAYLOAD, write_experiment
 
-from latentim.reporting.claims import Claim
-from latentim.reporting.html import claims_table, figure_html, page, section, table_html
+from latentim.report.claims import Claim
+from latentim.report.html import claims_table, figure_html, page, section, table_html
 
 RAW = "<img src=x onerror=alert(1)>"
 
@@ -44,7 +44,7 @@ def test_the_report_escapes_its_folder_paths(tmp_path):
 
 
 def test_sensitivity_escapes_variant_descriptions_in_html_and_markdown(tmp_path):
-    from tests.analysis.test_sensitivity import _variant
+    from tests.report.test_sensitivity import _variant
 
     entries = []
     for seed, name in enumerate(("base", "swapped")):
@@ -63,7 +63,7 @@ def test_sensitivity_escapes_variant_descriptions_in_html_and_markdown(tmp_path)
 
 
 def test_figure_captions_with_names_are_escaped(tmp_path):
-    from latentim.analysis.report import custom_grid
+    from latentim.report.sections import custom_grids as custom_grid
 
     section_ = custom_grid.CustomGrid(tables={}, figures={}, grid=PAYLOAD, last_step=pd.DataFrame())
     _assert_escaped(custom_grid.render(section_, {PAYLOAD: b"png"}))

@@ -89,7 +89,7 @@ def test_a_malformed_readings_json_is_one_data_error(tmp_path, payload, field):
 
 @pytest.mark.parametrize("name", ["../x", "/abs", "a/b", ".x", "<b>x</b>"])
 def test_a_variant_name_is_refused(tmp_path, name):
-    from latentim.analysis.sensitivity import load_variants
+    from latentim.report.sensitivity import load_variants
 
     path = tmp_path / "variants.yaml"
     path.write_text(yaml.safe_dump([{"name": name, "models": ".", "experiments": "."}]))

@@ -84,7 +84,7 @@ def explore(
 
     import pandas as pd
 
-    from latentim.analysis.record_reader import weighted_probe_errors
+    from latentim.report.records import weighted_probe_errors
     from latentim.exploration.grid import Grid, run_grid, small_regions
 
     check_backend_options(backend, scheduler)

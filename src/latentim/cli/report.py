@@ -88,14 +88,14 @@ def report(
     ``report:`` section; the flags override them.
     """
     start_logging(verbose, quiet, log_file, out / LOG_NAME)
-    from latentim.analysis.report import build_report
+    from latentim.report import build_report
 
     settings = report_settings(
         "report", config, set_, smoothing_window, smoothing_mode, kruskal_from, kruskal_to, dpi
     )
     sensitivity = None
     if variants is not None:  # computed first: a bad variant leaves no half-written report
-        from latentim.analysis.sensitivity import compute_sensitivity, load_variants
+        from latentim.report.sensitivity import compute_sensitivity, load_variants
 
         sensitivity = compute_sensitivity(load_variants(variants), settings)
     path = build_report(list(experiments), out, settings, sensitivity, iac_dir=iac)

@@ -51,7 +51,7 @@ def sensitivity(
     analysis choices are the config's ``report:`` section; the flags override them.
     """
     start_logging(verbose, quiet, log_file, out / LOG_NAME)
-    from latentim.analysis.sensitivity import build_sensitivity, compute_sensitivity, load_variants
+    from latentim.report.sensitivity import build_sensitivity, compute_sensitivity, load_variants
     from latentim.cli.report import report_settings
 
     settings = report_settings(

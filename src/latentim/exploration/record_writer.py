@@ -1,7 +1,7 @@
 """Experiment records (the edge): RunResults -> the Parquet tables of an experiment folder.
 
 The writing side of the experiment folder described in :mod:`latentim.contract`;
-:mod:`latentim.analysis.record_reader` is the reading side. ``runs.parquet`` one row per
+:mod:`latentim.report.records` is the reading side. ``runs.parquet`` one row per
 run, ``steps.parquet`` one row per (run, step, region), ``probes.parquet`` one row per
 (run, probe step, region), their columns those of the contract. Shards are written to
 ``EXP/shards/shard_XXXX/`` and concatenated at the end.

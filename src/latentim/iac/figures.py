@@ -19,7 +19,7 @@ from matplotlib.figure import Figure
 from latentim.config.iac import IACConfig
 from latentim.iac.agent import METHOD_LABEL
 from latentim.iac.evaluation import SM_DIM_NAMES, RunResult
-from latentim.reporting.smoothing import moving_average
+from latentim.smoothing import moving_average
 
 METHOD_COLOUR = {"pe": "tab:blue", "v": "tab:orange"}
 

@@ -18,7 +18,7 @@ from latentim.config.iac import IACConfig
 from latentim.envs.playground2d import Playground2D
 from latentim.iac.agent import METHOD_LABEL
 from latentim.iac.evaluation import SM_DIM_NAMES, RunResult
-from latentim.reporting.statistics import mann_whitney, stars
+from latentim.statistics import mann_whitney, stars
 
 
 def error_frame(runs: dict[str, list[RunResult]]) -> pd.DataFrame:

@@ -1,0 +1,102 @@
+"""``build_report``: load the experiment folders, compute, render, write the report folder."""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import shutil
+from collections.abc import Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from latentim.report.records import load_experiments
+from latentim.report.compute import Chapter8Report, compute_report
+from latentim.report.page import render_html
+from latentim.config.report import ReportConfig
+from latentim.names import check_stored_name
+from latentim.outputs import (
+    OwnedFiles,
+    check_output_path,
+    reader_lock,
+    refuse_other_outputs,
+    remove_stale_staging,
+    writer_lock,
+)
+from latentim.report.claims import claims_frame
+from latentim.report.html import figure_png
+
+if TYPE_CHECKING:
+    from latentim.report.sensitivity import SensitivityResult
+
+
+def render_files(report: Chapter8Report, sources: Sequence[str], dpi: int) -> dict[str, bytes]:
+    """Every file of the report folder (relative path -> bytes), rendered from ``report``:
+    ``index.html``, ``tables/*.csv`` (with ``claims.csv``), ``figures/*.png`` and
+    ``provenance.json``."""
+    # table and figure names become file names: the last check before they are written
+    for name in [*report.tables, *report.figures]:
+        check_stored_name(name, "the report", "table or figure name")
+    png = {name: figure_png(fig, dpi) for name, fig in report.figures.items()}
+    files = {
+        f"tables/{name}.csv": df.to_csv(index=False).encode() for name, df in report.tables.items()
+    }
+    files["tables/claims.csv"] = claims_frame(report.claims).to_csv(index=False).encode()
+    files.update({f"figures/{name}.png": data for name, data in png.items()})
+    if report.provenance is not None:
+        text = json.dumps(report.provenance.to_dict(), indent=2) + "\n"
+        files["provenance.json"] = text.encode("utf-8")
+    files["index.html"] = render_html(report, png, sources).encode("utf-8")
+    return files
+
+
+def build_report(
+    experiment_dirs: Sequence[Path],
+    out_dir: Path,
+    settings: ReportConfig | None = None,
+    sensitivity: SensitivityResult | None = None,
+    iac_dir: Path | None = None,
+) -> Path:
+    """Load the experiment folders, compute everything, write the report; return the HTML path.
+
+    Writes ``out_dir/index.html``, ``out_dir/tables/*.csv`` (including ``claims.csv``),
+    ``out_dir/figures/*.png`` and ``out_dir/provenance.json`` (what made the report). Files
+    are first written to a temporary folder beside ``out_dir`` and moved in at the end, so a
+    failure leaves an earlier report intact. ``iac_dir`` (a folder of ``latentim
+    iac-compare`` or ``iac-readings``) adds Chapter 5.
+    """
+    settings = settings or ReportConfig()
+    out_dir = check_output_path(out_dir)
+    refuse_other_outputs(out_dir, "report")
+    with contextlib.ExitStack() as reading:  # an explore into them meanwhile is refused
+        for folder in [*experiment_dirs, *([iac_dir] if iac_dir is not None else [])]:
+            reading.enter_context(reader_lock(folder, str(folder)))
+        report = compute_report(load_experiments([Path(p) for p in experiment_dirs]), settings)
+        if iac_dir is not None:
+            from latentim.report.chapter5 import add_chapter5
+
+            add_chapter5(report, Path(iac_dir))
+    if sensitivity is not None:  # "How robust is each claim?" (analysis/sensitivity.py)
+        from latentim.report.sensitivity import add_to_report
+
+        add_to_report(report, sensitivity)
+    files = render_files(report, [str(p) for p in experiment_dirs], settings.dpi)
+    out_dir.parent.mkdir(parents=True, exist_ok=True)
+    with writer_lock(out_dir, f"--out {out_dir}"):
+        remove_stale_staging(out_dir)
+        owned = OwnedFiles(out_dir, "report")
+        tmp = out_dir.parent / f".{out_dir.name}.partial-{os.getpid()}"
+        shutil.rmtree(tmp, ignore_errors=True)
+        tmp.mkdir()
+        try:
+            (tmp / "tables").mkdir()
+            (tmp / "figures").mkdir()
+            for rel, data in files.items():
+                (tmp / rel).write_bytes(data)
+            written = sorted(p.relative_to(tmp).as_posix() for p in tmp.rglob("*") if p.is_file())
+            # only the files this command wrote before are replaced or removed; a user's
+            # file in OUT (or in OUT/figures) stays, and one in the way is refused
+            owned.install(tmp, written)
+        finally:
+            shutil.rmtree(tmp, ignore_errors=True)
+    return out_dir / "index.html"

@@ -1,0 +1,602 @@
+"""How robust is each claim? Chapter 8's Fig. 8.2 / Section 8.1 / 8.3 claims across variants.
+
+A *variant* is one choice the thesis leaves open (the carrier, the object set, the VAE's
+seed, ...) run end to end: its models folder (``latentim fit``) and its experiment folder
+with at least the Fig. 8.2 grid (``latentim explore --grid fig8_2``). For each variant,
+:func:`compute_sensitivity` runs the report's own analysis (:func:`compute_report` on the
+variant's Fig. 8.2 runs, so every number and verdict is the one its report would show) and
+keeps, per variant: Fig. 8.2's last-step order with 95 % intervals, the LatentIM - EffectIM
+difference at the last probe with its post-hoc p, the kinds of the latent regions
+(Section 8.1), the Kruskal-Wallis H and p of Section 8.3, and each claim's verdict. Each
+claim then holds in every variant, fails in every variant, or depends on the variant.
+
+Rendering (one table, one figure, one summary line; HTML and markdown) is kept apart from
+the computation. Usage::
+
+    result = compute_sensitivity(load_variants(Path("variants.yaml")))
+    build_sensitivity(result, Path("sens"))  # sens/index.html, sens/sensitivity.md, ...
+
+The variants file is a YAML list; paths are relative to the file::
+
+    - name: floating
+      description: floating hand, the thesis's objects
+      models: floating/models
+      experiments: floating/experiments      # a folder, or a list of folders
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import tempfile
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import yaml
+from matplotlib.figure import Figure
+from pydantic import ConfigDict, Field, TypeAdapter, ValidationError, field_validator
+from scipy import stats
+
+from latentim.report.thesis import chapter8 as thesis_values
+from latentim.report.ch8_figures import METHOD_COLOURS, METHOD_NAMES, method_order
+from latentim.report.records import Experiment, load_experiments
+from latentim.report.compute import Chapter8Report, compute_report
+from latentim.config.base import ConfigError, StrictModel, format_validation_error
+from latentim.config.report import ReportConfig
+from latentim.config.yaml_io import safe_load, yaml_problem
+from latentim.contract import INPUTS_FILE, RUNS_FILE
+from latentim.errors import DataError
+from latentim.names import check_name
+from latentim.report.claims import DIFFERS, MISSING, REPRODUCED, UNTESTABLE, Claim
+from latentim.report.html import badge, esc, figure_html, figure_png, fmt_p, page, table_html
+from latentim.report.content import Report, SectionContent
+
+GRID = "fig8_2"
+TITLE = "How robust is each claim?"
+ANCHOR = "sensitivity"
+# Section 8.1 names the five kinds of latent region that Section 8.3 then orders.
+THESIS_KINDS: tuple[str, ...] = tuple(sorted(thesis_values.DEVELOPMENTAL_ORDER))
+# The report's claims that this section follows (their `where`), after Section 8.1's own.
+FOLLOWED = ("Fig. 8.2(a)", "Fig. 8.2(b)", "Sec. 8.3")
+HOLDS, FAILS, DEPENDS = "holds in every variant", "fails in every variant", "depends on the variant"
+NOT_EVERYWHERE, NOWHERE = "not testable in every variant", "untestable in every variant"
+CI_LEVEL = 0.95
+RESERVED_NAMES = frozenset({"where", "claim", "thesis", "across"})  # columns of the claims table
+
+
+# ------------------------------------------------------------------ the variants file
+
+
+class VariantSpec(StrictModel):
+    """One variant: a models folder and its experiment folder(s), paths as given."""
+
+    model_config = ConfigDict(**{**StrictModel.model_config, "strict": False})  # str -> Path
+
+    name: str = Field(min_length=1)
+    description: str = ""
+    models: Path
+    experiments: list[Path] = Field(min_length=1)
+
+    @field_validator("name")
+    @classmethod
+    def _safe_name(cls, v: str) -> str:
+        # a variant's name heads a column, names a CSV value and a markdown cell: one rule
+        return check_name(v)
+
+    @field_validator("experiments", mode="before")
+    @classmethod
+    def _one_or_many(cls, v: object) -> object:
+        return [v] if isinstance(v, str | Path) else v
+
+
+@dataclass(frozen=True)
+class Variant:
+    """A variant with its paths resolved against the variants file's folder."""
+
+    name: str
+    description: str
+    models: Path
+    experiments: tuple[Path, ...]
+
+
+def load_variants(path: Path) -> list[Variant]:
+    """Read a variants file (YAML list of name / description / models / experiments).
+
+    A malformed file or field is a :class:`ConfigError` naming the entry and the field;
+    a folder that does not exist is a :class:`DataError` naming the variant.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"--variants {str(path)!r}: no such file")
+    try:
+        raw = safe_load(path.read_text())
+    except yaml.YAMLError as err:
+        raise ConfigError(f"{path}: not valid YAML {yaml_problem(err)}") from None
+    if not isinstance(raw, list) or not raw:
+        raise ConfigError(
+            f"{path}: expected a non-empty list of variants "
+            "(- name: ..., models: DIR, experiments: DIR)"
+        )
+    try:
+        specs = TypeAdapter(list[VariantSpec]).validate_python(raw)
+    except ValidationError as err:
+        raise ConfigError(f"{path}: {format_validation_error(err, 'variants')}") from None
+    names = [spec.name for spec in specs]
+    reserved = next((n for n in names if n in RESERVED_NAMES), None)
+    if reserved is not None:
+        raise ConfigError(f"{path}: variant name {reserved!r} is reserved; choose another")
+    dup = next((n for n in names if names.count(n) > 1), None)
+    if dup is not None:
+        raise ConfigError(f"{path}: variant name {dup!r} appears more than once")
+    base = path.parent
+    variants = []
+    for spec in specs:
+        models = base / spec.models
+        experiments = tuple(base / e for e in spec.experiments)
+        for what, folder in (("models", models), *(("experiments", e) for e in experiments)):
+            if not folder.is_dir():
+                raise DataError(f"{path}: variant {spec.name!r}: {what} folder {str(folder)!r} "
+                                "does not exist")  # fmt: skip
+        variants.append(Variant(spec.name, spec.description, models, experiments))
+    return variants
+
+
+# ------------------------------------------------------------------ computing (pure data)
+
+
+@dataclass
+class VariantResult:
+    """What the section shows of one variant."""
+
+    name: str
+    description: str
+    final: pd.DataFrame  # method, mean, std, n, ci_low, ci_high; lowest mean first
+    diff_latent_effect: float  # mean LatentIM - mean EffectIM at the last probe
+    p_latent_effect: float
+    posthoc: str  # tukey / games-howell, by Section 8.2's Levene rule
+    kinds: tuple[str, ...]  # labels of the latent regions R1..Rk (Section 8.1)
+    kruskal_h: float
+    kruskal_df: int
+    kruskal_p: float
+    kruskal_steps: str  # the interval actually tested, e.g. "[0, 139]"
+    claims: list[Claim]
+
+    @property
+    def order(self) -> tuple[str, ...]:
+        """Fig. 8.2's last-step order, lowest mean weighted MSE first."""
+        return tuple(self.final["method"])
+
+
+@dataclass
+class SensitivityResult:
+    """Every variant's result and, per claim, its verdict in each variant."""
+
+    variants: list[VariantResult]
+    settings: ReportConfig
+    # where, claim, thesis, one verdict column per variant (by name), across
+    claims: pd.DataFrame = field(default_factory=pd.DataFrame)
+
+    def claims_with(self, across: str) -> list[str]:
+        """The claims ("where: claim") whose verdict across variants is ``across``."""
+        rows = self.claims[self.claims["across"] == across]
+        return [f"{w}: {c}" for w, c in zip(rows["where"], rows["claim"], strict=True)]
+
+
+def experiment_folders(folder: Path) -> list[Path]:
+    """An experiment folder itself, else the experiment folders directly inside it."""
+    if (folder / RUNS_FILE).is_file():
+        return [folder]
+    inside = sorted(p for p in folder.iterdir() if (p / RUNS_FILE).is_file())
+    if not inside:
+        raise DataError(
+            f"{folder}: no runs.parquet in it or in its subfolders; give the folder that "
+            "`latentim explore --grid fig8_2 --out EXP/fig8_2` wrote (or EXP)"
+        )
+    return inside
+
+
+def _grid_only(exp: Experiment, grid: str) -> Experiment:
+    runs = exp.grid_runs(grid)
+    ids = set(runs["run_id"])
+    return Experiment(
+        runs,
+        exp.steps[exp.steps["run_id"].isin(ids)],
+        exp.probes[exp.probes["run_id"].isin(ids)],
+        exp.regions,
+        exp.configs,
+    )
+
+
+def _check_inputs(variant: Variant, exp: Experiment) -> None:
+    """The latent runs must have explored the models folder's inputs (by their sha256)."""
+    from latentim.outputs import file_sha256
+
+    npz = variant.models / INPUTS_FILE
+    if not npz.is_file():
+        return
+    sha = file_sha256(npz)
+    for source in sorted(set(exp.runs.loc[exp.runs["method"] == "latent", "source"])):
+        recorded = (exp.configs.get(source, {}).get("inputs") or {}).get("sha256")
+        if recorded is not None and recorded != sha:
+            raise DataError(
+                f"variant {variant.name!r}: {source} was explored on other inputs than "
+                f"{npz} (sha256 differs); pair each experiment folder with its models folder"
+            )
+
+
+def latent_kinds(regions: pd.DataFrame, n_regions: int) -> tuple[str, ...]:
+    """The labels of the latent regions R1..Rk (``regions.parquet``); empty if absent."""
+    rows = regions[(regions["method"] == "latent") & (regions["n_regions"] == n_regions)]
+    return tuple(str(v) for v in rows.sort_values("region")["label"])
+
+
+def _kinds_claim(kinds: tuple[str, ...]) -> Claim:
+    ok = tuple(sorted(kinds)) == THESIS_KINDS
+    return Claim(
+        "Sec. 8.1",
+        "The latent regions are the thesis's five kinds, one each",
+        ", ".join(THESIS_KINDS),
+        ", ".join(kinds) if kinds else "no region labels",
+        (REPRODUCED if ok else DIFFERS) if kinds else UNTESTABLE,
+    )
+
+
+def _final_with_ci(last: pd.DataFrame, level: float = CI_LEVEL) -> pd.DataFrame:
+    """Add the t-interval of each mean (NaN for a single run)."""
+    n = last["n"].to_numpy(dtype=float)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        half = stats.t.ppf(0.5 + level / 2, n - 1) * last["std"].to_numpy(dtype=float) / np.sqrt(n)
+    return last.assign(ci_low=last["mean"] - half, ci_high=last["mean"] + half).reset_index(
+        drop=True
+    )
+
+
+def variant_result(variant: Variant, settings: ReportConfig | None = None) -> VariantResult:
+    """Load one variant and compute what the section shows (through :func:`compute_report`)."""
+    folders = [f for e in variant.experiments for f in experiment_folders(e)]
+    exp = _grid_only(load_experiments(folders), GRID)
+    if exp.runs.empty:
+        raise DataError(
+            f"variant {variant.name!r}: {', '.join(map(str, variant.experiments))} hold no "
+            f"{GRID} runs; run `latentim explore --grid {GRID}` for it"
+        )
+    sources = exp.runs.groupby("method")["source"].nunique()
+    if (sources > 1).any():
+        method = str(sources[sources > 1].index[0])
+        raise DataError(
+            f"variant {variant.name!r}: {method} runs come from several experiment folders; "
+            "give each method's runs once (e.g. `explore --methods latent` for a seed variant)"
+        )
+    _check_inputs(variant, exp)
+    rep: Chapter8Report = compute_report(exp, settings)
+    final = _final_with_ci(rep.tables["fig8_2a_last_step"])
+    sig = rep.tables.get("fig8_2b_significance", pd.DataFrame())
+    last_sig = sig.sort_values("step").iloc[-1] if len(sig) else pd.Series(dtype=object)
+    kw = rep.tables.get("fig8_4_kruskal")
+    latent_runs = exp.runs[exp.runs["method"] == "latent"]
+    kinds: tuple[str, ...] = ()
+    if len(latent_runs):
+        k = int(latent_runs["n_regions"].mode().iloc[0])
+        models_regions = variant.models / "regions.parquet"
+        if models_regions.is_file():
+            try:
+                kinds = latent_kinds(pd.read_parquet(models_regions), k)
+            except Exception as err:  # pyarrow raises several types; a bad column: KeyError
+                raise DataError(
+                    f"variant {variant.name!r}: {models_regions} cannot be read "
+                    f"({err.__class__.__name__}); refit the models"
+                ) from None
+        if not kinds:
+            kinds = latent_kinds(exp.regions, k)
+    followed = [c for c in rep.claims if c.where in FOLLOWED and c.verdict != MISSING]
+    return VariantResult(
+        name=variant.name,
+        description=variant.description,
+        final=final,
+        diff_latent_effect=float(last_sig.get("diff_L_E", np.nan)),
+        p_latent_effect=float(last_sig.get("p_L_E", np.nan)),
+        posthoc=str(last_sig.get("test", "")),
+        kinds=kinds,
+        kruskal_h=float(kw["H"].iloc[0]) if kw is not None else float("nan"),
+        kruskal_df=int(kw["df"].iloc[0]) if kw is not None else 0,
+        kruskal_p=float(kw["p"].iloc[0]) if kw is not None else float("nan"),
+        kruskal_steps=str(kw["interval"].iloc[0]) if kw is not None else "",
+        claims=[_kinds_claim(kinds), *followed],
+    )
+
+
+def across_variants(verdicts: Sequence[str]) -> str:
+    """One claim's verdicts in every variant -> holds / fails / depends / partly / nowhere."""
+    seen = set(verdicts)
+    if seen == {REPRODUCED}:
+        return HOLDS
+    if seen == {DIFFERS}:
+        return FAILS
+    if {REPRODUCED, DIFFERS} <= seen:
+        return DEPENDS
+    return NOWHERE if not seen & {REPRODUCED, DIFFERS} else NOT_EVERYWHERE
+
+
+def claims_table(results: Sequence[VariantResult]) -> pd.DataFrame:
+    """One row per claim (in first-seen order), a verdict column per variant, ``across``."""
+    keys: list[tuple[str, str]] = []
+    thesis: dict[tuple[str, str], str] = {}
+    verdict: dict[tuple[str, str, str], str] = {}
+    for r in results:
+        for c in r.claims:
+            key = (c.where, c.claim)
+            if key not in thesis:
+                keys.append(key)
+                thesis[key] = c.thesis
+            verdict[(*key, r.name)] = c.verdict
+    rows = []
+    for where, claim in keys:
+        per = {r.name: verdict.get((where, claim, r.name), MISSING) for r in results}
+        rows.append(
+            dict(where=where, claim=claim, thesis=thesis[(where, claim)], **per,
+                 across=across_variants(list(per.values())))
+        )  # fmt: skip
+    return pd.DataFrame(rows)
+
+
+def compute_sensitivity(
+    variants: Sequence[Variant], settings: ReportConfig | None = None
+) -> SensitivityResult:
+    """Every variant's Fig. 8.2 / Section 8.1 / 8.3 results and each claim across them."""
+    if not variants:
+        raise ConfigError("variants: the list is empty; give at least one variant")
+    settings = settings or ReportConfig()
+    results = [variant_result(v, settings) for v in variants]
+    return SensitivityResult(results, settings, claims_table(results))
+
+
+# ------------------------------------------------------------------ rendering
+
+
+def _order_text(r: VariantResult) -> str:
+    return " < ".join(METHOD_NAMES.get(m, m) for m in r.order)
+
+
+def _p(p: float) -> str:
+    """'p = 0.012', or 'p < 1e-16' below double precision."""
+    text = fmt_p(p)
+    return f"p < {text[1:]}" if text.startswith("<") else f"p = {text}"
+
+
+def _diff_text(r: VariantResult) -> str:
+    if not np.isfinite(r.diff_latent_effect):
+        return "—"
+    test = {"tukey": "Tukey", "games-howell": "Games-Howell"}.get(r.posthoc, r.posthoc)
+    return f"{r.diff_latent_effect:+.6f} ({test} {_p(r.p_latent_effect)})"
+
+
+def _kruskal_text(r: VariantResult) -> str:
+    if not r.kruskal_steps:
+        return "—"
+    return f"H({r.kruskal_df}) = {r.kruskal_h:.2f}, {_p(r.kruskal_p)} on {r.kruskal_steps}"
+
+
+def _runs_text(r: VariantResult) -> str:
+    lo, hi = int(r.final["n"].min()), int(r.final["n"].max())
+    return str(lo) if lo == hi else f"{lo}-{hi}"
+
+
+def measurements(result: SensitivityResult) -> pd.DataFrame:
+    """The table's measurement rows as plain text: one row per quantity, a column per variant."""
+    rows = {
+        "runs per method": _runs_text,
+        "last-step order (weighted MSE)": _order_text,
+        "LatentIM − EffectIM, last probe": _diff_text,
+        "kinds of the latent regions (R1, R2, ...)": lambda r: ", ".join(r.kinds) or "—",
+        "Kruskal-Wallis over the regions' LP": _kruskal_text,
+    }
+    return pd.DataFrame(
+        [{"": label, **{r.name: fn(r) for r in result.variants}} for label, fn in rows.items()]
+    )
+
+
+def summary_line(result: SensitivityResult) -> str:
+    """'Holds in every variant: ...; depends on the variant: ...' in plain text."""
+    names = [r.name for r in result.variants]
+    parts = []
+    for across in (HOLDS, DEPENDS, FAILS, NOT_EVERYWHERE, NOWHERE):
+        rows = result.claims[result.claims["across"] == across]
+        if rows.empty:
+            continue
+        items = []
+        for row in rows.to_dict("records"):
+            text = f"{row['where']}: {row['claim']}"
+            if across in (DEPENDS, NOT_EVERYWHERE):
+                by_verdict: dict[str, list[str]] = {}
+                for n in names:
+                    by_verdict.setdefault(row[n], []).append(n)
+                text += " (" + "; ".join(f"{v} in {', '.join(ns)}" for v, ns in
+                                         by_verdict.items()) + ")"  # fmt: skip
+            items.append(text)
+        parts.append(f"{across[0].upper()}{across[1:]} ({len(items)}): " + "; ".join(items) + ".")
+    return " ".join(parts)
+
+
+def sensitivity_figure(result: SensitivityResult) -> Figure:
+    """Each variant's last-step weighted MSE per method: mean with its 95 % interval."""
+    n = len(result.variants)
+    cols = min(n, 4)
+    rows = int(np.ceil(n / cols))
+    methods = method_order(m for r in result.variants for m in r.order)
+    fig = Figure(figsize=(max(3.2 * cols, 5.0), 3.3 * rows + 0.5), layout="constrained")
+    for i, r in enumerate(result.variants):
+        ax = fig.add_subplot(rows, cols, i + 1)
+        final = r.final.set_index("method")
+        for x, m in enumerate(methods):
+            if m not in final.index:
+                continue
+            row = final.loc[m]
+            err = np.array([[row["mean"] - row["ci_low"]], [row["ci_high"] - row["mean"]]])
+            ax.errorbar([x], [row["mean"]], yerr=np.nan_to_num(err), fmt="o", ms=6, capsize=4,
+                        color=METHOD_COLOURS[m], label=METHOD_NAMES[m])  # fmt: skip
+        ax.set_xticks(range(len(methods)))
+        ax.set_xticklabels([METHOD_NAMES[m].removesuffix("IM") for m in methods], fontsize=8.5)
+        ax.set_xlim(-0.6, len(methods) - 0.4)
+        ax.set_title(f"{r.name} (N = {_runs_text(r)})", fontsize=10.5)
+        ax.grid(True, axis="y", alpha=0.3, linewidth=0.6)
+        for side in ("top", "right"):
+            ax.spines[side].set_visible(False)
+        if i % cols == 0:
+            ax.set_ylabel("last-step weighted MSE")
+        ax.ticklabel_format(axis="y", style="sci", scilimits=(-3, 3))
+    fig.suptitle(
+        f"Fig. 8.2's last step in each variant: mean and {100 * CI_LEVEL:.0f}% interval over runs",
+        fontsize=11.5,
+    )
+    return fig
+
+
+def _verdict_cell(verdict: str, ours: str) -> str:
+    return f'<span title="{esc(ours)}">{badge(verdict)}</span>'
+
+
+def section_html(result: SensitivityResult, png: bytes) -> str:
+    """The section's body: what it is, the summary line, the table, the figure."""
+    names = [r.name for r in result.variants]
+    meas = measurements(result)
+    rows = [{"": f"<b>{esc(row[''])}</b>", **{n: esc(row[n]) for n in names}, "across": ""}
+            for _, row in meas.iterrows()]  # fmt: skip
+    ours = {(c.where, c.claim, r.name): c.ours for r in result.variants for c in r.claims}
+    for row in result.claims.to_dict("records"):
+        key = (row["where"], row["claim"])
+        rows.append({
+            "": f"{esc(key[0])}: {esc(key[1])}<br><span class='th'>thesis: "
+                f"{esc(row['thesis'])}</span>",
+            **{n: _verdict_cell(row[n], ours.get((*key, n), "")) for n in names},
+            "across": f"<b>{esc(row['across'])}</b>",
+        })  # fmt: skip
+    view = pd.DataFrame(rows)
+    described = "".join(
+        f"<li><b>{esc(r.name)}</b>: {esc(r.description or '—')}</li>" for r in result.variants
+    )
+    return (
+        "<p>The conclusions of Sections 8.1-8.3 rest on choices the thesis leaves open. Each "
+        "variant below changes one of them and is run end to end (collect, fit, the Fig. 8.2 "
+        "grid); every number is what that variant's own report computes. A claim "
+        "<i>holds in every variant</i> only if it is reproduced in each; one that is reproduced "
+        "in some and differs in others <i>depends on the variant</i>.</p>"
+        f"<ul>{described}</ul>"
+        f"<p><b>{esc(summary_line(result))}</b></p>"
+        + table_html(view, left=["", *names, "across"], raw=list(view.columns))
+        + "<p class='note'>Last-step order: each run's last probe, mean over runs. LatentIM − "
+        "EffectIM: difference of those means with the post-hoc p of Fig. 8.2(b) (Tukey or "
+        "Games-Howell by Levene's test). Kinds: the descriptive labels of Section 8.1 "
+        "(<code>regions.parquet</code> of the models folder). Hover a verdict for our "
+        "measurement.</p>"
+        + figure_html(
+            png,
+            f"Last-step weighted MSE per method in each variant, mean and "
+            f"{100 * CI_LEVEL:.0f}% t-interval over runs. Compare orders within a panel; "
+            "absolute values depend on the data set.",
+        )
+    )
+
+
+def _md_cell(text: object) -> str:
+    # markdown passes HTML through: escape it (a variant's description is the user's text)
+    return esc(text).replace("|", "\\|").replace("\n", " ")
+
+
+def sensitivity_markdown(result: SensitivityResult) -> str:
+    """The table as GitHub markdown (for docs/results.md), with the summary line."""
+    names = [r.name for r in result.variants]
+    meas = measurements(result)
+    lines = [
+        f"| | {' | '.join(_md_cell(n) for n in names)} | across variants |",
+        "|---" * (len(names) + 2) + "|",
+    ]
+    for _, row in meas.iterrows():
+        lines.append(f"| {_md_cell(row[''])} | " + " | ".join(_md_cell(row[n]) for n in names)
+                     + " | |")  # fmt: skip
+    for row in result.claims.to_dict("records"):
+        lines.append(
+            f"| {_md_cell(row['where'])}: {_md_cell(row['claim'])} "
+            f"(thesis: {_md_cell(row['thesis'])}) | "
+            + " | ".join(_md_cell(row[n]) for n in names)
+            + f" | **{_md_cell(row['across'])}** |"
+        )
+    variants = "\n".join(
+        f"* **{_md_cell(r.name)}**: {_md_cell(r.description or '—')}" for r in result.variants
+    )
+    return (
+        f"### {TITLE}\n\n{variants}\n\n"
+        + "\n".join(lines)
+        + f"\n\n{_md_cell(summary_line(result))}\n"
+    )
+
+
+def tables(result: SensitivityResult) -> dict[str, pd.DataFrame]:
+    """The CSV tables: the section's table, the claims, every variant's last-step means."""
+    final = pd.concat([r.final.assign(variant=r.name) for r in result.variants], ignore_index=True)
+    return {
+        "sensitivity": measurements(result),
+        "sensitivity_claims": result.claims,
+        "sensitivity_final_mse": final[["variant", *[c for c in final.columns if c != "variant"]]],
+    }
+
+
+@dataclass(kw_only=True)
+class SensitivitySection(SectionContent):
+    """The section inside a report: the result, its table(s) and its figure."""
+
+    result: SensitivityResult
+
+
+def add_to_report(report: Report, result: SensitivityResult) -> None:
+    """Append the section, its figure and tables to a computed :class:`Report`."""
+    content = SensitivitySection(
+        tables=tables(result), figures={ANCHOR: sensitivity_figure(result)}, result=result
+    )
+    report.add(ANCHOR, TITLE, content)
+
+
+def render_section(content: SensitivitySection, png: dict[str, bytes]) -> str:
+    """The section's HTML inside a report; ``png`` holds the report's rendered figures."""
+    return section_html(content.result, png[ANCHOR])
+
+
+def build_sensitivity(result: SensitivityResult, out_dir: Path) -> Path:
+    """Write the section alone: ``index.html``, ``sensitivity.md``, ``figures/sensitivity.png``
+    and ``tables/sensitivity*.csv`` under ``out_dir``; return the HTML path.
+
+    Everything is rendered before the first file is written; the files are written beside
+    ``out_dir`` and moved in, so a failure leaves earlier files as they were.
+    """
+    out_dir = Path(out_dir)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise DataError(f"--out {str(out_dir)!r} is a file; give a folder")
+    png = figure_png(sensitivity_figure(result), result.settings.dpi)
+    html_text = page(
+        "LatentIM — " + TITLE,
+        "Chapter 8's claims across variants of the choices the thesis leaves open",
+        [(ANCHOR, TITLE)],
+        f"<section id='{ANCHOR}'><h2>{esc(TITLE)}</h2>{section_html(result, png)}</section>",
+        "Generated by <code>latentim sensitivity</code>. The table as markdown in "
+        "<code>sensitivity.md</code>, as CSV in <code>tables/</code>.",
+    )
+    files = {
+        "index.html": html_text.encode("utf-8"),
+        "sensitivity.md": sensitivity_markdown(result).encode("utf-8"),
+        "figures/sensitivity.png": png,
+        **{f"tables/{n}.csv": df.to_csv(index=False).encode() for n, df in tables(result).items()},
+    }
+    out_dir.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", dir=out_dir.parent))
+    try:
+        for rel, data in files.items():
+            (tmp / rel).parent.mkdir(parents=True, exist_ok=True)
+            (tmp / rel).write_bytes(data)
+        for rel in files:
+            (out_dir / rel).parent.mkdir(parents=True, exist_ok=True)
+            os.replace(tmp / rel, out_dir / rel)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return out_dir / "index.html"

@@ -1,1 +1,0 @@
-"""What every report uses: self-contained HTML, the statistical tests, smoothing."""
