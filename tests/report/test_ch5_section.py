@@ -2,12 +2,10 @@
 
 from __future__ import annotations
 
+import ast
 import copy
 import json
-import os
 import re
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -19,8 +17,8 @@ from latentim.report.chapter5 import (
     ANCHOR,
     chapter5_claims,
     load_chapter5,
-    render_section,
 )
+from latentim.report.sections.chapter5 import standalone_html
 
 TINY = {
     "iac": {
@@ -42,7 +40,7 @@ def iac_folder(tmp_path_factory):
 
 
 def test_section_shows_every_claim_with_a_verdict_and_the_figures(iac_folder) -> None:
-    html = render_section(iac_folder, dpi=40)
+    html = standalone_html(iac_folder, dpi=40)
     assert html.startswith(f'<section id="{ANCHOR}">')
     claims = chapter5_claims(load_chapter5(iac_folder).summary)
     # 1000-analogue + one per later size, f cuts (2), border, V never f, V after 10000,
@@ -135,7 +133,7 @@ def test_readings_folder_shows_the_readings_side_by_side(tmp_path) -> None:
     compare_readings(load_config_dict(TINY), 2, out, progress=False)
     ch5 = load_chapter5(out)
     assert ch5.summary["config"]["pe_aggregate"] == "min_child_mean"  # the configured one
-    html = render_section(out, dpi=40)
+    html = standalone_html(out, dpi=40)
     assert "The three readings" in html
     for name in ("min_child_mean", "min_child", "sum_children"):
         assert f'<td class="l">{name}</td>' in html
@@ -164,12 +162,19 @@ def test_folder_without_results_is_one_clear_error(tmp_path) -> None:
 
 
 def test_chapter5_section_needs_nothing_of_chapter8() -> None:
-    """Chapter 5 comes before Chapter 8 in the data flow: its section imports no analysis."""
-    code = (
-        "import sys, latentim.report.chapter5; "
-        "print([m for m in sys.modules if m.startswith('latentim.analysis')])"
+    """Chapter 5 comes before Chapter 8 in the data flow: its section and its reading of the
+    IAC folder import none of Chapter 8's modules (records, tables, figures, values)."""
+    chapter8 = (
+        "latentim.report.records",
+        "latentim.report.ch8_",
+        "latentim.report.thesis.chapter8",
     )
-    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[2] / "src")}
-    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
-    assert run.returncode == 0, run.stderr
-    assert run.stdout.strip() == "[]"
+    src = Path(__file__).resolve().parents[2] / "src" / "latentim" / "report"
+    for path in (src / "chapter5.py", src / "ch5_figures.py", src / "sections" / "chapter5.py"):
+        imported = [
+            node.module or ""
+            for node in ast.walk(ast.parse(path.read_text()))
+            if isinstance(node, ast.ImportFrom)
+        ]
+        assert imported, path
+        assert not [m for m in imported if m.startswith(chapter8)], path

@@ -14,9 +14,8 @@ import pingouin as pg
 import pytest
 from scipy import stats as sps
 
-from latentim.report import ch8_tables
-from latentim.report import build_report
 from latentim.config.report import ReportConfig
+from latentim.report import build_report, ch8_tables
 from latentim.statistics import (
     kruskal_wallis,
     levene,
@@ -205,8 +204,8 @@ def test_mann_whitney_knows_the_smallest_p_its_sample_sizes_allow():
 
 
 def test_strategy_claims_with_two_runs_are_untestable_not_differs(make_experiment):
-    from latentim.report.records import load_experiment
     from latentim.report import compute_report
+    from latentim.report.records import load_experiment
 
     rep = compute_report(load_experiment(make_experiment("strategies", n_runs=2, steps=31)))
     pairs = [c for c in rep.claims if c.where == "Sec. 8.4.3" and "is less than" in c.claim]
@@ -223,12 +222,12 @@ def test_strategy_claims_with_two_runs_are_untestable_not_differs(make_experimen
 def test_point_orderings_say_when_no_ordering_can_be_significant(
     make_experiment, n_runs, powerless
 ):
-    from latentim.report.records import load_experiment
     from latentim.report import compute_report
     from latentim.report.page import section_body
+    from latentim.report.records import load_experiment
 
     rep = compute_report(load_experiment(make_experiment("fig8_2", n_runs=n_runs, steps=61)))
-    body = section_body(next(s.content for s in rep.sections if s.anchor == "sec8_3"), {})
+    body = section_body(next(s for s in rep.sections if s.anchor == "sec8_3"), {})
     tests = rep.tables["fig8_4_point_tests"]
     assert np.allclose(tests["min_p"], 2 / math.comb(2 * n_runs, n_runs))
     assert (f"With {n_runs} runs no ordering can be significant" in body) is powerless

@@ -7,13 +7,12 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from latentim.report import ch8_figures
-from latentim.report.thesis import chapter8 as thesis_values
-from latentim.report.records import load_experiments
-from latentim.report import compute_report
 from latentim.fit.figures import elbow_figure, reconstructions_figure
 from latentim.iac.evaluation import RunResult
 from latentim.iac.figures import frequency_choice_figure
+from latentim.report import ch8_figures, compute_report
+from latentim.report.records import load_experiments
+from latentim.report.thesis import chapter8 as thesis_values
 
 
 @pytest.fixture(scope="module")

@@ -7,7 +7,8 @@ import json
 import pytest
 
 from latentim import __version__
-from latentim.report.records import load_experiment
+from latentim.config import LatentIMConfig, load_config
+from latentim.provenance import code_version, library_versions
 from latentim.report.header import (
     GridScale,
     config_name,
@@ -15,8 +16,7 @@ from latentim.report.header import (
     provenance_html,
     report_provenance,
 )
-from latentim.config import LatentIMConfig, load_config
-from latentim.provenance import code_version, library_versions
+from latentim.report.records import load_experiment
 
 
 def _header(text: str) -> str:

@@ -7,13 +7,13 @@ import pandas as pd
 import pytest
 import yaml
 
+from latentim.errors import DataError
 from latentim.report.records import (
     load_experiment,
     load_experiments,
     region_labels,
     weighted_probe_errors,
 )
-from latentim.errors import DataError
 
 
 def test_weighted_mse_hand_computed():

@@ -5,11 +5,11 @@ from __future__ import annotations
 import pandas as pd
 import pytest
 
-from latentim.report.records import load_experiment
-from latentim.report import build_report, compute_report
 from latentim.cli import main
 from latentim.config.report import ReportConfig
 from latentim.errors import DataError
+from latentim.report import build_report, compute_report
+from latentim.report.records import load_experiment
 
 
 @pytest.fixture(scope="module")

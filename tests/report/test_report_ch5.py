@@ -5,11 +5,11 @@ from __future__ import annotations
 import pandas as pd
 import pytest
 
-from latentim.report import build_report
 from latentim.cli import main
 from latentim.config import load_config_dict
 from latentim.config.report import ReportConfig
 from latentim.iac.experiment import compare_methods
+from latentim.report import build_report
 
 TINY = {
     "iac": {

@@ -5,15 +5,15 @@ from __future__ import annotations
 import pandas as pd
 import pytest
 
-from latentim.report.thesis import chapter8 as thesis_values
-from latentim.report.records import load_experiment
-from latentim.report import compute_report, render_files
-from latentim.report.page import renderers
 from latentim.cli import main
 from latentim.cli.report import report_settings
 from latentim.config import ConfigError, LatentIMConfig, load_config, load_config_dict
 from latentim.config.report import ReportConfig
+from latentim.report import compute_report, render_files
 from latentim.report.content import SectionContent
+from latentim.report.records import load_experiment
+from latentim.report.sections import SECTIONS
+from latentim.report.thesis import chapter8 as thesis_values
 from latentim.smoothing import THESIS_WINDOW
 
 
@@ -90,7 +90,8 @@ def test_compute_gives_data_and_render_gives_the_files(make_experiment) -> None:
     report = compute_report(load_experiment(make_experiment("table8_2", n_runs=3, steps=21)))
     for section in report.sections:
         assert isinstance(section.content, SectionContent)
-        assert type(section.content) in renderers()
+        assert section.section in SECTIONS  # drawn by its own render
+        assert isinstance(section.section.render(section.content, {}), str)
     files = render_files(report, ["EXP"], dpi=50)
     assert {"index.html", "tables/claims.csv", "tables/table8_2.csv"} <= set(files)
     assert not any(name.startswith("figures/") for name in files)  # Table 8.2 draws none

@@ -16,25 +16,27 @@ import pytest
 import yaml
 from scipy import stats
 
-from latentim.report.records import load_experiment
-from latentim.report import compute_report
-from latentim.report.sensitivity import (
-    DEPENDS,
-    FAILS,
-    HOLDS,
-    NOT_EVERYWHERE,
-    across_variants,
-    build_sensitivity,
-    compute_sensitivity,
-    load_variants,
-    section_html,
-    sensitivity_markdown,
-)
 from latentim.cli import main
 from latentim.config.base import ConfigError
 from latentim.config.report import ReportConfig
 from latentim.errors import DataError
+from latentim.report import compute_report
 from latentim.report.claims import DIFFERS, REPRODUCED, UNTESTABLE
+from latentim.report.records import load_experiment
+from latentim.report.sections.sensitivity import (
+    DEPENDS,
+    FAILS,
+    HOLDS,
+    NOT_EVERYWHERE,
+    section_html,
+    sensitivity_markdown,
+)
+from latentim.report.sensitivity import (
+    across_variants,
+    build_sensitivity,
+    compute_sensitivity,
+    load_variants,
+)
 
 from .conftest import write_experiment
 

@@ -16,8 +16,8 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from tests.report.conftest import write_experiment
 
-from analysis.conftest import write_experiment
 from latentim.cli import build_command, output_options
 from latentim.errors import DataError
 from latentim.outputs import FIT, RECORD_NAME, OwnedFiles, guard_folder

@@ -84,8 +84,8 @@ def explore(
 
     import pandas as pd
 
-    from latentim.report.records import weighted_probe_errors
     from latentim.exploration.grid import Grid, run_grid, small_regions
+    from latentim.report.records import weighted_probe_errors
 
     check_backend_options(backend, scheduler)
     start_logging(verbose, quiet, log_file, out / LOG_NAME)

@@ -51,8 +51,8 @@ def sensitivity(
     analysis choices are the config's ``report:`` section; the flags override them.
     """
     start_logging(verbose, quiet, log_file, out / LOG_NAME)
-    from latentim.report.sensitivity import build_sensitivity, compute_sensitivity, load_variants
     from latentim.cli.report import report_settings
+    from latentim.report.sensitivity import build_sensitivity, compute_sensitivity, load_variants
 
     settings = report_settings(
         "sensitivity", config, set_, smoothing_window, smoothing_mode, kruskal_from, kruskal_to,

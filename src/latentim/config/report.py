@@ -62,3 +62,8 @@ class ReportConfig(StrictModel):
     def kruskal_interval(self) -> tuple[int, int]:
         """The steps of the Kruskal-Wallis test, both included."""
         return self.kruskal_from, self.kruskal_to
+
+
+# The Field above is where the default resolution is written; figure makers outside the
+# report (Chapter 5's own figures) read it from here.
+DEFAULT_DPI: int = ReportConfig.model_fields["dpi"].default

@@ -17,6 +17,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from latentim.config.iac import IACConfig
+from latentim.config.report import DEFAULT_DPI
 from latentim.iac.agent import METHOD_LABEL
 from latentim.iac.evaluation import SM_DIM_NAMES, RunResult
 from latentim.smoothing import moving_average
@@ -86,7 +87,7 @@ def plot_region_tree(result: RunResult, path: Path, title: str | None = None) ->
         fontsize=8,
     )
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=DEFAULT_DPI)
     plt.close(fig)
     return path
 
@@ -99,7 +100,7 @@ def plot_frequency_choice(
 ) -> Path:
     """Write :func:`frequency_choice_figure` to ``path``."""
     fig = frequency_choice_figure(results, window, bands)
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=DEFAULT_DPI)
     plt.close(fig)
     return path
 
@@ -173,7 +174,7 @@ def plot_region_errors(results: list[RunResult], window: int, path: Path) -> Pat
         ax.legend(fontsize=5, ncol=2, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
     axes[-1].set_xlabel("exemplars collected")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=DEFAULT_DPI)
     plt.close(fig)
     return path
 
@@ -194,7 +195,7 @@ def plot_test_error(runs: dict[str, list[RunResult]], path: Path) -> Path:
     ax.set_title(f"mean over {n} seeds, band = +-1 s.d.", fontsize=8)
     ax.legend()
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=DEFAULT_DPI)
     plt.close(fig)
     return path
 

@@ -10,9 +10,6 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from latentim.report.records import load_experiments
-from latentim.report.compute import Chapter8Report, compute_report
-from latentim.report.page import render_html
 from latentim.config.report import ReportConfig
 from latentim.names import check_stored_name
 from latentim.outputs import (
@@ -24,7 +21,10 @@ from latentim.outputs import (
     writer_lock,
 )
 from latentim.report.claims import claims_frame
+from latentim.report.compute import Chapter8Report, compute_report
 from latentim.report.html import figure_png
+from latentim.report.page import render_html
+from latentim.report.records import load_experiments
 
 if TYPE_CHECKING:
     from latentim.report.sensitivity import SensitivityResult
@@ -71,15 +71,12 @@ def build_report(
     with contextlib.ExitStack() as reading:  # an explore into them meanwhile is refused
         for folder in [*experiment_dirs, *([iac_dir] if iac_dir is not None else [])]:
             reading.enter_context(reader_lock(folder, str(folder)))
-        report = compute_report(load_experiments([Path(p) for p in experiment_dirs]), settings)
-        if iac_dir is not None:
-            from latentim.report.chapter5 import add_chapter5
-
-            add_chapter5(report, Path(iac_dir))
-    if sensitivity is not None:  # "How robust is each claim?" (analysis/sensitivity.py)
-        from latentim.report.sensitivity import add_to_report
-
-        add_to_report(report, sensitivity)
+        report = compute_report(
+            load_experiments([Path(p) for p in experiment_dirs]),
+            settings,
+            iac_dir=None if iac_dir is None else Path(iac_dir),
+            sensitivity=sensitivity,
+        )
     files = render_files(report, [str(p) for p in experiment_dirs], settings.dpi)
     out_dir.parent.mkdir(parents=True, exist_ok=True)
     with writer_lock(out_dir, f"--out {out_dir}"):

@@ -1,39 +1,38 @@
-"""The Chapter 8 report as data: :func:`compute_report` runs every section present.
+"""The report as data: :func:`compute_report` runs every section that applies to the runs.
 
 Records in, a :class:`Chapter8Report` out (tables, figures, claims and one content object
-per section); nothing is drawn to PNG or HTML and no file is written here.
+per section, in the order of :data:`~latentim.report.sections.SECTIONS`); nothing is drawn
+to PNG or HTML and no file is written here.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import pandas as pd
 
-from latentim.report.thesis import chapter8 as thesis_values
-from latentim.report.records import Experiment, weighted_probe_errors, with_run_info
-from latentim.report.sections import custom_grids as custom_grid
-from latentim.report.sections import (
-    developmental_order,
-    fig8_2,
-    table8_1,
-    table8_2,
-)
-from latentim.report.sections import region_contents as regions
-from latentim.report.sections import strategy_comparison as strategies
-from latentim.report.header import ReportProvenance, report_provenance
 from latentim.config.report import ReportConfig
+from latentim.contract import FIG8_2, STRATEGIES, TABLE8_1, TABLE8_2, THESIS_RUNS
 from latentim.errors import DataError
 from latentim.report.claims import MISSING, Claim
 from latentim.report.content import Report
+from latentim.report.header import ReportProvenance, report_provenance
+from latentim.report.records import Experiment, weighted_probe_errors, with_run_info
+from latentim.report.section import AnySection, ReportContext
+from latentim.report.sections import SECTIONS
+
+if TYPE_CHECKING:
+    from latentim.report.sensitivity import SensitivityResult
 
 # What each of the thesis's grids holds, for the overview and the list of missing grids.
 GRID_CONTENT = {
-    "fig8_2": "Figures 8.2-8.4, Sections 8.2-8.3",
-    "table8_1": "Table 8.1, Figure 8.5",
-    "table8_2": "Table 8.2",
-    "strategies": "Section 8.4.3 (IME / FC / SGS)",
+    FIG8_2: "Figures 8.2-8.4, Sections 8.2-8.3",
+    TABLE8_1: "Table 8.1, Figure 8.5",
+    TABLE8_2: "Table 8.2",
+    STRATEGIES: "Section 8.4.3 (IME / FC / SGS)",
 }
 
 
@@ -61,7 +60,7 @@ def grid_overview(exp: Experiment) -> pd.DataFrame:
                 runs_per_condition=f"{per_cond.min()}-{per_cond.max()}"
                 if per_cond.min() != per_cond.max()
                 else str(per_cond.min()),
-                thesis_runs=str(thesis_values.THESIS_N_RUNS.get(grid, "—")),
+                thesis_runs=str(THESIS_RUNS.get(grid, "—")),
                 steps=int(runs["steps"].max()),
                 folders=", ".join(sorted({Path(source).name for source in runs["source"]})),
             )
@@ -69,37 +68,26 @@ def grid_overview(exp: Experiment) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def compute_report(exp: Experiment, settings: ReportConfig | None = None) -> Chapter8Report:
-    """Every table, figure, claim and section of the grids present in ``exp``."""
+def compute_report(
+    exp: Experiment,
+    settings: ReportConfig | None = None,
+    *,
+    iac_dir: Path | None = None,
+    sensitivity: SensitivityResult | None = None,
+    sections: Sequence[AnySection] | None = None,
+) -> Chapter8Report:
+    """Every table, figure, claim and section that applies to ``exp`` (``sections``: those
+    of :data:`~latentim.report.sections.SECTIONS` unless given), plus Chapter 5 from
+    ``iac_dir`` and the variants' section from ``sensitivity`` when given."""
     settings = settings or ReportConfig()
     wmse = with_run_info(weighted_probe_errors(exp.probes), exp.runs)
     if wmse.empty:
         raise DataError("the experiment folders hold no probe records; nothing to report")
+    context = ReportContext(exp, wmse, settings, iac_dir, sensitivity)
     report = Chapter8Report(overview=grid_overview(exp), provenance=report_provenance(exp))
-    region_contents = regions.compute(exp)
-    if region_contents is not None:
-        report.add(regions.ANCHOR, regions.TITLE, region_contents)
-    for grid in exp.grids:
-        if grid == fig8_2.GRID:
-            performance = fig8_2.compute(wmse, settings)
-            report.add(fig8_2.ANCHOR, fig8_2.TITLE, performance)
-            order = developmental_order.compute(exp, settings)
-            report.add(developmental_order.ANCHOR, developmental_order.TITLE, order)
-            report.claims += [*performance.claims, *order.claims]
-        elif grid == table8_1.GRID:
-            epsilon = table8_1.compute(exp, wmse, settings)
-            report.add(table8_1.ANCHOR, table8_1.TITLE, epsilon)
-            report.claims += epsilon.claims
-        elif grid == table8_2.GRID:
-            clusters = table8_2.compute(wmse, settings)
-            report.add(table8_2.ANCHOR, table8_2.TITLE, clusters)
-            report.claims += clusters.claims
-        elif grid == strategies.GRID:
-            chosen = strategies.compute(wmse)
-            report.add(strategies.ANCHOR, strategies.TITLE, chosen)
-            report.claims += chosen.claims
-        else:
-            report.add(grid, custom_grid.title(grid), custom_grid.compute(wmse, grid))
+    for section in SECTIONS if sections is None else sections:
+        if section.applies(context):
+            report.add(section, section.compute(context))
     for grid, content in GRID_CONTENT.items():
         if grid not in exp.grids:
             report.missing.append(grid)

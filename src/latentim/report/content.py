@@ -2,22 +2,29 @@
 
 A section's *content* is the data it computed (a dataclass deriving from
 :class:`SectionContent`): the tables it writes as CSV, the figures it draws, and whatever
-else its renderer shows. Rendering (HTML, PNG, CSV) is a separate step that reads these.
+else its ``render`` shows (:class:`latentim.report.section.Section`). Rendering (HTML,
+PNG, CSV) is a separate step that reads these.
 
+>>> from types import SimpleNamespace
+>>> intro = SimpleNamespace(anchor="intro", title="Introduction")
 >>> report = Report()
->>> report.add("intro", "Introduction", SectionContent(tables={"t": pd.DataFrame({"x": [1]})}))
->>> [section.anchor for section in report.sections], list(report.tables)
+>>> report.add(intro, SectionContent(tables={"t": pd.DataFrame({"x": [1]})}))
+>>> [part.anchor for part in report.sections], list(report.tables)
 (['intro'], ['t'])
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import pandas as pd
 from matplotlib.figure import Figure
 
 from latentim.report.claims import Claim
+
+if TYPE_CHECKING:
+    from latentim.report.section import AnySection
 
 
 @dataclass(kw_only=True)
@@ -27,14 +34,25 @@ class SectionContent:
     tables: dict[str, pd.DataFrame] = field(default_factory=dict)
     figures: dict[str, Figure] = field(default_factory=dict)
 
+    def summary_claims(self) -> list[Claim]:
+        """The claims this section adds to the page's summary (``tables/claims.csv``)."""
+        return []
+
 
 @dataclass(frozen=True)
-class Section:
-    """One section of the page: its anchor (for the navigation bar), title and content."""
+class ComputedSection:
+    """One section of the page, computed: the section (anchor, title, render) and content."""
 
-    anchor: str
-    title: str
+    section: AnySection
     content: SectionContent
+
+    @property
+    def anchor(self) -> str:
+        return self.section.anchor
+
+    @property
+    def title(self) -> str:
+        return self.section.title
 
 
 @dataclass
@@ -48,14 +66,11 @@ class Report:
     claims: list[Claim] = field(default_factory=list)
     tables: dict[str, pd.DataFrame] = field(default_factory=dict)
     figures: dict[str, Figure] = field(default_factory=dict)
-    sections: list[Section] = field(default_factory=list)
+    sections: list[ComputedSection] = field(default_factory=list)
 
-    def add(self, anchor: str, title: str, content: SectionContent, first: bool = False) -> None:
-        """Add a section and its tables and figures (``first``: before every other section)."""
+    def add(self, section: AnySection, content: SectionContent) -> None:
+        """Add a section, its tables, figures and summary claims, after those added before."""
         self.tables.update(content.tables)
         self.figures.update(content.figures)
-        section = Section(anchor, title, content)
-        if first:
-            self.sections.insert(0, section)
-        else:
-            self.sections.append(section)
+        self.claims += content.summary_claims()
+        self.sections.append(ComputedSection(section, content))

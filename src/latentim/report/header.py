@@ -15,9 +15,9 @@ from functools import cache
 from pathlib import Path
 from typing import Any
 
-from latentim.report.thesis import chapter8 as thesis_values
-from latentim.report.records import Experiment
 from latentim.report.html import esc
+from latentim.report.records import Experiment
+from latentim.report.thesis import chapter8 as thesis_values
 
 GRID_NAMES = {
     "fig8_2": "Fig. 8.2",

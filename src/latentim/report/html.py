@@ -18,6 +18,7 @@ from collections.abc import Callable, Mapping, Sequence
 import pandas as pd
 from matplotlib.figure import Figure
 
+from latentim.config.report import DEFAULT_DPI
 from latentim.report.claims import Claim
 
 CSS = """
@@ -89,7 +90,7 @@ def esc(text: object) -> str:
     return html.escape(str(text), quote=True)
 
 
-def figure_png(fig: Figure, dpi: int = 110) -> bytes:
+def figure_png(fig: Figure, dpi: int = DEFAULT_DPI) -> bytes:
     """Render a matplotlib figure to PNG bytes."""
     buf = io.BytesIO()
     with warnings.catch_warnings():

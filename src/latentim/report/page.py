@@ -1,54 +1,21 @@
 """The report page: the summary (verdict cards, claims, what was run), then every section,
-each drawn by the renderer of its content's type."""
+each drawn by its own ``render``."""
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Mapping, Sequence
 from datetime import UTC, datetime
-from functools import cache
-from typing import Any
 
-from latentim.report.sections import custom_grids as custom_grid
-from latentim.report.sections import (
-    developmental_order,
-    fig8_2,
-    table8_1,
-    table8_2,
-)
-from latentim.report.sections import region_contents as regions
-from latentim.report.sections import strategy_comparison as strategies
-from latentim.report.compute import GRID_CONTENT, Chapter8Report
-from latentim.report.header import provenance_html
 from latentim.report.claims import DIFFERS, MISSING, REPRODUCED, UNTESTABLE, count_verdicts
+from latentim.report.compute import GRID_CONTENT, Chapter8Report
+from latentim.report.content import ComputedSection
+from latentim.report.header import provenance_html
 from latentim.report.html import claims_table, esc, page, section, table_html
-from latentim.report.content import Section
-
-Renderer = Callable[[Any, dict[str, bytes]], str]
 
 
-@cache
-def renderers() -> dict[type, Renderer]:
-    """Content type -> the function that draws it as HTML (given the rendered figures)."""
-    # imported here: the sensitivity section computes through this package
-    from latentim.report import sensitivity
-    from latentim.report import chapter5
-
-    return {
-        regions.RegionContents: regions.render,
-        fig8_2.OverallPerformance: fig8_2.render,
-        developmental_order.DevelopmentalOrderSection: developmental_order.render,
-        table8_1.EpsilonEffect: table8_1.render,
-        table8_2.ClusterCount: table8_2.render,
-        strategies.Strategies: strategies.render,
-        custom_grid.CustomGrid: custom_grid.render,
-        chapter5.Chapter5Section: chapter5.chapter5_body,
-        sensitivity.SensitivitySection: sensitivity.render_section,
-    }
-
-
-def section_body(content: object, png: dict[str, bytes]) -> str:
-    """The inner HTML of one section's content."""
-    return renderers()[type(content)](content, png)
+def section_body(part: ComputedSection, png: Mapping[str, bytes]) -> str:
+    """The inner HTML of one computed section, drawn by its own section."""
+    return part.section.render(part.content, png)
 
 
 def summary_html(report: Chapter8Report) -> str:
@@ -89,12 +56,12 @@ def summary_html(report: Chapter8Report) -> str:
     )
 
 
-def render_html(report: Chapter8Report, png: dict[str, bytes], sources: Sequence[str]) -> str:
+def render_html(report: Chapter8Report, png: Mapping[str, bytes], sources: Sequence[str]) -> str:
     """The report page from computed results and rendered figures (``png``: name -> PNG)."""
     body = [section("summary", "Summary", summary_html(report))]
     nav = [("summary", "Summary")]
     for part in report.sections:
-        body.append(section(part.anchor, part.title, section_body(part.content, png)))
+        body.append(section(part.anchor, part.title, section_body(part, png)))
         nav.append((part.anchor, _nav_label(part)))
     stamp = datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")
     prov = report.provenance
@@ -120,5 +87,5 @@ def render_html(report: Chapter8Report, png: dict[str, bytes], sources: Sequence
     )
 
 
-def _nav_label(part: Section) -> str:
+def _nav_label(part: ComputedSection) -> str:
     return part.title.split(" — ")[0]

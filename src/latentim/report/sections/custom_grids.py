@@ -1,16 +1,22 @@
-"""A grid that is none of the thesis's (``latentim explore --grid NAME``): its weighted MSE
-over the steps and a last-step table per condition."""
+"""The grids that are none of the thesis's (``latentim explore --grid NAME``): each one's
+weighted MSE over the steps and a last-step table per condition."""
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import pandas as pd
 
+from latentim.contract import THESIS_GRIDS
 from latentim.report import ch8_figures, ch8_tables
 from latentim.report.cells import mse_text
-from latentim.report.html import figure_html, table_html
 from latentim.report.content import SectionContent
+from latentim.report.html import esc, figure_html, table_html
+from latentim.report.section import ReportContext
+
+ANCHOR = "other_grids"
+TITLE = "Other grids"
 
 
 @dataclass(kw_only=True)
@@ -40,12 +46,45 @@ def compute(wmse: pd.DataFrame, grid: str) -> CustomGrid:
     )
 
 
-def render(section: CustomGrid, png: dict[str, bytes]) -> str:
-    """The section's HTML; ``png`` holds the report's rendered figures."""
-    return figure_html(
-        png[section.grid], f"Weighted MSE of the runs of grid {section.grid}."
-    ) + table_html(
-        section.last_step,
-        left=["method", "strategy"],
-        formats={"mean": mse_text, "std": mse_text},
+def render(section: CustomGrid, png: Mapping[str, bytes]) -> str:
+    """One grid's HTML; ``png`` holds the report's rendered figures."""
+    return (
+        f"<h3>{esc(title(section.grid))}</h3>"
+        + figure_html(png[section.grid], f"Weighted MSE of the runs of grid {section.grid}.")
+        + table_html(
+            section.last_step,
+            left=["method", "strategy"],
+            formats={"mean": mse_text, "std": mse_text},
+        )
     )
+
+
+@dataclass(kw_only=True)
+class CustomGrids(SectionContent):
+    """Every other grid's part, in the order of the experiment's grids."""
+
+    grids: list[CustomGrid]
+
+
+def custom_grids(context: ReportContext) -> list[str]:
+    """The grids of the runs that are none of the thesis's."""
+    return [grid for grid in context.experiment.grids if grid not in THESIS_GRIDS]
+
+
+class CustomGridsSection:
+    """The grids that are none of the thesis's, one part each."""
+
+    anchor = ANCHOR
+    title = TITLE
+
+    def applies(self, context: ReportContext) -> bool:
+        return bool(custom_grids(context))
+
+    def compute(self, context: ReportContext) -> CustomGrids:
+        parts = [compute(context.wmse, grid) for grid in custom_grids(context)]
+        tables = {name: df for part in parts for name, df in part.tables.items()}
+        figures = {name: fig for part in parts for name, fig in part.figures.items()}
+        return CustomGrids(tables=tables, figures=figures, grids=parts)
+
+    def render(self, content: CustomGrids, png: Mapping[str, bytes]) -> str:
+        return "".join(render(part, png) for part in content.grids)

@@ -3,29 +3,32 @@ over them, the points A, B, ... and the developmental order of the LatentIM regi
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
 from scipy.stats import kendalltau
 
-from latentim.report import ch8_figures, ch8_tables
-from latentim.report.thesis import chapter8 as thesis_values
-from latentim.report.ch8_tables import DevelopmentalOrder, LPCube
-from latentim.report.records import Experiment
-from latentim.report.cells import percent_text
 from latentim.config.report import ReportConfig
+from latentim.contract import FIG8_2
+from latentim.report import ch8_figures, ch8_tables
+from latentim.report.cells import percent_text
+from latentim.report.ch8_tables import DevelopmentalOrder, LPCube
 from latentim.report.claims import Claim, verdict_for
-from latentim.report.html import esc, figure_html, fmt_p, table_html
 from latentim.report.content import SectionContent
+from latentim.report.html import esc, figure_html, fmt_p, table_html
+from latentim.report.records import Experiment
+from latentim.report.section import ReportContext
+from latentim.report.thesis import chapter8 as thesis_values
 
-GRID = "fig8_2"
+GRID = FIG8_2
 ANCHOR = "sec8_3"
 TITLE = "Section 8.3 — developmental order of skills"
 
 
 @dataclass(kw_only=True)
-class DevelopmentalOrderSection(SectionContent):
+class DevelopmentalOrderContent(SectionContent):
     """Section 8.3's figures, tests and claims; the LatentIM fields are None without its runs."""
 
     settings: ReportConfig  # the window, the points' rule and level the captions name
@@ -35,6 +38,9 @@ class DevelopmentalOrderSection(SectionContent):
     orderings: pd.DataFrame | None  # point, step, ordering, leader
     order: DevelopmentalOrder | None
     claims: list[Claim]
+
+    def summary_claims(self) -> list[Claim]:
+        return self.claims
 
 
 def plain_label(label: str) -> str:
@@ -83,7 +89,7 @@ def _order_claim(order: DevelopmentalOrder, cube: LPCube) -> Claim:
     )
 
 
-def compute(exp: Experiment, settings: ReportConfig) -> DevelopmentalOrderSection:
+def compute(exp: Experiment, settings: ReportConfig) -> DevelopmentalOrderContent:
     """Section 8.3 from the LP records of the Fig. 8.2 grid's runs."""
     window, mode = settings.smoothing_window, settings.smoothing_mode
     runs = exp.grid_runs(GRID)
@@ -98,7 +104,7 @@ def compute(exp: Experiment, settings: ReportConfig) -> DevelopmentalOrderSectio
         figures["fig8_3"] = ch8_figures.lp_single_runs(panels, window, mode)
     cube = ch8_tables.cube_for(runs, exp.steps, exp.regions, "latent")
     if cube is None or not cube.steps.size:
-        return DevelopmentalOrderSection(
+        return DevelopmentalOrderContent(
             tables=tables, figures=figures, settings=settings, n_runs=0, labels={},
             points=None, orderings=None, order=None, claims=[],
         )  # fmt: skip
@@ -131,7 +137,7 @@ def compute(exp: Experiment, settings: ReportConfig) -> DevelopmentalOrderSectio
     tables["developmental_order_per_run"] = order.per_run
     tables["developmental_order_precedence"] = order.precedence.reset_index(names="region")
     claims.append(_order_claim(order, cube))
-    return DevelopmentalOrderSection(
+    return DevelopmentalOrderContent(
         tables=tables,
         figures=figures,
         settings=settings,
@@ -163,7 +169,7 @@ def _kruskal_html(kruskal: pd.DataFrame) -> str:
     )
 
 
-def _points_html(section: DevelopmentalOrderSection) -> str:
+def _points_html(section: DevelopmentalOrderContent) -> str:
     assert section.points is not None and section.orderings is not None
     settings = section.settings
     out = [
@@ -199,7 +205,7 @@ def _points_html(section: DevelopmentalOrderSection) -> str:
     return "".join(out)
 
 
-def _order_html(section: DevelopmentalOrderSection) -> str:
+def _order_html(section: DevelopmentalOrderContent) -> str:
     order, labels, points = section.order, section.labels, section.points
     assert order is not None
     out = ["<h3>Developmental order</h3>"]
@@ -227,7 +233,7 @@ def _order_html(section: DevelopmentalOrderSection) -> str:
     return "".join(out)
 
 
-def render(section: DevelopmentalOrderSection, png: dict[str, bytes]) -> str:
+def render(section: DevelopmentalOrderContent, png: Mapping[str, bytes]) -> str:
     """The section's HTML; ``png`` holds the report's rendered figures."""
     settings = section.settings
     window = f"α = {settings.smoothing_window}, {settings.smoothing_mode} moving average"
@@ -254,3 +260,19 @@ def render(section: DevelopmentalOrderSection, png: dict[str, bytes]) -> str:
     if section.order is not None:
         out.append(_order_html(section))
     return "".join(out)
+
+
+class DevelopmentalOrderSection:
+    """The section, when the runs hold grid ``fig8_2``."""
+
+    anchor = ANCHOR
+    title = TITLE
+
+    def applies(self, context: ReportContext) -> bool:
+        return GRID in context.experiment.grids
+
+    def compute(self, context: ReportContext) -> DevelopmentalOrderContent:
+        return compute(context.experiment, context.settings)
+
+    def render(self, content: DevelopmentalOrderContent, png: Mapping[str, bytes]) -> str:
+        return render(content, png)

@@ -3,20 +3,23 @@ step LatentIM stays significantly below EffectIM."""
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
 
-from latentim.report import ch8_figures, ch8_tables
-from latentim.report.thesis import chapter8 as thesis_values
-from latentim.report.cells import mse_text
 from latentim.config.report import ReportConfig
+from latentim.contract import FIG8_2
+from latentim.report import ch8_figures, ch8_tables
+from latentim.report.cells import mse_text
 from latentim.report.claims import Claim, verdict_for
-from latentim.report.html import UndefinedNotes, figure_html, fmt_p, table_html
 from latentim.report.content import SectionContent
+from latentim.report.html import UndefinedNotes, figure_html, fmt_p, table_html
+from latentim.report.section import ReportContext
+from latentim.report.thesis import chapter8 as thesis_values
 
-GRID = "fig8_2"
+GRID = FIG8_2
 ANCHOR = "sec8_2"
 TITLE = "Section 8.2 — overall prediction performance"
 
@@ -32,6 +35,9 @@ class OverallPerformance(SectionContent):
     fig8_2b_alpha: float
     levene_alpha: float
     claims: list[Claim]
+
+    def summary_claims(self) -> list[Claim]:
+        return self.claims
 
 
 def _probe_every(wmse: pd.DataFrame) -> int | None:
@@ -154,7 +160,7 @@ def _p_values_table(sig: pd.DataFrame) -> str:
     return table_html(show, left=["test"], raw=p_cols) + notes.html()
 
 
-def render(section: OverallPerformance, png: dict[str, bytes]) -> str:
+def render(section: OverallPerformance, png: Mapping[str, bytes]) -> str:
     """The section's HTML; ``png`` holds the report's rendered figures."""
     every = (
         f"every {section.probe_every} exploration steps"
@@ -206,3 +212,19 @@ def render(section: OverallPerformance, png: dict[str, bytes]) -> str:
             + "</details>"
         )
     return "".join(out)
+
+
+class OverallPerformanceSection:
+    """The section, when the runs hold grid ``fig8_2``."""
+
+    anchor = ANCHOR
+    title = TITLE
+
+    def applies(self, context: ReportContext) -> bool:
+        return GRID in context.experiment.grids
+
+    def compute(self, context: ReportContext) -> OverallPerformance:
+        return compute(context.wmse, context.settings)
+
+    def render(self, content: OverallPerformance, png: Mapping[str, bytes]) -> str:
+        return render(content, png)

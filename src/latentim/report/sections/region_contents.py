@@ -2,16 +2,18 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import pandas as pd
 
 from latentim.report import ch8_tables
-from latentim.report.thesis import chapter8 as thesis_values
-from latentim.report.records import Experiment
 from latentim.report.cells import percent_text
-from latentim.report.html import table_html
 from latentim.report.content import SectionContent
+from latentim.report.html import table_html
+from latentim.report.records import Experiment
+from latentim.report.section import ReportContext
+from latentim.report.thesis import chapter8 as thesis_values
 
 ANCHOR = "regions"
 TITLE = "Section 8.1 — what the regions contain"
@@ -24,10 +26,8 @@ class RegionContents(SectionContent):
     shown: pd.DataFrame  # the LatentIM regions at the region count its runs mostly used
 
 
-def compute(exp: Experiment) -> RegionContents | None:
-    """Section 8.1 from the experiment's ``regions.parquet`` (None without one)."""
-    if exp.regions.empty:
-        return None
+def compute(exp: Experiment) -> RegionContents:
+    """Section 8.1 from the experiment's ``regions.parquet``."""
     purity = ch8_tables.region_purity(exp.regions)
     # Show the region count the LatentIM runs mostly used (5 in the thesis); the CSV has all.
     latent_runs = exp.runs[exp.runs["method"] == "latent"]
@@ -42,7 +42,7 @@ def compute(exp: Experiment) -> RegionContents | None:
     )
 
 
-def render(section: RegionContents, png: dict[str, bytes]) -> str:
+def render(section: RegionContents, png: Mapping[str, bytes]) -> str:
     """The section's HTML (it has no figure)."""
     shown = section.shown
     share_cols = [c for c in shown.columns if c.startswith("share_")]
@@ -56,3 +56,19 @@ def render(section: RegionContents, png: dict[str, bytes]) -> str:
         "as in the thesis. All region formers' rows are in <code>region_purity.csv</code>.</p>"
         + table_html(view, formats={c: percent_text for c in share_cols}, left=["name", "label"])
     )
+
+
+class RegionContentsSection:
+    """Section 8.1, when the experiment folders hold ``regions.parquet``."""
+
+    anchor = ANCHOR
+    title = TITLE
+
+    def applies(self, context: ReportContext) -> bool:
+        return not context.experiment.regions.empty
+
+    def compute(self, context: ReportContext) -> RegionContents:
+        return compute(context.experiment)
+
+    def render(self, content: RegionContents, png: Mapping[str, bytes]) -> str:
+        return render(content, png)

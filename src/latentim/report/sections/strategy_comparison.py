@@ -3,19 +3,22 @@ the last step (one-sided Mann-Whitney U) and at the first (Kruskal-Wallis)."""
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
 
+from latentim.contract import STRATEGIES
 from latentim.report import ch8_figures, ch8_tables
-from latentim.report.thesis import chapter8 as thesis_values
 from latentim.report.claims import Claim, verdict_for
-from latentim.report.html import UndefinedNotes, esc, figure_html, fmt_p, table_html
 from latentim.report.content import SectionContent
+from latentim.report.html import UndefinedNotes, esc, figure_html, fmt_p, table_html
+from latentim.report.section import ReportContext
+from latentim.report.thesis import chapter8 as thesis_values
 from latentim.statistics import kruskal_wallis
 
-GRID = "strategies"
+GRID = STRATEGIES
 ANCHOR = "sec8_4_3"
 TITLE = "Section 8.4.3 — exploration strategies"
 THESIS_MEANS = {"dy_cm": thesis_values.STRATEGY_DY_CM, "dphi_deg": thesis_values.STRATEGY_DPHI_DEG}
@@ -31,6 +34,9 @@ class Strategies(SectionContent):
     tests: pd.DataFrame  # ch8_tables.strategy_tests
     means: pd.DataFrame  # channel, strategy, ours, thesis: the last-step error means
     claims: list[Claim]
+
+    def summary_claims(self) -> list[Claim]:
+        return self.claims
 
 
 def _last_step_means(tests: pd.DataFrame) -> pd.DataFrame:
@@ -111,7 +117,7 @@ def compute(wmse: pd.DataFrame) -> Strategies:
     )
 
 
-def render(section: Strategies, png: dict[str, bytes]) -> str:
+def render(section: Strategies, png: Mapping[str, bytes]) -> str:
     """The section's HTML; ``png`` holds the report's rendered figures."""
     tests = section.tests
     notes = UndefinedNotes()
@@ -156,3 +162,19 @@ def render(section: Strategies, png: dict[str, bytes]) -> str:
         "1 / C(n_a + n_b, n_a). A claim whose bound is below it cannot be tested with "
         "these runs (untestable).</p>"
     )
+
+
+class StrategyComparisonSection:
+    """The section, when the runs hold grid ``strategies``."""
+
+    anchor = ANCHOR
+    title = TITLE
+
+    def applies(self, context: ReportContext) -> bool:
+        return GRID in context.experiment.grids
+
+    def compute(self, context: ReportContext) -> Strategies:
+        return compute(context.wmse)
+
+    def render(self, content: Strategies, png: Mapping[str, bytes]) -> str:
+        return render(content, png)

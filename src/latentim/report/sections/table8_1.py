@@ -3,22 +3,25 @@ and Section 8.4.1's "LatentIM does not change across ε > 0"."""
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
 
-from latentim.report import ch8_figures, ch8_tables
-from latentim.report.thesis import chapter8 as thesis_values
-from latentim.report.records import Experiment
-from latentim.report.cells import PAIRS, beside_thesis, f_text, mse_text, pair_cells
 from latentim.config.report import ReportConfig
+from latentim.contract import TABLE8_1
+from latentim.report import ch8_figures, ch8_tables
+from latentim.report.cells import PAIRS, beside_thesis, f_text, mse_text, pair_cells
 from latentim.report.claims import Claim, verdict_for
-from latentim.report.html import UndefinedNotes, figure_html, fmt_p, table_html
 from latentim.report.content import SectionContent
+from latentim.report.html import UndefinedNotes, figure_html, fmt_p, table_html
+from latentim.report.records import Experiment
+from latentim.report.section import ReportContext
+from latentim.report.thesis import chapter8 as thesis_values
 from latentim.statistics import one_way_anova
 
-GRID = "table8_1"
+GRID = TABLE8_1
 ANCHOR = "table8_1"
 TITLE = "Table 8.1 and Figure 8.5 — effect of ε"
 
@@ -30,6 +33,9 @@ class EpsilonEffect(SectionContent):
     table: pd.DataFrame  # ch8_tables.table8_1
     smoothing_window: int  # Figure 8.5's
     claims: list[Claim]
+
+    def summary_claims(self) -> list[Claim]:
+        return self.claims
 
 
 def _epsilon_claim(row: pd.Series) -> Claim:
@@ -144,7 +150,7 @@ def _view(table: pd.DataFrame, notes: UndefinedNotes) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def render(section: EpsilonEffect, png: dict[str, bytes]) -> str:
+def render(section: EpsilonEffect, png: Mapping[str, bytes]) -> str:
     """The section's HTML; ``png`` holds the report's rendered figures."""
     notes = UndefinedNotes()
     view = _view(section.table, notes)
@@ -165,3 +171,19 @@ def render(section: EpsilonEffect, png: dict[str, bytes]) -> str:
             )
         )
     return "".join(out)
+
+
+class EpsilonEffectSection:
+    """The section, when the runs hold grid ``table8_1``."""
+
+    anchor = ANCHOR
+    title = TITLE
+
+    def applies(self, context: ReportContext) -> bool:
+        return GRID in context.experiment.grids
+
+    def compute(self, context: ReportContext) -> EpsilonEffect:
+        return compute(context.experiment, context.wmse, context.settings)
+
+    def render(self, content: EpsilonEffect, png: Mapping[str, bytes]) -> str:
+        return render(content, png)

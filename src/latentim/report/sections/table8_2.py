@@ -3,20 +3,23 @@ which mean is significantly the lowest."""
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
 
-from latentim.report import ch8_figures, ch8_tables
-from latentim.report.thesis import chapter8 as thesis_values
-from latentim.report.cells import PAIRS, beside_thesis, mse_text, pair_cells
 from latentim.config.report import ReportConfig
+from latentim.contract import TABLE8_2
+from latentim.report import ch8_figures, ch8_tables
+from latentim.report.cells import PAIRS, beside_thesis, mse_text, pair_cells
 from latentim.report.claims import Claim, verdict_for
-from latentim.report.html import UndefinedNotes, table_html
 from latentim.report.content import SectionContent
+from latentim.report.html import UndefinedNotes, table_html
+from latentim.report.section import ReportContext
+from latentim.report.thesis import chapter8 as thesis_values
 
-GRID = "table8_2"
+GRID = TABLE8_2
 ANCHOR = "table8_2"
 TITLE = "Table 8.2 — number of clusters"
 
@@ -27,6 +30,9 @@ class ClusterCount(SectionContent):
 
     table: pd.DataFrame  # ch8_tables.table8_2
     claims: list[Claim]
+
+    def summary_claims(self) -> list[Claim]:
+        return self.claims
 
 
 def _lowest_claim(row: pd.Series) -> Claim | None:
@@ -80,7 +86,7 @@ def _view(table: pd.DataFrame, notes: UndefinedNotes) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def render(section: ClusterCount, png: dict[str, bytes]) -> str:
+def render(section: ClusterCount, png: Mapping[str, bytes]) -> str:
     """The section's HTML (it has no figure)."""
     notes = UndefinedNotes()
     view = _view(section.table, notes)
@@ -92,3 +98,19 @@ def render(section: ClusterCount, png: dict[str, bytes]) -> str:
         + table_html(view, raw=list(view.columns))
         + notes.html()
     )
+
+
+class ClusterCountSection:
+    """The section, when the runs hold grid ``table8_2``."""
+
+    anchor = ANCHOR
+    title = TITLE
+
+    def applies(self, context: ReportContext) -> bool:
+        return GRID in context.experiment.grids
+
+    def compute(self, context: ReportContext) -> ClusterCount:
+        return compute(context.wmse, context.settings)
+
+    def render(self, content: ClusterCount, png: Mapping[str, bytes]) -> str:
+        return render(content, png)
