@@ -44,7 +44,7 @@ def test_fig8_2a_marks_the_thesis_last_step_means(small_report):
     assert {float(ln.get_xdata()[0]) for ln in diamonds} == {40.0}  # the last probe step
     labels = [t.get_text() for t in ax.get_legend().get_texts()]
     assert "thesis, last step (Table 8.2, 5 clusters)" in labels
-    assert thesis_values.FIG8_2A_END["latent"] == thesis_values.TABLE8_2[5][0]
+    assert thesis_values.FIG8_2A_END["latent"] == thesis_values.TABLE8_2[5].mu_latent
 
 
 def test_elbow_figure_says_which_k_is_used_and_why():

@@ -15,17 +15,17 @@ from functools import cache
 from pathlib import Path
 from typing import Any
 
+from latentim.contract import FIG8_2, STRATEGIES, TABLE8_1, TABLE8_2, THESIS_RUNS
 from latentim.report.html import esc
 from latentim.report.records import Experiment
-from latentim.report.thesis import chapter8 as thesis_values
 
 GRID_NAMES = {
-    "fig8_2": "Fig. 8.2",
-    "table8_1": "Table 8.1",
-    "table8_2": "Table 8.2",
-    "strategies": "Sec. 8.4.3",
+    FIG8_2: "Fig. 8.2",
+    TABLE8_1: "Table 8.1",
+    TABLE8_2: "Table 8.2",
+    STRATEGIES: "Sec. 8.4.3",
 }
-CELL_WORD = {"strategies": "per strategy"}  # every other Chapter 8 grid: runs per method
+CELL_WORD = {STRATEGIES: "per strategy"}  # every other Chapter 8 grid: runs per method
 
 
 @dataclass(frozen=True)
@@ -127,8 +127,8 @@ def _seed(header: dict[str, Any]) -> int | None:
 
 
 def _thesis_runs(grid: str) -> tuple[int | None, str]:
-    if grid in thesis_values.THESIS_N_RUNS:
-        return thesis_values.THESIS_N_RUNS[grid], "thesis text"
+    if grid in THESIS_RUNS:
+        return THESIS_RUNS[grid], "thesis text"
     from latentim.config import LatentIMConfig
 
     spec = LatentIMConfig().exploration.grids.get(grid)

@@ -22,7 +22,9 @@ from latentim.config.base import ConfigError
 from latentim.config.yaml_io import safe_load, yaml_problem
 from latentim.contract import (
     BUILTIN_METHODS,
+    CUSTOM_GRID,
     EXPERIMENT_FILE,
+    FIG8_2,
     PROBE_COLUMNS,
     PROBE_METRICS,
     PROBES_FILE,
@@ -33,11 +35,15 @@ from latentim.contract import (
     RUNS_FILE,
     STEP_COLUMNS_REQUIRED,
     STEPS_FILE,
+    STRATEGIES,
+    TABLE8_1,
+    TABLE8_2,
+    THESIS_GRIDS,
 )
 from latentim.errors import DataError
 from latentim.names import check_stored_name
 
-GRIDS: tuple[str, ...] = ("fig8_2", "table8_1", "table8_2", "strategies", "custom")
+GRIDS: tuple[str, ...] = (*THESIS_GRIDS, CUSTOM_GRID)
 
 # Probe columns that must be finite: a NaN there means a broken probe, not "not recorded".
 _FINITE_PROBE_COLUMNS: tuple[str, ...] = ("n_points", "mse")
@@ -100,13 +106,13 @@ def infer_grid(runs: pd.DataFrame) -> pd.Series:
     varies -> ``table8_2``; otherwise ``fig8_2``.
     """
     if runs["strategy"].nunique() > 1:
-        name = "strategies"
+        name = STRATEGIES
     elif runs["epsilon"].nunique() > 1:
-        name = "table8_1"
+        name = TABLE8_1
     elif runs["n_regions"].nunique() > 1:
-        name = "table8_2"
+        name = TABLE8_2
     else:
-        name = "fig8_2"
+        name = FIG8_2
     return pd.Series(name, index=runs.index, dtype=object)
 
 

@@ -191,7 +191,7 @@ def _points_html(section: DevelopmentalOrderContent) -> str:
     merged = section.orderings.merge(section.points[["point", "start", "end"]], on="point")
     thesis_points = thesis_values.POINTS
     merged["thesis"] = [
-        esc(thesis_points[p][1]) if p in thesis_points else "—" for p in merged["point"]
+        esc(thesis_points[p].statement) if p in thesis_points else "—" for p in merged["point"]
     ]
     merged["ordering"] = [esc(o) for o in merged["ordering"]]
     merged["stretch"] = [f"{a}-{b}" for a, b in zip(merged["start"], merged["end"], strict=True)]

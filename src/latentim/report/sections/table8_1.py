@@ -10,7 +10,7 @@ import numpy as np
 import pandas as pd
 
 from latentim.config.report import ReportConfig
-from latentim.contract import TABLE8_1
+from latentim.contract import TABLE8_1, THESIS_RUNS
 from latentim.report import ch8_figures, ch8_tables
 from latentim.report.cells import PAIRS, beside_thesis, f_text, mse_text, pair_cells
 from latentim.report.claims import Claim, verdict_for
@@ -53,7 +53,7 @@ def _epsilon_claim(row: pd.Series) -> Claim:
         f"Table 8.1, ε = {eps:g}",
         " < ".join(names[m] for m in ch8_tables.TRIO) + f", every Tukey pair p < {bound:g}",
         f"every pair {thesis_values.TABLE8_1_PAIR_STARS}; "
-        f"F({df_between}, {df_within}) = {thesis[0]:.2f}"
+        f"F({df_between}, {df_within}) = {thesis.f:.2f}"
         if thesis
         else "ε not in the thesis",
         f"{order}; {f_text(row)}; pairs "
@@ -116,7 +116,7 @@ def compute(exp: Experiment, wmse: pd.DataFrame, settings: ReportConfig) -> Epsi
 def _view(table: pd.DataFrame, notes: UndefinedNotes) -> pd.DataFrame:
     """Table 8.1 as the page shows it: ours, the thesis's in grey below."""
     stars = thesis_values.TABLE8_1_PAIR_STARS
-    thesis_runs = str(thesis_values.THESIS_N_RUNS[GRID])
+    thesis_runs = str(THESIS_RUNS[GRID])
     rows = []
     for _, row in table.iterrows():
         eps = float(row["epsilon"])
@@ -127,16 +127,16 @@ def _view(table: pd.DataFrame, notes: UndefinedNotes) -> pd.DataFrame:
                 "ε": f"{eps:g}",
                 "F": beside_thesis(
                     notes.cell(f"{row['F']:.2f}", row.get("anova_reason", ""), "ANOVA"),
-                    f"{thesis[0]:.2f}" if thesis else None,
+                    f"{thesis.f:.2f}" if thesis else None,
                 ),
                 "μ(L)": beside_thesis(
-                    mse_text(row["mu_latent"]), mse_text(thesis[1]) if thesis else None
+                    mse_text(row["mu_latent"]), mse_text(thesis.mu_latent) if thesis else None
                 ),
                 "μ(E)": beside_thesis(
-                    mse_text(row["mu_effect"]), mse_text(thesis[2]) if thesis else None
+                    mse_text(row["mu_effect"]), mse_text(thesis.mu_effect) if thesis else None
                 ),
                 "μ(R)": beside_thesis(
-                    mse_text(row["mu_random"]), mse_text(thesis[3]) if thesis else None
+                    mse_text(row["mu_random"]), mse_text(thesis.mu_random) if thesis else None
                 ),
                 "L−E": beside_thesis(cells["L_E"], stars if thesis else None),
                 "L−R": beside_thesis(cells["L_R"], stars if thesis else None),

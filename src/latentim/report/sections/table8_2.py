@@ -46,9 +46,9 @@ def _lowest_claim(row: pd.Series) -> Claim | None:
     return Claim(
         f"Table 8.2, {k} clusters",
         "lowest mean that is significantly lowest",
-        names.get(str(thesis[9]), "none") if thesis[9] else "none",
+        names.get(thesis.lowest, "none") if thesis.lowest else "none",
         names.get(str(lowest), "none") if lowest else "none",
-        verdict_for(lowest == thesis[9], *(row.get(f"p_{key}", np.nan) for key in PAIRS)),
+        verdict_for(lowest == thesis.lowest, *(row.get(f"p_{key}", np.nan) for key in PAIRS)),
     )
 
 
@@ -68,19 +68,19 @@ def _view(table: pd.DataFrame, notes: UndefinedNotes) -> pd.DataFrame:
         lowest = row["lowest_significant"]
         cells = pair_cells(row, notes)
         entry: dict[str, str] = {"clusters": str(k)}
-        for i, m in enumerate(ch8_tables.TRIO):
+        for m in ch8_tables.TRIO:
             mu = mse_text(row[f"mu_{m}"])
             ours = (f"<i><b>{mu}</b></i>" if lowest == m else mu) + f" ± {mse_text(row[f'sd_{m}'])}"
             theirs = None
             if thesis:
-                tmu = mse_text(thesis[2 * i])
+                tmu = mse_text(thesis.mean(m))
                 theirs = (
-                    f"<i>{tmu}</i>" if thesis[9] == m else tmu
-                ) + f" ± {mse_text(thesis[2 * i + 1])}"
+                    f"<i>{tmu}</i>" if thesis.lowest == m else tmu
+                ) + f" ± {mse_text(thesis.sd(m))}"
             entry[f"{ch8_figures.METHOD_NAMES[m]} μ ± σ"] = beside_thesis(ours, theirs)
         diffs = thesis_values.TABLE8_2_DIFFS.get(k)
         for j, key in enumerate(PAIRS):
-            theirs = f"{diffs[j]:+.5f}{thesis[6 + j]}" if thesis and diffs else None
+            theirs = f"{diffs[j]:+.5f}{thesis.stars[j]}" if thesis and diffs else None
             entry[f"μ({key[0]}) − μ({key[2]})"] = beside_thesis(cells[key], theirs)
         rows.append(entry)
     return pd.DataFrame(rows)
