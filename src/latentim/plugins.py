@@ -1,8 +1,9 @@
 """A user's own parts, loaded by module name: plug-ins register them when imported.
 
 A plug-in is a module that, on import, registers region formers
-(``latentim.regions.register_former``) and selection strategies
-(``latentim.exploration.strategies.register_strategy``) under names of its own. The
+(``latentim.regions.register_former``), selection strategies
+(``latentim.exploration.strategies.register_strategy``) and report sections
+(``latentim.report.sections.register_section``) under names of its own. The
 command line imports every module named by an installed distribution's entry point
 in the group :data:`ENTRY_POINT_GROUP`, then every ``--plugin MODULE``; the worker
 processes that run its jobs (loky or Dask, :mod:`latentim.parallel`) import the same
@@ -78,8 +79,9 @@ def check_registered(field: str, names: Iterable[str], registered: Sequence[str]
 
 
 def check_part_name(kind: str, name: object) -> str:
-    """A name a plug-in registers (``kind``: "region former", "strategy"): it becomes part of
-    file names and keys, so it follows the config's rule for them; ConfigError otherwise."""
+    """A name a plug-in registers (``kind``: "region former", "strategy", "report section"):
+    it becomes part of file names, keys and anchors, so it follows the config's rule for
+    them; ConfigError otherwise."""
     from latentim.config.representation import check_registry_names
 
     try:

@@ -11,6 +11,7 @@ from collections.abc import Callable, Iterable, Sequence
 
 import numpy as np
 import pandas as pd
+from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
@@ -85,7 +86,7 @@ REGION_COLOURS = (
 )  # fmt: skip
 
 
-def _style(ax, xlabel: str, ylabel: str, title: str = "") -> None:
+def _style(ax: Axes, xlabel: str, ylabel: str, title: str = "") -> None:
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
     if title:
@@ -210,7 +211,7 @@ def fig8_2b(significance: pd.DataFrame) -> Figure:
 
 
 def _lp_axes(
-    ax, cube: LPCube, run_index: int, window: int, mode: SmoothingMode, title: str
+    ax: Axes, cube: LPCube, run_index: int, window: int, mode: SmoothingMode, title: str
 ) -> None:
     lp = moving_average(cube.lp[run_index], window, mode)
     for r in range(lp.shape[0]):

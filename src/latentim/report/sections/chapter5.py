@@ -89,7 +89,7 @@ def _verdict_matrix(per_reading: dict[str, list[Claim]]) -> str:
     return table_html(df, left=["where", "claim"], raw=list(df.columns))
 
 
-def chapter5_body(content: Chapter5Content, png: Mapping[str, bytes]) -> str:
+def _body(content: Chapter5Content, png: Mapping[str, bytes]) -> str:
     """The section's inner HTML; ``png`` holds the report's rendered figures (readings)."""
     ch5 = content.folder
     summary = ch5.summary
@@ -169,11 +169,11 @@ class Chapter5Section:
         return compute_chapter5(load_chapter5(context.iac_dir))
 
     def render(self, content: Chapter5Content, png: Mapping[str, bytes]) -> str:
-        return chapter5_body(content, png)
+        return _body(content, png)
 
 
 def standalone_html(iac_dir: Path, dpi: int = DEFAULT_DPI) -> str:
     """Chapter 5's ``<section>`` alone, figures embedded, from an IAC results folder."""
     content = compute_chapter5(load_chapter5(iac_dir))
     png = {name: figure_png(fig, dpi) for name, fig in content.figures.items()}
-    return section(ANCHOR, TITLE, chapter5_body(content, png))
+    return section(ANCHOR, TITLE, _body(content, png))
