@@ -7,7 +7,7 @@ import pandas as pd
 import pytest
 from scipy import stats as sps
 
-from latentim.report import ch8_tables
+from latentim.report import ch8_development, ch8_tables
 from latentim.report.records import load_experiment, weighted_probe_errors, with_run_info
 
 from .conftest import LATENT_PEAKS
@@ -87,27 +87,27 @@ def test_strategy_tests_directions(make_experiment):
 def test_leader_points_drop_flicker_and_merge():
     # region 1 leads for 1 step inside region 0's lead: flicker, merged away
     mean = np.array([[5, 5, 5, 0, 5, 5, 0, 0, 0, 0], [0, 0, 0, 9, 0, 0, 4, 4, 4, 4.0]])
-    pts = ch8_tables.leader_points(mean, np.arange(10) * 2, min_segment=2)
+    pts = ch8_development.leader_points(mean, np.arange(10) * 2, min_segment=2)
     assert pts["leader"].tolist() == [0, 1]
     assert pts["start"].tolist() == [0, 12] and pts["end"].tolist() == [10, 18]
 
 
 def test_developmental_order_recovers_planted_order(make_experiment):
     exp = load_experiment(make_experiment("fig8_2", n_runs=6, steps=121))
-    cube = ch8_tables.cube_for(exp.runs, exp.steps, exp.regions, "latent")
+    cube = ch8_development.cube_for(exp.runs, exp.steps, exp.regions, "latent")
     assert cube.lp.shape == (6, 5, 121)
     assert not np.isnan(cube.lp).any()
-    dev = ch8_tables.developmental_order(cube)
+    dev = ch8_development.developmental_order(cube)
     planted = sorted(LATENT_PEAKS, key=LATENT_PEAKS.get)
     assert dev.mean_order == planted
     for r, peak in LATENT_PEAKS.items():
         assert abs(dev.mean_peaks[r] - peak) <= 4
     assert dev.kendall_w > 0.9
     assert dev.precedence.loc["R3 l_pinch", "R2 n_power"] == 1.0
-    mean, _ = ch8_tables.mean_lp(cube)
-    pts = ch8_tables.leader_points(mean, cube.steps)
+    mean, _ = ch8_development.mean_lp(cube)
+    pts = ch8_development.leader_points(mean, cube.steps)
     assert [cube.labels[r] for r in pts["leader"]] == [cube.labels[r] for r in planted]
-    orderings = ch8_tables.point_orderings(ch8_tables.point_tests(cube, pts))
+    orderings = ch8_development.point_orderings(ch8_development.point_tests(cube, pts))
     assert orderings["ordering"].iloc[0].startswith("R3 l_pinch >")
 
 
@@ -115,8 +115,8 @@ def test_lp_kruskal_detects_a_dominant_region():
     rng = np.random.default_rng(0)
     lp = rng.normal(0, 1, (10, 3, 50))
     lp[:, 1] += 3.0
-    cube = ch8_tables.LPCube(np.arange(10), np.arange(50), lp, {0: "a", 1: "b", 2: "c"})
-    h, p, df, summary = ch8_tables.lp_kruskal(cube, (0, 39))
+    cube = ch8_development.LPCube(np.arange(10), np.arange(50), lp, {0: "a", 1: "b", 2: "c"})
+    h, p, df, summary = ch8_development.lp_kruskal(cube, (0, 39))
     per_run = lp[:, :, :40].mean(axis=2)
     ref = sps.kruskal(*per_run.T)
     assert (h, p, df) == (pytest.approx(ref.statistic), pytest.approx(ref.pvalue), 2)

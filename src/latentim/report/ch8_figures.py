@@ -16,7 +16,8 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
 from latentim.contract import BUILTIN_METHODS
-from latentim.report.ch8_tables import SHORT, LPCube
+from latentim.report.ch8_development import LPCube
+from latentim.report.ch8_tables import SHORT
 from latentim.report.thesis.chapter8 import N_REGIONS
 from latentim.smoothing import THESIS_WINDOW, SmoothingMode, moving_average
 

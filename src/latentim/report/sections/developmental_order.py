@@ -12,9 +12,9 @@ from scipy.stats import kendalltau
 
 from latentim.config.report import ReportConfig
 from latentim.contract import FIG8_2
-from latentim.report import ch8_figures, ch8_tables
+from latentim.report import ch8_development, ch8_figures
 from latentim.report.cells import percent_text
-from latentim.report.ch8_tables import DevelopmentalOrder, LPCube
+from latentim.report.ch8_development import DevelopmentalOrder, LPCube
 from latentim.report.claims import Claim, verdict_for
 from latentim.report.content import SectionContent
 from latentim.report.html import esc, figure_html, fmt_p, table_html
@@ -97,20 +97,20 @@ def compute(exp: Experiment, settings: ReportConfig) -> DevelopmentalOrderConten
     figures = {}
     panels = []
     for method in ("latent", "effect", "random"):
-        cube = ch8_tables.cube_for(runs, exp.steps, exp.regions, method)
+        cube = ch8_development.cube_for(runs, exp.steps, exp.regions, method)
         if cube is not None and len(cube.run_ids):
             panels.append((ch8_figures.METHOD_NAMES[method], cube, 0))
     if panels:
         figures["fig8_3"] = ch8_figures.lp_single_runs(panels, window, mode)
-    cube = ch8_tables.cube_for(runs, exp.steps, exp.regions, "latent")
+    cube = ch8_development.cube_for(runs, exp.steps, exp.regions, "latent")
     if cube is None or not cube.steps.size:
         return DevelopmentalOrderContent(
             tables=tables, figures=figures, settings=settings, n_runs=0, labels={},
             points=None, orderings=None, order=None, claims=[],
         )  # fmt: skip
 
-    mean, std = ch8_tables.mean_lp(cube, window, mode)
-    points = ch8_tables.leader_points(mean, cube.steps, settings.min_leader_segment)
+    mean, std = ch8_development.mean_lp(cube, window, mode)
+    points = ch8_development.leader_points(mean, cube.steps, settings.min_leader_segment)
     figures["fig8_4"] = ch8_figures.fig8_4(cube, mean, std, points)
     tables["fig8_4_mean_lp"] = pd.DataFrame(
         {
@@ -120,20 +120,20 @@ def compute(exp: Experiment, settings: ReportConfig) -> DevelopmentalOrderConten
             "std_lp": std.T.ravel(),
         }
     )
-    h, p, df, kw_summary = ch8_tables.lp_kruskal(cube, settings.kruskal_interval)
+    h, p, df, kw_summary = ch8_development.lp_kruskal(cube, settings.kruskal_interval)
     lo, hi = settings.kruskal_interval
     tested = f"[{lo}, {min(hi, int(cube.steps.max()))}]"  # the runs may end before ``hi``
     tables["fig8_4_kruskal"] = kw_summary.assign(H=h, df=df, p=p, interval=tested)
     reason = str(kw_summary["reason"].iloc[0]) if len(kw_summary) else ""
     claims = [_kruskal_claim(h, p, df, reason, settings.kruskal_interval, tested)]
 
-    tests = ch8_tables.point_tests(cube, points, window, mode)
+    tests = ch8_development.point_tests(cube, points, window, mode)
     orderings = None
     if not tests.empty:
-        orderings = ch8_tables.point_orderings(tests, settings.point_alpha)
+        orderings = ch8_development.point_orderings(tests, settings.point_alpha)
         tables["fig8_4_point_tests"] = tests
         tables["fig8_4_point_orderings"] = orderings
-    order = ch8_tables.developmental_order(cube, window, mode)
+    order = ch8_development.developmental_order(cube, window, mode)
     tables["developmental_order_per_run"] = order.per_run
     tables["developmental_order_precedence"] = order.precedence.reset_index(names="region")
     claims.append(_order_claim(order, cube))

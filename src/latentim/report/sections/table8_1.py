@@ -11,7 +11,7 @@ import pandas as pd
 
 from latentim.config.report import ReportConfig
 from latentim.contract import TABLE8_1, THESIS_RUNS
-from latentim.report import ch8_figures, ch8_tables
+from latentim.report import ch8_development, ch8_figures, ch8_tables
 from latentim.report.cells import PAIRS, beside_thesis, f_text, mse_text, pair_cells
 from latentim.report.claims import Claim, verdict_for
 from latentim.report.content import SectionContent
@@ -96,7 +96,7 @@ def compute(exp: Experiment, wmse: pd.DataFrame, settings: ReportConfig) -> Epsi
     runs = exp.grid_runs(GRID)
     panels = []
     for eps, sub in runs[runs["method"] == "latent"].groupby("epsilon", sort=True):
-        cube = ch8_tables.cube_for(sub, exp.steps, exp.regions, "latent")
+        cube = ch8_development.cube_for(sub, exp.steps, exp.regions, "latent")
         if cube is not None and len(cube.run_ids):
             panels.append((f"LatentIM, ε = {eps:g}", cube, 0))
     figures = {}
