@@ -114,7 +114,7 @@ def explore_summary(exp: Path, seconds: float) -> list[str]:
     """The runs, the time and each cell's final weighted MSE (mean ± sd over runs)."""
     import pandas as pd
 
-    from latentim.analysis.record_reader import weighted_probe_errors
+    from latentim.report.records import weighted_probe_errors
 
     weighted = weighted_probe_errors(pd.read_parquet(exp / PROBES_FILE))
     last = weighted[weighted["step"] == weighted["step"].max()]

@@ -23,11 +23,11 @@ def run_report(
     ``variants`` adds "How robust is each claim?"; it is computed first, so that a bad
     variant leaves no half-written report.
     """
-    from latentim.analysis.report import build_report
+    from latentim.report import build_report
 
     sensitivity = None
     if variants is not None:
-        from latentim.analysis.sensitivity import compute_sensitivity, load_variants
+        from latentim.report.sensitivity import compute_sensitivity, load_variants
 
         sensitivity = compute_sensitivity(load_variants(variants), settings)
     return build_report(list(experiments), out, settings, sensitivity, iac_dir=iac_dir)
