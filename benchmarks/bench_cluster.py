@@ -101,7 +101,7 @@ def main(argv: list[str]) -> None:
     args = parser.parse_args(argv)
 
     from latentim.config import load_config_dict
-    from latentim.exploration.grid import Grid, run_grid
+    from latentim.exploration.runner import Grid, run_grid
     from latentim.exploration.synthetic import write_synthetic_inputs
 
     root = Path(tempfile.mkdtemp(prefix="bench_cluster_"))

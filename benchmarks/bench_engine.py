@@ -51,7 +51,7 @@ def _training_samples(result: Any, epochs: int) -> int:
 
 
 def _specs(runs_per_method: int, steps: int, config: Any) -> list[Any]:
-    from latentim.exploration.grid import Grid
+    from latentim.exploration.runner import Grid
 
     grid = Grid(
         name="fig8_2",

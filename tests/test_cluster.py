@@ -32,9 +32,8 @@ from latentim.data.collect import collect
 from latentim.data.integrity import hashes
 from latentim.data.store import InteractionStore
 from latentim.errors import LatentIMError
-from latentim.exploration import grid as grid_module
-from latentim.exploration import native
-from latentim.exploration.grid import Grid, run_grid
+from latentim.exploration import native, runner
+from latentim.exploration.runner import Grid, run_grid
 from latentim.exploration.shards import GridProgress
 from latentim.exploration.synthetic import write_synthetic_inputs
 from latentim.parallel import open_pool
@@ -278,7 +277,7 @@ def test_an_interrupted_cluster_grid_resumes_from_its_finished_shards(
     }
 
     bar = _Bar()
-    monkeypatch.setattr(grid_module, "_progress_bar", lambda show: bar)
+    monkeypatch.setattr(runner, "_progress_bar", lambda show: bar)
     sets = [f"--set={s}" for s in _overrides(config())]
     args = ["explore", "--inputs", str(models), "--out", str(out), "--config", "demo", *sets]
     args += ["--methods", "latent,random", "--strategies", "ime,fc", "--runs", "2"]

@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 from latentim.errors import LatentIMError
-from latentim.exploration.grid import run_grid
+from latentim.exploration.runner import run_grid
 
 distributed = pytest.importorskip("distributed")
 

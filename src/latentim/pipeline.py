@@ -89,7 +89,7 @@ def run_pipeline(config: LatentIMConfig, plan: PipelinePlan) -> dict[str, Path]:
                 f"defines {', '.join(config.exploration.grids)}"
             )
     if "explore" in plan.stages:
-        from latentim.exploration.grid import named_grid
+        from latentim.exploration.runner import named_grid
 
         for name in plan.grids:
             named_grid(config, name).validate()
@@ -186,7 +186,7 @@ def _run_stages(config: LatentIMConfig, plan: PipelinePlan, out: Path) -> dict[s
                 )
                 owned.inputs = fit_inputs(config, data_path)
     if "explore" in plan.stages:
-        from latentim.exploration.grid import named_grid, run_grid
+        from latentim.exploration.runner import named_grid, run_grid
 
         for grid_name, exp_dir in zip(plan.grids, experiments, strict=True):
             plan.log(f"[4/5] Chapter 8: exploration grid {grid_name}")

@@ -14,7 +14,7 @@ import pandas as pd
 import yaml
 
 from latentim.config import load_config
-from latentim.exploration.grid import Grid
+from latentim.exploration.runner import Grid
 
 from .conftest import write_experiment
 

@@ -13,7 +13,7 @@ import yaml
 
 from latentim.config import load_config_dict
 from latentim.errors import DataError
-from latentim.exploration.grid import Grid, run_grid, small_regions
+from latentim.exploration.runner import Grid, run_grid, small_regions
 from latentim.fit import fit_all, steps
 from latentim.regions.base import RegionSpaces
 from latentim.regions.formers import SpaceGMMFormer, make_former

@@ -25,8 +25,8 @@ from latentim.contract import (
     labels_key,
 )
 from latentim.errors import DataError
-from latentim.exploration.grid import Grid, run_grid
 from latentim.exploration.inputs import load_inputs
+from latentim.exploration.runner import Grid, run_grid
 from latentim.fit import fit_all, load_fitted, with_vae_seed
 from latentim.representation.autoencoder import DepthAutoencoder
 from representation.synthetic import make_interactions, small_config_dict

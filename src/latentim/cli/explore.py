@@ -85,7 +85,7 @@ def explore(
     import pandas as pd
 
     from latentim.analysis.record_reader import weighted_probe_errors
-    from latentim.exploration.grid import Grid, run_grid, small_regions
+    from latentim.exploration.runner import Grid, run_grid, small_regions
 
     check_backend_options(backend, scheduler)
     start_logging(verbose, quiet, log_file, out / LOG_NAME)

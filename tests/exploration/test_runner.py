@@ -14,7 +14,7 @@ from latentim.config import ConfigError, LatentIMConfig, load_config_dict
 from latentim.config.exploration import ExplorationConfig, check_epsilon
 from latentim.errors import DataError
 from latentim.exploration.data_model import RunSpec
-from latentim.exploration.grid import Grid, run_grid
+from latentim.exploration.runner import Grid, run_grid
 from latentim.exploration.strategies import STRATEGIES, EpsilonGreedy
 from latentim.exploration.synthetic import write_synthetic_inputs
 from latentim.provenance import PROVENANCE_KEY, library_versions
