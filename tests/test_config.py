@@ -146,3 +146,33 @@ def test_fit_with_an_unknown_former_exits_2_before_reading_the_data(
     err = capsys.readouterr().err.strip()
     assert err.startswith("error: thesis + --set: representation.regions.methods ['halves']")
     assert len(err.splitlines()) == 1 and list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize(
+    ("overrides", "message"),
+    [
+        (
+            ["exploration.grids.table8_2.region_counts=[2,9]"],
+            "exploration.grids.table8_2.region_counts = [2, 9]: k = 9 is not fitted"
+            " (representation.regions.region_counts + n_regions = [2, 3, 4, 5, 6, 7])",
+        ),
+        (
+            ["representation.regions.region_counts=[2,3]", "representation.regions.n_regions=3"],
+            "exploration.n_regions = 5: k = 5 is not fitted"
+            " (representation.regions.region_counts + n_regions = [2, 3])",
+        ),
+    ],
+)
+def test_a_region_count_exploration_asks_for_must_be_fitted(
+    overrides: list[str], message: str, capsys, tmp_path, monkeypatch
+) -> None:
+    with pytest.raises(ConfigError) as err:
+        resolve_config("thesis", overrides)
+    assert str(err.value) == f"thesis + --set: {message}"
+    # at the command line: exit 2 before any stage starts, the one line on stderr
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(SystemExit) as exc:
+        main(["fit", "--data", "none.npz", "--out", "unused", *(f"--set={o}" for o in overrides)])
+    assert exc.value.code == 2
+    assert capsys.readouterr().err.strip() == f"error: thesis + --set: {message}"
+    assert list(tmp_path.iterdir()) == []

@@ -60,6 +60,8 @@ CONFIG = {
         "n_regions": 2,
         "probe_every": 5,
         "shard_runs": 2,
+        # only the k fitted above: the config refuses a grid asking for another
+        "grids": {"table8_2": {"methods": ["latent", "halves"], "region_counts": [2]}},
     },
 }
 EXPLORE = ["--methods", "halves,latent", "--strategies", "greedy_lp,ime", "--runs", "2"]

@@ -72,4 +72,9 @@ def small_config_dict(seed: int = 0) -> dict:
                 "n_init": 3,  # the default 10 is slow on 2 busy cores; >1 still exercised
             },
         },
+        # exploration asks only for the k fitted above (the config refuses any other)
+        "exploration": {
+            "n_regions": 3,
+            "grids": {"table8_2": {"methods": ["latent", "effect"], "region_counts": [2, 3]}},
+        },
     }

@@ -83,6 +83,7 @@ TINY = [
     "--set", "exploration.hidden_units=16",
     "--set", "exploration.shard_runs=2",
     "--set", "exploration.n_regions=2",
+    "--set", "exploration.grids.table8_2.region_counts=[2]",
     "--set", "exploration.probe_every=5",
     "--set", "iac.n_iterations=200",
     "--set", "iac.training_sizes=[100,200]",

@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 import yaml
-from pydantic import Field, ValidationError
+from pydantic import Field, ValidationError, model_validator
 
 from latentim.config.base import ConfigError, StrictModel, format_validation_error
 from latentim.config.exploration import ExplorationConfig
@@ -55,6 +55,28 @@ class LatentIMConfig(StrictModel):
     representation: RepresentationConfig = Field(default_factory=RepresentationConfig)
     exploration: ExplorationConfig = Field(default_factory=ExplorationConfig)
     report: ReportConfig = Field(default_factory=ReportConfig)
+
+    @model_validator(mode="after")
+    def _explored_counts_are_fitted(self) -> LatentIMConfig:
+        # exploration reads the labels the fit wrote: a k it asks for that the fit never
+        # produces would surface only when the grid runs, after the fit's hours
+        fitted = self.representation.regions.all_counts()
+        asked: list[tuple[str, int | list[int]]] = [
+            ("exploration.n_regions", self.exploration.n_regions)
+        ]
+        for name, spec in self.exploration.grids.items():
+            if spec.region_counts is not None:
+                asked.append((f"exploration.grids.{name}.region_counts", spec.region_counts))
+        for field, value in asked:
+            missing = [
+                k for k in (value if isinstance(value, list) else [value]) if k not in fitted
+            ]
+            if missing:
+                raise ValueError(
+                    f"{field} = {value}: k = {', '.join(map(str, missing))} is not fitted "
+                    f"(representation.regions.region_counts + n_regions = {fitted})"
+                )
+        return self
 
 
 # A bare name (letters, digits, '_', '-') always means a bundled config, whatever the

@@ -64,6 +64,9 @@ def format_validation_error(err: ValidationError, prefix: str = "") -> str:
                 f"{field}: unknown field (check the spelling; "
                 "`latentim config show thesis` lists every field)"
             )
+        elif not e.get("loc") and kind == "value_error":
+            # a check across sections names its own fields; the whole config is no value
+            lines.append(msg.removeprefix("Value error, "))
         elif kind == "missing":
             lines.append(f"{field}: required field is missing")
         elif kind in ("model_type", "model_attributes_type", "dict_type") and isinstance(
