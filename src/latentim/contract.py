@@ -14,6 +14,8 @@ Three folders pass the data down the stages (Chapter 6's data flow):
 
 >>> labels_key("latent", 5)
 'labels_latent_k5'
+>>> former_state_prefix("latent", 5), former_seed_name("latent", 5)
+('latent_k5_', 'regions.latent.k5')
 >>> BUILTIN_METHODS
 ('latent', 'effect', 'state', 'action', 'random')
 """
@@ -60,9 +62,26 @@ VAE_SEEDS_DIR = "vae_seeds"
 BUILTIN_METHODS: tuple[str, ...] = ("latent", "effect", "state", "action", "random")
 
 
+def region_key(method: str, n_regions: int) -> str:
+    """The one spelling of a region former at k regions, ``latent_k5``: every file name of
+    its arrays starts from it."""
+    return f"{method}_k{n_regions}"
+
+
 def labels_key(method: str, n_regions: int) -> str:
     """Name of a label array in :data:`INPUTS_FILE`: the regions of ``method`` at k regions."""
-    return f"labels_{method}_k{n_regions}"
+    return f"labels_{region_key(method, n_regions)}"
+
+
+def former_state_prefix(method: str, n_regions: int) -> str:
+    """The start of the names, in :data:`GMMS_FILE`, of one former's fitted state arrays."""
+    return f"{region_key(method, n_regions)}_"
+
+
+def former_seed_name(method: str, n_regions: int, stream: str = "regions") -> str:
+    """The name a former's (or the elbow scan's, ``stream="elbow"``) random stream is
+    derived from, ``regions.latent.k5``: changing it changes every label."""
+    return f"{stream}.{method}.k{n_regions}"
 
 
 # What each region holds (Section 8.1), one row per (method, k, region).

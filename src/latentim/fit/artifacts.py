@@ -41,6 +41,7 @@ from latentim.contract import (
     SCALING_FILE,
     STATE_CODES_FILE,
     VAE_FILE,
+    former_state_prefix,
     labels_key,
 )
 from latentim.data.interactions import Interactions
@@ -171,8 +172,7 @@ def write_models(
 
 def _prefix(key: tuple[str, int]) -> str:
     """The start of the npz names of one former's fitted state: ``latent_k5_``."""
-    method, n_regions = key
-    return f"{method}_k{n_regions}_"
+    return former_state_prefix(*key)
 
 
 def _owner(name: str, keys: list[tuple[str, int]]) -> tuple[str, int] | None:

@@ -22,6 +22,7 @@ import pandas as pd
 
 from latentim.config import LatentIMConfig
 from latentim.config.representation import AutoencoderConfig, RegionsConfig
+from latentim.contract import former_seed_name
 from latentim.envs.tabletop.names import APERTURE_NAMES, OBJECT_NAMES
 from latentim.fit.progress import Progress
 from latentim.fit.seeding import derive_seed, vae_streams
@@ -252,7 +253,9 @@ def elbow_scan(
         for m in methods
     }
     items = [
-        (xs[m], k, params, derive_seed(seed, f"elbow.{m}.k{k}")) for m in methods for k in counts
+        (xs[m], k, params, derive_seed(seed, former_seed_name(m, k, "elbow")))
+        for m in methods
+        for k in counts
     ]
     scores = iter(jobs.map(_elbow_job, items, None, lambda: bar.advance(task)))
     rows: list[dict[str, Any]] = []
@@ -278,7 +281,7 @@ def former_context(
     """What the factory of ``method`` gets at ``n_regions`` (the fit and the loading alike)."""
     rcfg = config.representation.regions
     return FormerContext(
-        seed=derive_seed(config.seed, f"regions.{method}.k{n_regions}"),
+        seed=derive_seed(config.seed, former_seed_name(method, n_regions)),
         gmm=GMMParams.from_config(rcfg),
         latent_encoder=vae.encode,
         random_balanced=rcfg.random_balanced,
