@@ -10,6 +10,7 @@ import yaml
 from latentim.analysis.record_reader import (
     load_experiment,
     load_experiments,
+    region_count,
     region_labels,
     weighted_probe_errors,
 )
@@ -111,3 +112,19 @@ def test_region_labels_prefix_and_fallback():
          "n_points": [1, 1], "label": ["n_push", "l_pinch"]}
     )  # fmt: skip
     assert region_labels(regions, "latent", 3) == {0: "R1 n_push", 1: "R2", 2: "R3 l_pinch"}
+
+
+def test_the_region_count_is_read_from_the_runs_not_voted() -> None:
+    runs = pd.DataFrame(
+        {
+            "grid": ["fig8_2", "table8_2", "table8_2", "table8_2", "strategies"],
+            "method": ["latent"] * 5,
+            "n_regions": [5, 2, 2, 3, 5],
+        }
+    )
+    # Table 8.2's runs use k = 2 most, but they vary k: the other grids name the one k
+    assert region_count(runs, "latent") == 5
+    assert region_count(runs[runs["grid"] == "table8_2"], "latent") is None
+    # two grids that explored different k: the records hold no one k
+    runs.loc[4, "n_regions"] = 3
+    assert region_count(runs, "latent") is None

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from latentim.analysis.record_reader import region_labels
+from latentim.analysis.record_reader import region_count, region_labels
 from latentim.analysis.thesis_values import FIG8_2B_ALPHA, KRUSKAL_INTERVAL
 from latentim.reporting.smoothing import THESIS_WINDOW, SmoothingMode, moving_average
 from latentim.reporting.statistics import (
@@ -286,12 +286,12 @@ def lp_cube(
 def cube_for(
     runs: pd.DataFrame, steps: pd.DataFrame, regions: pd.DataFrame, method: str
 ) -> LPCube | None:
-    """The LP cube of the runs of ``method`` (their most common region count)."""
-    sel = runs[runs["method"] == method]
-    if sel.empty:
+    """The LP cube of the runs of ``method`` at the region count they explored
+    (read from the records by ``region_count``); None without one."""
+    k = region_count(runs, method)
+    if k is None:
         return None
-    k = int(sel["n_regions"].mode().iloc[0])
-    sel = sel[sel["n_regions"] == k]
+    sel = runs[(runs["method"] == method) & (runs["n_regions"] == k)]
     return lp_cube(steps, sel["run_id"].tolist(), k, region_labels(regions, method, k))
 
 

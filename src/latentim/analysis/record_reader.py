@@ -323,3 +323,21 @@ def region_labels(regions: pd.DataFrame, method: str, n_regions: int) -> dict[in
     rows = regions[(regions["method"] == method) & (regions["n_regions"] == n_regions)]
     labels = {int(r): str(lbl) for r, lbl in zip(rows["region"], rows["label"], strict=True)}
     return {k: f"R{k + 1} {labels[k]}" if k in labels else f"R{k + 1}" for k in range(n_regions)}
+
+
+def region_count(runs: pd.DataFrame, method: str) -> int | None:
+    """The number of regions the runs of ``method`` explored, read from their ``n_regions``.
+
+    A grid that varies k (Table 8.2's) does not say which one its regions are shown at, so
+    only the grids whose runs of ``method`` share one k are read; None when there are none,
+    or when they disagree (the records then hold no one k).
+
+    >>> runs = pd.DataFrame({"grid": ["fig8_2", "table8_2", "table8_2"],
+    ...                      "method": "latent", "n_regions": [5, 2, 3]})
+    >>> region_count(runs, "latent"), region_count(runs, "effect")
+    (5, None)
+    """
+    mine = runs[runs["method"] == method]
+    per_grid = mine.groupby("grid", sort=False)["n_regions"].unique()
+    counts = {int(ks[0]) for ks in per_grid if len(ks) == 1}
+    return counts.pop() if len(counts) == 1 else None

@@ -42,7 +42,7 @@ from scipy import stats
 
 from latentim.analysis import thesis_values
 from latentim.analysis.ch8_figures import METHOD_COLOURS, METHOD_NAMES, method_order
-from latentim.analysis.record_reader import Experiment, load_experiments
+from latentim.analysis.record_reader import Experiment, load_experiments, region_count
 from latentim.analysis.report.compute import Chapter8Report, compute_report
 from latentim.config.base import ConfigError, StrictModel, format_validation_error
 from latentim.config.report import ReportConfig
@@ -276,10 +276,9 @@ def variant_result(variant: Variant, settings: ReportConfig | None = None) -> Va
     sig = rep.tables.get("fig8_2b_significance", pd.DataFrame())
     last_sig = sig.sort_values("step").iloc[-1] if len(sig) else pd.Series(dtype=object)
     kw = rep.tables.get("fig8_4_kruskal")
-    latent_runs = exp.runs[exp.runs["method"] == "latent"]
     kinds: tuple[str, ...] = ()
-    if len(latent_runs):
-        k = int(latent_runs["n_regions"].mode().iloc[0])
+    k = region_count(exp.runs, "latent")
+    if k is not None:
         models_regions = variant.models / "regions.parquet"
         if models_regions.is_file():
             try:

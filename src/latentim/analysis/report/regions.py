@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import pandas as pd
 
 from latentim.analysis import ch8_tables, thesis_values
-from latentim.analysis.record_reader import Experiment
+from latentim.analysis.record_reader import Experiment, region_count
 from latentim.analysis.report.cells import percent_text
 from latentim.reporting.html import table_html
 from latentim.reporting.report import SectionContent
@@ -20,7 +20,7 @@ TITLE = "Section 8.1 — what the regions contain"
 class RegionContents(SectionContent):
     """Every region former's regions (``region_purity``); ``shown``: those on the page."""
 
-    shown: pd.DataFrame  # the LatentIM regions at the region count its runs mostly used
+    shown: pd.DataFrame  # the LatentIM regions at the region count its runs explored
 
 
 def compute(exp: Experiment) -> RegionContents | None:
@@ -28,13 +28,8 @@ def compute(exp: Experiment) -> RegionContents | None:
     if exp.regions.empty:
         return None
     purity = ch8_tables.region_purity(exp.regions)
-    # Show the region count the LatentIM runs mostly used (5 in the thesis); the CSV has all.
-    latent_runs = exp.runs[exp.runs["method"] == "latent"]
-    k = (
-        int(latent_runs["n_regions"].mode().iloc[0])
-        if len(latent_runs)
-        else thesis_values.N_REGIONS
-    )
+    # Show the region count the LatentIM runs explored (5 in the thesis); the CSV has all.
+    k = region_count(exp.runs, "latent") or thesis_values.N_REGIONS
     latent = purity[(purity["method"] == "latent") & (purity["n_regions"] == k)]
     return RegionContents(
         tables={"region_purity": purity}, shown=latent if not latent.empty else purity
