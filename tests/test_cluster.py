@@ -386,11 +386,11 @@ def test_demo_runs_its_grids_on_the_cluster(
 def test_workers_with_other_library_versions_are_refused(
     cluster: Cluster, models: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    from latentim import provenance
+    from latentim import versions
 
-    real = provenance.library_versions()
+    real = versions.library_versions()
     # This client pretends to another torch; the workers report their real one.
-    monkeypatch.setattr(provenance, "library_versions", lambda: {**real, "torch": "0.0"})
+    monkeypatch.setattr(versions, "library_versions", lambda: {**real, "torch": "0.0"})
     with pytest.raises(LatentIMError) as err:
         run_grid(config(), models, tmp_path / "exp", GRID, backend="dask",
                  scheduler=cluster.address)  # fmt: skip

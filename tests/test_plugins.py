@@ -28,7 +28,7 @@ import yaml
 
 from latentim import plugins
 from latentim.cli import main
-from latentim.exploration import strategies
+from latentim.exploration import selection
 from latentim.parallel import connect, parallel_map
 from latentim.regions import formers
 
@@ -97,7 +97,7 @@ PLUGIN_MODULES = ("latentim_halves", "broken_plugin", "coin_parts", "probe_parts
 
 def _restore_registries() -> Iterator[None]:
     """Leave the registries, the loaded plug-ins and the imported modules as they were."""
-    saved = [(d, dict(d)) for d in (formers.REGION_FORMERS, strategies.STRATEGIES)]
+    saved = [(d, dict(d)) for d in (formers.REGION_FORMERS, selection.STRATEGIES)]
     loaded = dict(plugins._loaded)
     try:
         yield

@@ -23,7 +23,7 @@ def test_readme_python_example_runs() -> None:
     namespace: dict[str, object] = {}
     for block in blocks:
         exec(compile(block, "README.md", "exec"), namespace)
-    from latentim.exploration.strategies import STRATEGIES
+    from latentim.exploration.selection import STRATEGIES
 
     strategy = STRATEGIES["softmax"](None)  # type: ignore[arg-type]
     picks = [strategy.select(0, np.array([0.0, 0.1]), np.random.default_rng(i)) for i in range(50)]

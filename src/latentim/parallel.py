@@ -394,7 +394,7 @@ def _connect_seconds(timeout: float | None) -> float:
 def _versions() -> dict[str, str]:
     """What decides the numbers on this machine (runs on every worker)."""
     from latentim import __version__
-    from latentim.provenance import library_versions
+    from latentim.versions import library_versions
 
     return {"latentim": __version__, **library_versions()}
 

@@ -2,7 +2,7 @@
 
 A plug-in is a module that, on import, registers region formers
 (``latentim.regions.register_former``) and selection strategies
-(``latentim.exploration.strategies.register_strategy``) under names of its own. The
+(``latentim.exploration.selection.register_strategy``) under names of its own. The
 command line imports every module named by an installed distribution's entry point
 in the group :data:`ENTRY_POINT_GROUP`, then every ``--plugin MODULE``; the worker
 processes that run its jobs (loky or Dask, :mod:`latentim.parallel`) import the same

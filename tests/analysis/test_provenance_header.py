@@ -16,7 +16,7 @@ from latentim.analysis.report.provenance import (
     report_provenance,
 )
 from latentim.config import LatentIMConfig, load_config
-from latentim.provenance import code_version, library_versions
+from latentim.versions import code_version, library_versions
 
 
 def _header(text: str) -> str:

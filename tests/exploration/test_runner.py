@@ -15,10 +15,10 @@ from latentim.config.exploration import ExplorationConfig, check_epsilon
 from latentim.errors import DataError
 from latentim.exploration.data_model import RunSpec
 from latentim.exploration.runner import Grid, run_grid
-from latentim.exploration.strategies import STRATEGIES, EpsilonGreedy
+from latentim.exploration.selection import STRATEGIES, EpsilonGreedy
 from latentim.exploration.synthetic import write_synthetic_inputs
-from latentim.provenance import PROVENANCE_KEY, library_versions
 from latentim.regions.formers import REGION_FORMERS, RandomFormer
+from latentim.versions import PROVENANCE_KEY, library_versions
 
 
 def test_thesis_grids_have_the_thesis_sizes() -> None:

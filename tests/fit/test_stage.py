@@ -21,7 +21,7 @@ from latentim.contract import (
 )
 from latentim.errors import DataError
 from latentim.fit import fit_all, load_fitted
-from latentim.provenance import PROVENANCE_KEY, library_versions
+from latentim.versions import PROVENANCE_KEY, library_versions
 from representation.synthetic import make_interactions, small_config_dict
 
 METHODS = ("latent", "effect", "state", "action", "random")

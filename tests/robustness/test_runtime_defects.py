@@ -260,7 +260,7 @@ def test_sigterm_and_sighup_say_rerun_to_resume(
 # ------------------------------------------------------------------ plug-in outputs
 BAD_PLUGIN = """
 import numpy as np
-from latentim.exploration.strategies import register_strategy
+from latentim.exploration.selection import register_strategy
 from latentim.regions import RegionFormer, register_former
 
 VALUE = {value}
@@ -299,10 +299,10 @@ register_former("badformer", lambda n_regions, ctx: BadFormer(n_regions))
 def bad_plugin(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Iterator[Callable[[str], str]]:
     """``make(value_source)`` writes a plug-in module returning that value; its name."""
     from latentim import plugins
-    from latentim.exploration import strategies
+    from latentim.exploration import selection
     from latentim.regions import formers
 
-    saved = [(d, dict(d)) for d in (formers.REGION_FORMERS, strategies.STRATEGIES)]
+    saved = [(d, dict(d)) for d in (formers.REGION_FORMERS, selection.STRATEGIES)]
     loaded = dict(plugins._loaded)
     monkeypatch.syspath_prepend(str(tmp_path))
     names: list[str] = []

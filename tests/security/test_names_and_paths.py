@@ -100,7 +100,7 @@ def test_a_variant_name_is_refused(tmp_path, name):
 
 @pytest.mark.parametrize("name", ["../x", "/abs", "a/b", "", "x" * 65, 3])
 def test_a_plugin_cannot_register_an_unsafe_name(name):
-    from latentim.exploration.strategies import STRATEGIES, register_strategy
+    from latentim.exploration.selection import STRATEGIES, register_strategy
     from latentim.regions.formers import REGION_FORMERS, register_former
 
     with pytest.raises(ConfigError, match="registering a region former"):

@@ -36,7 +36,7 @@ from latentim.data.store import Chunk, InteractionStore
 from latentim.errors import DataError
 from latentim.outputs import check_output_path, remove_stale_staging, writer_lock
 from latentim.parallel import check_backend, open_pool
-from latentim.provenance import PROVENANCE_KEY, check_same_mujoco
+from latentim.versions import PROVENANCE_KEY, check_same_mujoco
 
 
 @dataclass(frozen=True)

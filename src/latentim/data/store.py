@@ -14,7 +14,7 @@ by ``chunk_size`` interactions)::
 
 Root attributes: ``schema`` (``contract.DATASET_SCHEMA``), ``config`` (the full config
 that made it), ``code_version``, ``libraries`` (the versions that decide the numbers, see
-``latentim.provenance``), ``seed``, ``n``, ``chunk_size``, ``image_size``; once complete,
+``latentim.versions``), ``seed``, ``n``, ``chunk_size``, ``image_size``; once complete,
 the content hash and chunk digests of :mod:`latentim.data.integrity`, which reading checks.
 
 A ``kill -9`` loses at most the chunks in flight: every chunk is its own file, and a
@@ -38,7 +38,7 @@ from latentim.contract import DATASET_SCHEMA, INTERACTION_FIELDS
 from latentim.data.integrity import CONTENT_HASH_KEY, chunk_digest, hashes, recorded_digests
 from latentim.data.interactions import Interactions
 from latentim.errors import DataError
-from latentim.provenance import PROVENANCE_KEY, code_version, library_versions
+from latentim.versions import PROVENANCE_KEY, code_version, library_versions
 
 if TYPE_CHECKING:
     from latentim.config import LatentIMConfig

@@ -8,11 +8,10 @@ selection strategies, a plain one-run reference loop and the lockstep engine.
 """
 
 from latentim.contract import labels_key
-from latentim.exploration.data_model import ExplorationData, RunResult, RunSpec
+from latentim.exploration.data_model import ExplorationData, RunRecord, RunSpec
 from latentim.exploration.engine import LockstepEngine, run_lockstep
-from latentim.exploration.learning_progress import learning_progress, mean_error
 from latentim.exploration.reference import run_reference
-from latentim.exploration.strategies import (
+from latentim.exploration.selection import (
     EpsilonGreedy,
     FixedCurriculum,
     RandomSelection,
@@ -21,6 +20,7 @@ from latentim.exploration.strategies import (
     make_strategy,
     register_strategy,
 )
+from latentim.exploration.window_progress import learning_progress, mean_error
 
 __all__ = [
     "EpsilonGreedy",
@@ -28,7 +28,7 @@ __all__ = [
     "FixedCurriculum",
     "LockstepEngine",
     "RandomSelection",
-    "RunResult",
+    "RunRecord",
     "RunSpec",
     "SelectionStrategy",
     "SingleGoal",

@@ -1,4 +1,4 @@
-"""What a run is (RunSpec), what it produced (RunResult), and the data it explores."""
+"""What a run is (RunSpec), what it produced (RunRecord), and the data it explores."""
 
 from __future__ import annotations
 
@@ -17,7 +17,7 @@ __all__ = [
     "N_STATE",
     "PROBE_METRICS",
     "ExplorationData",
-    "RunResult",
+    "RunRecord",
     "RunSpec",
     "labels_key",
     "probe_schedule",
@@ -170,7 +170,7 @@ class ExplorationData:
 
 
 @dataclass
-class RunResult:
+class RunRecord:
     """Everything a run records. Rows of ``errors``/``lp``/``n_train`` are global steps:
     0..n_boot-1 are bootstrap batches, n_boot + s is exploration step s."""
 

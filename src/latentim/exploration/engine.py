@@ -33,17 +33,17 @@ from latentim.contract import PROBE_METRICS
 from latentim.exploration.data_model import (
     N_EFFECT,
     ExplorationData,
-    RunResult,
+    RunRecord,
     RunSpec,
     probe_schedule,
 )
 from latentim.exploration.forward_model import MLPWeights, denormals_flushed, init_weights
-from latentim.exploration.learning_progress import learning_progress
 from latentim.exploration.native import FusedKernel, NativeKernelUnavailable, load_kernel
 from latentim.exploration.probes import probe_sums, sums_to_metrics
 from latentim.exploration.sampling import RegionSampler, epoch_orders
-from latentim.exploration.strategies import SelectionStrategy, make_strategy, select_region
+from latentim.exploration.selection import SelectionStrategy, make_strategy, select_region
 from latentim.exploration.streams import stream
+from latentim.exploration.window_progress import learning_progress
 
 PROBE_CACHE_FLOATS = 1 << 20  # torch: hidden activations per probe chunk (4 MB)
 PROBE_NATIVE_POINTS = 8192  # native: points per predict call
@@ -416,7 +416,7 @@ class LockstepEngine:
         self,
         replay: dict[int, Sequence[int]] | None = None,
         on_step: Callable[[int], None] | None = None,
-    ) -> list[RunResult]:
+    ) -> list[RunRecord]:
         """Bootstrapping, ``steps`` exploration steps and probes for every run.
 
         ``replay`` maps run ids to selection sequences to follow instead of the strategy;
@@ -429,7 +429,7 @@ class LockstepEngine:
         self,
         replay: dict[int, Sequence[int]] | None,
         on_step: Callable[[int], None] | None,
-    ) -> list[RunResult]:
+    ) -> list[RunRecord]:
         n_runs, n_global, kmax = len(self.specs), self.n_boot + self.steps, self.max_regions
         run_of_model = np.repeat(np.arange(n_runs), self.n_regions)
         chosen = np.full((n_runs, n_global), -1, dtype=np.int64)
@@ -489,7 +489,7 @@ class LockstepEngine:
             k = spec.n_regions
             first = self.offsets[r]
             results.append(
-                RunResult(
+                RunRecord(
                     spec=spec,
                     chosen=chosen[r],
                     errors=errors[r, :, :k],
@@ -514,6 +514,6 @@ def run_lockstep(
     specs: Sequence[RunSpec],
     config: ExplorationConfig,
     replay: dict[int, Sequence[int]] | None = None,
-) -> list[RunResult]:
+) -> list[RunRecord]:
     """Run ``specs`` together; results in the order of ``specs``."""
     return LockstepEngine(data, specs, config).run(replay)

@@ -26,12 +26,12 @@ from latentim.contract import (
     STEPS_FILE,
 )
 from latentim.errors import DataError
-from latentim.exploration.data_model import RunResult
+from latentim.exploration.data_model import RunRecord
 
 TABLES: tuple[str, ...] = (RUNS_FILE, STEPS_FILE, PROBES_FILE)  # what a shard holds
 
 
-def runs_frame(results: Sequence[RunResult], kernel: str | None = None) -> pd.DataFrame:
+def runs_frame(results: Sequence[RunRecord], kernel: str | None = None) -> pd.DataFrame:
     """One row per run; ``kernel`` (the training kernel that made them) as a last column."""
     rows = []
     for r in results:
@@ -46,7 +46,7 @@ def runs_frame(results: Sequence[RunResult], kernel: str | None = None) -> pd.Da
     return frame
 
 
-def steps_frame(results: Sequence[RunResult]) -> pd.DataFrame:
+def steps_frame(results: Sequence[RunRecord]) -> pd.DataFrame:
     parts = []
     for r in results:
         n_global, k = r.errors.shape
@@ -75,7 +75,7 @@ def steps_frame(results: Sequence[RunResult]) -> pd.DataFrame:
     return frame
 
 
-def probes_frame(results: Sequence[RunResult]) -> pd.DataFrame:
+def probes_frame(results: Sequence[RunRecord]) -> pd.DataFrame:
     parts = []
     for r in results:
         n_probe, k, _ = r.probes.shape
@@ -91,7 +91,7 @@ def probes_frame(results: Sequence[RunResult]) -> pd.DataFrame:
     return pd.concat(parts, ignore_index=True) if parts else pd.DataFrame(columns=PROBE_COLUMNS)
 
 
-def write_shard(results: Sequence[RunResult], folder: Path, kernel: str | None = None) -> None:
+def write_shard(results: Sequence[RunRecord], folder: Path, kernel: str | None = None) -> None:
     """Write one shard's three tables; the ``done`` marker is written last, atomically.
 
     ``kernel`` names the training kernel that made the results (runs.parquet's ``kernel``).

@@ -17,7 +17,7 @@ from latentim.contract import PROBE_METRICS
 from latentim.exploration.data_model import (
     N_EFFECT,
     ExplorationData,
-    RunResult,
+    RunRecord,
     RunSpec,
     probe_schedule,
 )
@@ -26,11 +26,11 @@ from latentim.exploration.forward_model import (
     denormals_flushed,
     init_weights,
 )
-from latentim.exploration.learning_progress import learning_progress
 from latentim.exploration.probes import probe_sums, sums_to_metrics
 from latentim.exploration.sampling import RegionSampler, epoch_orders
-from latentim.exploration.strategies import make_strategy, select_region
+from latentim.exploration.selection import make_strategy, select_region
 from latentim.exploration.streams import stream
+from latentim.exploration.window_progress import learning_progress
 
 
 def run_reference(
@@ -38,7 +38,7 @@ def run_reference(
     spec: RunSpec,
     config: ExplorationConfig,
     replay: Sequence[int] | None = None,
-) -> RunResult:
+) -> RunRecord:
     """Run one exploration (bootstrapping, ``spec.steps`` steps, probes).
 
     ``replay``: a selection sequence to follow instead of the strategy's choices.
@@ -60,7 +60,7 @@ def _run_reference(
     spec: RunSpec,
     config: ExplorationConfig,
     replay: Sequence[int] | None,
-) -> RunResult:
+) -> RunRecord:
     n_regions, n_boot = spec.n_regions, spec.n_boot
     n_global = n_boot + spec.steps
     region_points = data.region_points(spec.labels_key, n_regions)
@@ -142,7 +142,7 @@ def _run_reference(
         explore_region(g, region)
         n_train[g] = [sm.n_train for sm in samplers]
 
-    return RunResult(
+    return RunRecord(
         spec=spec,
         chosen=chosen,
         errors=errors,

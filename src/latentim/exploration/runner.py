@@ -46,6 +46,7 @@ from latentim.errors import DataError
 from latentim.exploration.data_model import ExplorationData, RunSpec
 from latentim.exploration.inputs import inputs_file, load_inputs
 from latentim.exploration.record_writer import merge_shards, shard_done, write_shard
+from latentim.exploration.selection import BUILTIN_STRATEGIES, STRATEGIES, strategy_names
 from latentim.exploration.shards import (
     GridProgress,
     ShardJob,
@@ -53,14 +54,13 @@ from latentim.exploration.shards import (
     needed_inputs,
     run_shard,
 )
-from latentim.exploration.strategies import BUILTIN_STRATEGIES, STRATEGIES, strategy_names
 from latentim.exploration.streams import run_seed, stream
 from latentim.names import name_problem
 from latentim.outputs import file_sha256, reader_lock
 from latentim.parallel import DaskPool, Pool, open_pool
 from latentim.plugins import check_registered, loaded_plugins
-from latentim.provenance import PROVENANCE_KEY, library_versions
 from latentim.regions.formers import former_names
+from latentim.versions import PROVENANCE_KEY, library_versions
 
 
 @dataclass(frozen=True)

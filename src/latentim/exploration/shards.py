@@ -23,8 +23,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from latentim.exploration.data_model import ExplorationData, RunResult, RunSpec
-from latentim.exploration.strategies import StrategyFactory, register_strategy
+from latentim.exploration.data_model import ExplorationData, RunRecord, RunSpec
+from latentim.exploration.selection import StrategyFactory, register_strategy
 from latentim.parallel import Message, report, worker_name
 
 STEP_REPORT_SECONDS = 0.2  # a running shard tells its progress at most this often
@@ -45,7 +45,7 @@ class ShardOutcome:
     """What a worker sends back: the results and which kernel, on which worker, made them."""
 
     index: int
-    results: list[RunResult]
+    results: list[RunRecord]
     kernel: str  # kernel_label(): "native C (16 float lanes, <build>)" or "torch"
     why_torch: str  # why the native kernel was not used ("" when it was)
     worker: str

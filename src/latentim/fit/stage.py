@@ -57,8 +57,8 @@ from latentim.fit.steps import (
 from latentim.fit.threads import FitJobs, pinned_threads
 from latentim.fit.vae_seeds import vae_seed_study
 from latentim.parallel import open_pool
-from latentim.provenance import PROVENANCE_KEY, library_versions
 from latentim.representation.vae import LatentVAE
+from latentim.versions import PROVENANCE_KEY, library_versions
 
 
 def fit_all(

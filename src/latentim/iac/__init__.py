@@ -11,7 +11,7 @@ from __future__ import annotations
 from latentim.iac.agent import IACAgent, LoopParams, build_agent, seed_streams
 from latentim.iac.evaluation import RunResult, make_test_sets, run_with_evaluation
 from latentim.iac.experts import Expert, KNNExpert, knn_online_errors
-from latentim.iac.learning_progress import learning_progress, prediction_error, smoothed_error
+from latentim.iac.smoothed_progress import learning_progress, prediction_error, smoothed_error
 from latentim.iac.splitting import PotentialErrorSplit, Split, SplitRule, VarianceSplit
 from latentim.iac.tree import Region, RegionTree
 

@@ -26,7 +26,7 @@ from numpy.typing import NDArray
 from latentim.config.iac import IACConfig
 from latentim.envs.playground2d import Playground2D, SensorimotorWorld
 from latentim.iac.experts import Expert, KNNExpert
-from latentim.iac.learning_progress import learning_progress, prediction_error
+from latentim.iac.smoothed_progress import learning_progress, prediction_error
 from latentim.iac.splitting import PotentialErrorSplit, SplitRule, VarianceSplit
 from latentim.iac.tree import Region, RegionTree
 

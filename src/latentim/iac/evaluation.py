@@ -24,7 +24,7 @@ from numpy.typing import NDArray
 from latentim.config.iac import IACConfig
 from latentim.envs.playground2d import AREA_RANDOM, Playground2D
 from latentim.iac.agent import IACAgent, Method, build_agent, seed_streams
-from latentim.iac.learning_progress import prediction_error
+from latentim.iac.smoothed_progress import prediction_error
 
 FloatArray = NDArray[np.float64]
 TestSet = tuple[FloatArray, FloatArray]

@@ -18,7 +18,7 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from latentim.iac.learning_progress import prediction_error
+from latentim.iac.smoothed_progress import prediction_error
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from latentim.exploration.strategies import greedy, register_strategy
+from latentim.exploration.selection import greedy, register_strategy
 from latentim.regions import RegionFormer, RegionSpaces, register_former
 
 

@@ -161,7 +161,7 @@ def grid_scales(exp: Experiment) -> list[GridScale]:
 
 def report_provenance(exp: Experiment) -> ReportProvenance:
     """The provenance of a report on ``exp``, made by this install."""
-    from latentim.provenance import PROVENANCE_KEY, code_version, library_versions
+    from latentim.versions import PROVENANCE_KEY, code_version, library_versions
 
     version, _, commit = code_version().partition("+")
     configs = {folder: config_name(h) for folder, h in exp.configs.items()}

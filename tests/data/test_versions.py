@@ -14,7 +14,7 @@ from tests.data.test_store import tiny_config
 from latentim.data.collect import collect
 from latentim.data.store import InteractionStore, open_interactions
 from latentim.errors import DataError
-from latentim.provenance import DECIDING_LIBRARIES, PROVENANCE_KEY, library_versions
+from latentim.versions import DECIDING_LIBRARIES, PROVENANCE_KEY, library_versions
 
 
 def test_versions_are_those_installed() -> None:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from latentim.exploration.learning_progress import learning_progress, mean_error
+from latentim.exploration.window_progress import learning_progress, mean_error
 
 
 def test_full_history_matches_hand_computation() -> None:

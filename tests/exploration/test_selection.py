@@ -7,7 +7,7 @@ import pytest
 from scipy import stats
 
 from latentim.exploration.data_model import RunSpec
-from latentim.exploration.strategies import (
+from latentim.exploration.selection import (
     STRATEGIES,
     EpsilonGreedy,
     FixedCurriculum,

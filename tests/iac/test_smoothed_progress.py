@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from latentim.iac.learning_progress import learning_progress, prediction_error, smoothed_error
+from latentim.iac.smoothed_progress import learning_progress, prediction_error, smoothed_error
 
 
 def test_prediction_error_is_squared_euclidean() -> None:
