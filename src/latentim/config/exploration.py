@@ -13,7 +13,14 @@ from pydantic import Field, field_validator, model_validator
 
 from latentim.config.base import ConfigError, StrictModel
 from latentim.config.representation import check_registry_names
-from latentim.contract import BUILTIN_METHODS
+from latentim.contract import (
+    BUILTIN_METHODS,
+    FIG8_2,
+    STRATEGIES,
+    TABLE8_1,
+    TABLE8_2,
+    THESIS_RUNS,
+)
 from latentim.names import name_problem
 
 KernelChoice = Literal["auto", "native", "torch"]
@@ -61,14 +68,19 @@ class GridSpec(StrictModel):
 def _thesis_grids() -> dict[str, GridSpec]:
     three = ["latent", "effect", "random"]
     return {
-        # Fig. 8.2 / 8.3 / 8.4: five region formers, 40 runs each.
-        "fig8_2": GridSpec(methods=list(BUILTIN_METHODS), runs=40),
+        # Fig. 8.2 / 8.3 / 8.4: five region formers.
+        FIG8_2: GridSpec(methods=list(BUILTIN_METHODS), runs=THESIS_RUNS[FIG8_2]),
         # Table 8.1 and Fig. 8.5: epsilon.
-        "table8_1": GridSpec(methods=three, epsilons=[0.0, 0.5, 0.7, 1.0], runs=30),
+        TABLE8_1: GridSpec(
+            methods=three, epsilons=[0.0, 0.5, 0.7, 1.0], runs=THESIS_RUNS[TABLE8_1]
+        ),
         # Table 8.2: number of regions.
-        "table8_2": GridSpec(methods=three, region_counts=[2, 3, 4, 5, 6, 7], runs=30),
-        # Section 8.4.3: exploration strategies in the latent space.
-        "strategies": GridSpec(methods=["latent"], strategies=["ime", "fc", "sgs"], runs=30),
+        TABLE8_2: GridSpec(
+            methods=three, region_counts=[2, 3, 4, 5, 6, 7], runs=THESIS_RUNS[TABLE8_2]
+        ),
+        # Section 8.4.3: exploration strategies in the latent space (the thesis gives no N;
+        # GridSpec's default).
+        STRATEGIES: GridSpec(methods=["latent"], strategies=["ime", "fc", "sgs"]),
     }
 
 
