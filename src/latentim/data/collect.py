@@ -33,6 +33,7 @@ from latentim.config.tabletop import TableTopConfig
 from latentim.data.integrity import CONTENT_HASH_KEY, damaged_chunks, record_hashes
 from latentim.data.interactions import Interactions
 from latentim.data.store import Chunk, InteractionStore
+from latentim.envs.world import WorldFactory, default_world
 from latentim.errors import DataError
 from latentim.outputs import check_output_path, remove_stale_staging, writer_lock
 from latentim.parallel import check_backend, open_pool
@@ -41,38 +42,31 @@ from latentim.versions import PROVENANCE_KEY, check_same_mujoco
 
 @dataclass(frozen=True)
 class ChunkJob:
-    """Interactions ``start .. stop - 1`` of a data set made with ``cfg`` and ``seed``."""
+    """Interactions ``start .. stop - 1`` of a data set made with ``cfg`` and ``seed`` in
+    the world ``world(cfg)`` makes."""
 
     cfg: TableTopConfig
     seed: int
     start: int
     stop: int
+    world: WorldFactory = default_world
 
 
 def run_chunk(job: ChunkJob) -> Chunk:
-    """Simulate one chunk (runs in a worker process; a top-level function for pickling)."""
-    from latentim.envs.tabletop import (
-        TableTopSimulator,
-        drain_mujoco_warnings,
-        sample_interaction,
-    )
-
-    sim = TableTopSimulator(job.cfg)
-    drain_mujoco_warnings()
-    results = [
-        sim.run(sample_interaction(job.cfg, job.seed, i)) for i in range(job.start, job.stop)
-    ]
-    mujoco_warnings = tuple(drain_mujoco_warnings())
+    """Make one chunk (runs in a worker process; a top-level function for pickling)."""
+    world = job.world(job.cfg)
+    results = [world.interact(job.seed, i) for i in range(job.start, job.stop)]
+    world_warnings = tuple(world.drain_warnings())
     rows = Interactions(
         depth=np.stack([r.depth for r in results]),
-        object_type=np.array([r.spec.object.type_index for r in results], dtype=np.int8),
-        object_params=np.stack([r.spec.object.as_array() for r in results]),
-        action=np.stack([r.spec.action for r in results]),
+        object_type=np.array([r.object_type for r in results], dtype=np.int8),
+        object_params=np.stack([r.object_params for r in results]),
+        action=np.stack([r.action for r in results]),
         effect=np.stack([r.effect for r in results]),
         flags=np.array([r.flags for r in results], dtype=np.uint8),
         index=np.arange(job.start, job.stop, dtype=np.int64),
     )
-    return Chunk(start=job.start, rows=rows, warnings=mujoco_warnings)
+    return Chunk(start=job.start, rows=rows, warnings=world_warnings)
 
 
 def report_mujoco_warnings(messages: list[str], what: str) -> None:
@@ -92,7 +86,11 @@ def _stored_world(config: LatentIMConfig) -> dict[str, Any]:
 
 
 def open_or_create(
-    config: LatentIMConfig, out: Path, *, allow_version_mismatch: bool = False
+    config: LatentIMConfig,
+    out: Path,
+    *,
+    allow_version_mismatch: bool = False,
+    world: WorldFactory = default_world,
 ) -> InteractionStore:
     """The store at ``out``: new, or an earlier run of the same config to resume.
 
@@ -145,7 +143,7 @@ def open_or_create(
         out,
         n=tt.n_interactions,
         chunk_size=tt.collection.chunk_size,
-        image_size=tt.camera.image_size,
+        image_size=world(tt).image_size,
         seed=config.seed,
         config=config.model_dump(mode="json"),
     )
@@ -166,10 +164,12 @@ def _interrupted_creation(out: Path) -> bool:
     return isinstance(attrs, dict) and not needed <= set(attrs)
 
 
-def pending_jobs(store: InteractionStore, config: LatentIMConfig) -> list[ChunkJob]:
+def pending_jobs(
+    store: InteractionStore, config: LatentIMConfig, world: WorldFactory = default_world
+) -> list[ChunkJob]:
     done = store.done()
     return [
-        ChunkJob(config.tabletop, config.seed, *store.chunk_bounds(int(c)))
+        ChunkJob(config.tabletop, config.seed, *store.chunk_bounds(int(c)), world=world)
         for c in np.flatnonzero(~done)
     ]
 
@@ -181,6 +181,7 @@ def collect_iter(
     backend: str = "loky",
     scheduler: str | None = None,
     allow_version_mismatch: bool = False,
+    world: WorldFactory = default_world,
 ) -> Iterator[tuple[int, int, int]]:
     """Collect, yielding (interactions done, total, interactions just written) per chunk.
 
@@ -188,23 +189,26 @@ def collect_iter(
     and this process writes it into the store, so no worker needs the store's path. A
     Dask scheduler is connected (or refused) before the store is created. The store is
     locked while it is written: a second collection into it is refused with one line
-    naming the holder.
+    naming the holder. ``world`` makes the rows (:mod:`latentim.envs.world`; the
+    table-top by default).
     """
     out = check_output_path(Path(out))
     with open_pool(backend, n_jobs, scheduler) as pool, writer_lock(out, f"store {out}"):
         remove_stale_staging(out)
-        store = open_or_create(config, out, allow_version_mismatch=allow_version_mismatch)
-        jobs = pending_jobs(store, config)
+        store = open_or_create(
+            config, out, allow_version_mismatch=allow_version_mismatch, world=world
+        )
+        jobs = pending_jobs(store, config, world)
         finished = store.n - sum(j.stop - j.start for j in jobs)
         yield finished, store.n, 0
-        mujoco_warnings: list[str] = []
+        world_warnings: list[str] = []
         with closing(pool.imap(run_chunk, jobs, ordered=False)) as chunks:
             for chunk in chunks:
                 store.write_chunk(chunk)
-                mujoco_warnings.extend(chunk.warnings)
+                world_warnings.extend(chunk.warnings)
                 finished += len(chunk.rows)
                 yield finished, store.n, len(chunk.rows)
-        report_mujoco_warnings(mujoco_warnings, f"while collecting {out}")
+        report_mujoco_warnings(world_warnings, f"while collecting {out}")
         if store.complete and CONTENT_HASH_KEY not in store.attrs:
             record_hashes(store)
 
@@ -217,11 +221,13 @@ def collect(
     scheduler: str | None = None,
     progress: bool = True,
     allow_version_mismatch: bool = False,
+    world: WorldFactory = default_world,
 ) -> Path:
     """Collect (or resume) the data set of ``config`` into the Zarr store ``out``.
 
     ``n_jobs <= 0`` uses every core; ``backend='dask'`` with ``scheduler`` runs the
-    chunks on an existing Dask cluster. A progress bar shows rate and time left.
+    chunks on an existing Dask cluster. A progress bar shows rate and time left. ``world``
+    (a :data:`~latentim.envs.world.WorldFactory`) makes the rows: the table-top by default.
     """
     check_backend(backend, scheduler)
     out = Path(out)
@@ -232,6 +238,7 @@ def collect(
         backend,
         scheduler,
         allow_version_mismatch=allow_version_mismatch,
+        world=world,
     )
     if not progress:
         for _ in steps:
