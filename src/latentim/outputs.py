@@ -329,14 +329,12 @@ def guard_folder(
     *,
     products: Collection[str] | None,
     marker: str | None = None,
-    legacy: Collection[str] = (),
 ) -> OwnedFiles:
     """Before a command writes into ``root``: refuse if it would clobber a file not its own.
 
     ``products is None``: the command replaces the whole folder (``fit``), so every file
-    in it must be on its record, or, in a folder written before records existed (it has
-    ``marker``), among the ``legacy`` names; any other file there is refused naming the
-    missing record. A folder without its ``marker`` whose files are all on the record, or
+    in it must be on its record; a folder with its ``marker`` but no record is refused
+    naming the missing record. A folder without its ``marker`` whose files are all on the record, or
     that holds only latentim's log, is cleared for the command to write afresh.
 
     Otherwise the command writes only the top-level ``products`` and resumes from them
@@ -360,18 +358,15 @@ def guard_folder(
                 )
         return owned
     if not owned.exists and has_marker:
-        unknown = [e for e in entries if e not in set(legacy)]
-        if unknown:
-            # a folder this command wrote (its marker is there) whose record is gone: the
-            # record, not these files, is what is at fault
-            more = f" and {len(unknown) - 3} more" if len(unknown) > 3 else ""
-            raise DataError(
-                f"{owned.path}: missing, so `latentim {owner}` cannot tell whether "
-                f"{', '.join(unknown[:3])}{more} in {root} "
-                f"{'is' if len(unknown) == 1 else 'are'} its own; move "
-                f"{'it' if len(unknown) == 1 else 'them'} or choose another --out"
-            )
-        return owned
+        # a folder this command wrote (its marker is there) whose record is gone: the
+        # record, not these files, is what is at fault
+        more = f" and {len(entries) - 3} more" if len(entries) > 3 else ""
+        raise DataError(
+            f"{owned.path}: missing, so `latentim {owner}` cannot tell whether "
+            f"{', '.join(entries[:3])}{more} in {root} "
+            f"{'is' if len(entries) == 1 else 'are'} its own; move "
+            f"{'it' if len(entries) == 1 else 'them'} or choose another --out"
+        )
     owned.refuse_foreign(_files_under(root) + _odd_entries(root), "deleted")
     if marker is not None and not has_marker:
         # every file left is this command's, as it wrote it, or latentim's log, but its
@@ -440,7 +435,6 @@ class FolderSpec:
     owner: str
     products: tuple[str, ...] | None
     marker: str | None
-    legacy: tuple[str, ...] = ()
     record: bool = False  # record every file written, so that a rerun knows them
     marker_keys: tuple[tuple[str, type], ...] = ()  # a YAML marker: a mapping with these
 
@@ -449,18 +443,6 @@ FIT = FolderSpec(
     "fit",
     products=None,
     marker="manifest.json",
-    legacy=(
-        "autoencoder.pt",
-        "config.yaml",
-        "elbow.csv",
-        "exploration_inputs.npz",
-        "figures",
-        "gmms.npz",
-        "manifest.json",
-        "regions.parquet",
-        "scaling.npz",
-        "vae.pt",
-    ),
     record=True,
 )
 EXPLORE = FolderSpec(
@@ -521,9 +503,7 @@ def writing_folder(
     refuse_other_outputs(root, spec.owner, flag)
     with writer_lock(root, f"{flag} {root}"):
         remove_stale_staging(root)
-        owned = guard_folder(
-            root, spec.owner, products=spec.products, marker=spec.marker, legacy=spec.legacy
-        )
+        owned = guard_folder(root, spec.owner, products=spec.products, marker=spec.marker)
         if spec.marker_keys and spec.marker and (root / spec.marker).is_file():
             read_yaml_mapping(root / spec.marker, spec.marker_keys)
         yield owned

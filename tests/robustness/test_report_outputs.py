@@ -120,7 +120,7 @@ def _fit_folder(root: Path) -> None:
 
 
 def _guard_fit(root: Path) -> OwnedFiles:
-    return guard_folder(root, "fit", products=None, marker=FIT.marker, legacy=FIT.legacy)
+    return guard_folder(root, "fit", products=None, marker=FIT.marker)
 
 
 def test_a_models_folder_without_its_record_is_refused_naming_the_record(tmp_path: Path) -> None:
