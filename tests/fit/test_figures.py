@@ -96,7 +96,7 @@ def test_figures_are_written(tmp_path: Path) -> None:
 
 
 def test_state_decodability_sees_what_the_state_encodes() -> None:
-    from latentim.fit.figures import state_decodability
+    from latentim.representation.decodability import state_decodability
 
     rng = np.random.default_rng(0)
     n = 600

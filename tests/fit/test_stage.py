@@ -248,23 +248,25 @@ def test_cli_fit_writes_models_and_reports_bad_data_in_one_line(data, tmp_path, 
 
 
 def test_vae_latent_usage_reports_every_dimension(fitted: Path) -> None:
-    from latentim.fit.figures import vae_latent_usage
-
     models = load_fitted(fitted)
-    usage = vae_latent_usage(models.vae, models.stored_spaces().concatenated())
-    assert list(usage["dim"]) == [1, 2, 3]
-    assert (usage["mean_sigma"] > 0).all() and (usage["mean_kl_nats"] >= -1e-6).all()
-    latent = np.load(fitted / INPUTS_FILE)["latent"]
-    np.testing.assert_allclose(usage["std_mu"], latent.std(axis=0, ddof=1), rtol=1e-3)
+    sae = models.stored_spaces().concatenated()
+    usage = models.vae.latent_usage(sae)
+    assert len(usage.kl_per_dim) == 3 and min(usage.kl_per_dim) >= -1e-6
+    assert usage.n_active == sum(usage.active)
+    latent = np.load(fitted / INPUTS_FILE)["latent"]  # mu(z) of every interaction
+    np.testing.assert_allclose(
+        models.vae.encode(sae).std(axis=0, ddof=1), latent.std(axis=0, ddof=1), rtol=1e-3
+    )
 
 
-def test_fit_summary_is_made_of_the_manifest_and_the_regions(fitted: Path) -> None:
+def test_the_manifest_and_the_regions_summarise_the_fit(fitted: Path) -> None:
     from latentim.fit import read_manifest, read_regions
-    from latentim.fit.figures import fit_summary_markdown
+    from latentim.fit.figures import purity_table_markdown
 
-    summary = fit_summary_markdown(read_manifest(fitted), read_regions(fitted))
-    n_valid = read_manifest(fitted)["n_valid"]
-    assert f"- data: {n_valid} valid of 240 interactions" in summary
-    for title in ("LatentIM (latent space), 3 regions", "RandomIM, 3 regions"):
-        assert f"**{title}**" in summary
-    assert "elbow over k = 2..6: latent " in summary
+    manifest, regions = read_manifest(fitted), read_regions(fitted)
+    assert manifest["n_interactions"] == 240 and 0 < manifest["n_valid"] <= 240
+    for method, title in (("latent", "LatentIM (latent space)"), ("random", "RandomIM")):
+        table = purity_table_markdown(regions, method, manifest["n_regions"])
+        assert table.startswith(f"**{title}, 3 regions**") and table.count("\n| R") == 3
+    assert manifest["elbow"]["counts"][0] == 2 and manifest["elbow"]["counts"][-1] == 6
+    assert "latent" in manifest["elbow"]["found"]

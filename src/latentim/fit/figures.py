@@ -14,13 +14,10 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
-import torch
 from matplotlib.figure import Figure
 
 from latentim.contract import BUILTIN_METHODS
-from latentim.envs.tabletop.names import OBJECT_NAMES
 from latentim.regions.elbow import chord_distances
-from latentim.representation.vae import LatentVAE
 
 METHOD_TITLES = dict(
     zip(
@@ -35,8 +32,6 @@ METHOD_TITLES = dict(
         strict=True,
     )
 )
-# The methods whose regions are clusters of a space (random regions have no purity to show).
-CLUSTERED_METHODS = tuple(m for m in BUILTIN_METHODS if m != "random")
 
 
 def plot_elbow(elbow: pd.DataFrame, found: dict, path: Path, used: int | None = None) -> Path:
@@ -208,97 +203,3 @@ def purity_table_markdown(regions: pd.DataFrame, method: str, n_regions: int) ->
             f" | {pct(r.share_sphere)} | {pct(r.share_lifted)} | {r.dphi_std_deg:.1f} | {r.label} |"
         )
     return "\n".join(lines)
-
-
-def purity_tables_markdown(
-    regions: pd.DataFrame,
-    n_regions: int,
-    methods: Sequence[str] = CLUSTERED_METHODS,
-) -> str:
-    """The purity tables of several methods, one after the other."""
-    present = set(regions["method"])
-    return "\n\n".join(
-        purity_table_markdown(regions, m, n_regions) for m in methods if m in present
-    )
-
-
-def fit_summary_markdown(
-    manifest: dict, regions: pd.DataFrame, n_regions: int | None = None
-) -> str:
-    """A Markdown summary of a models folder, from its manifest and region profiles
-    (``latentim.fit.read_manifest``, ``read_regions``): AE error, elbow, purity tables of
-    every method."""
-    k = n_regions or manifest["n_regions"]
-    ae = manifest["autoencoder"]
-    elbow = manifest["elbow"]
-    lines = [
-        f"- data: {manifest['n_valid']} valid of {manifest['n_interactions']} interactions,"
-        f" sha256 `{manifest['data_hash_sha256'][:16]}...`",
-        f"- autoencoder: {ae['train_images']} images x {ae['epochs']} epochs; reconstruction"
-        f" MSE {ae['recon_mse_scaled_all']:.5f} (depth scaled to [0, 1] over"
-        f" {ae['depth_min_m']:.3f}-{ae['depth_max_m']:.3f} m), RMSE"
-        f" {100 * ae['recon_rmse_m_all']:.2f} cm",
-        f"- elbow over k = {elbow['counts'][0]}..{elbow['counts'][-1]}: "
-        + ", ".join(f"{m} {v}" for m, v in elbow["found"].items()),
-        "",
-        purity_tables_markdown(regions, k, methods=BUILTIN_METHODS),
-    ]
-    return "\n".join(lines)
-
-
-def state_decodability(
-    state: np.ndarray,
-    object_type: np.ndarray,
-    object_params: np.ndarray,
-    param_names: Sequence[str] = ("radius", "height", "yaw"),
-    n_neighbors: int = 10,
-    seed: int = 0,
-) -> pd.DataFrame:
-    """How well the 8D state predicts each object parameter: 3-fold kNN R^2, per object.
-
-    Yaw is scored through its sine and cosine. A parameter constant for an object (or
-    invisible in a depth image, such as the yaw of a cylinder) scores about 0 or below.
-    """
-    from sklearn.model_selection import KFold, cross_val_score
-    from sklearn.neighbors import KNeighborsRegressor
-
-    rows = []
-    folds = KFold(3, shuffle=True, random_state=seed)
-    for o, name in enumerate(OBJECT_NAMES):
-        m = object_type == o
-        if m.sum() < 3 * n_neighbors:
-            continue
-        for j, pname in enumerate(param_names):
-            y = object_params[m, j]
-            targets = (
-                [(pname, y)] if pname != "yaw" else [("sin yaw", np.sin(y)), ("cos yaw", np.cos(y))]
-            )
-            for tname, t in targets:
-                if np.std(t) < 1e-9:
-                    rows.append({"object": name, "target": tname, "knn_r2": float("nan")})
-                    continue
-                r2 = cross_val_score(
-                    KNeighborsRegressor(n_neighbors), state[m], t, cv=folds, scoring="r2"
-                ).mean()
-                rows.append({"object": name, "target": tname, "knn_r2": float(r2)})
-    return pd.DataFrame(rows)
-
-
-def vae_latent_usage(vae: LatentVAE, sae: np.ndarray) -> pd.DataFrame:
-    """Per latent dimension of a fitted VAE, over the scaled (S, A, E) rows ``sae`` [N, 18]
-    (e.g. ``load_fitted(folder).stored_spaces().concatenated()``): how much it is used.
-
-    Columns: mean posterior sigma, mean KL to N(0, 1) in nats, standard deviation of mu(z).
-    A dimension with sigma ~ 1 and KL ~ 0 is inactive (posterior collapse).
-    """
-    with torch.no_grad():
-        mu, log_sigma = vae.net.encode(torch.from_numpy(sae.astype(np.float32)))
-    kl = -0.5 * (1 + 2 * log_sigma - mu.pow(2) - torch.exp(2 * log_sigma))
-    return pd.DataFrame(
-        {
-            "dim": np.arange(mu.shape[1]) + 1,
-            "mean_sigma": torch.exp(log_sigma).mean(0).numpy(),
-            "mean_kl_nats": kl.mean(0).numpy(),
-            "std_mu": mu.std(0).numpy(),
-        }
-    )
