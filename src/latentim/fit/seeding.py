@@ -22,8 +22,8 @@ def derive_seed(root: int, stream: str) -> int:
 
 
 def vae_streams(seed_index: int) -> tuple[str, str]:
-    """The (init, train) random streams of VAE seed ``seed_index`` (0: ``vae.init``,
-    ``vae.train``, the streams of every fit before the seed study existed)."""
+    """The (init, train) random streams of VAE seed ``seed_index`` (0, the main fit's:
+    ``vae.init``, ``vae.train``)."""
     if seed_index == 0:
         return "vae.init", "vae.train"
     return f"vae.init.{seed_index}", f"vae.train.{seed_index}"

@@ -335,7 +335,7 @@ class LatentVAE:
 
     @classmethod
     def from_state(cls, state: dict[str, Any]) -> LatentVAE:
-        # Files written before the variants existed hold the torch_default network.
+        # a state that names no variant holds the torch_default network
         net = VAENet(
             state["input_dim"],
             state["hidden_dim"],
