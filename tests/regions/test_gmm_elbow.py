@@ -9,7 +9,7 @@ from sklearn.metrics import adjusted_rand_score
 from latentim.config.representation import RegionsConfig
 from latentim.errors import DataError
 from latentim.regions.elbow import chord_distances, find_elbow
-from latentim.regions.gmm import GMMParams, fit_gmm, log_likelihood_curve
+from latentim.regions.gmm import GMMParams, fit_gmm
 
 
 def params(**fields: object) -> GMMParams:
@@ -51,7 +51,8 @@ def test_gmm_refuses_fewer_points_than_components() -> None:
 def test_log_likelihood_curve_on_planted_clusters_has_its_elbow_at_the_true_count() -> None:
     x, _ = planted(n_per=150)
     ks = list(range(1, 11))
-    scores = log_likelihood_curve(x, ks, params(), seed=0)
+    # the elbow scan's curve: the per-sample average log-likelihood of a GMM per count
+    scores = np.array([fit_gmm(x, k, params(), seed=0).score(x) for k in ks])
     assert scores[3] - scores[0] > 10 * (scores[-1] - scores[3])  # gains stop after k = 4
     assert find_elbow(ks, scores) == 4
 

@@ -14,7 +14,7 @@ from latentim.regions.formers import (
     make_former,
     register_former,
 )
-from latentim.regions.gmm import GMMParams, fit_gmm, log_likelihood_curve
+from latentim.regions.gmm import GMMParams, fit_gmm
 
 __all__ = [
     "REGION_FORMERS",
@@ -32,7 +32,6 @@ __all__ = [
     "chord_distances",
     "find_elbow",
     "fit_gmm",
-    "log_likelihood_curve",
     "make_former",
     "register_former",
 ]

@@ -72,10 +72,3 @@ def fit_gmm(x: np.ndarray, n_components: int, params: GMMParams, seed: int) -> G
         warnings.simplefilter("ignore", ConvergenceWarning)
         gmm.fit(x)
     return gmm
-
-
-def log_likelihood_curve(
-    x: np.ndarray, counts: list[int], params: GMMParams, seed: int
-) -> np.ndarray:
-    """Per-sample average log-likelihood ``GaussianMixture.score`` for each component count."""
-    return np.array([fit_gmm(x, k, params, seed).score(x) for k in counts], dtype=np.float64)
