@@ -11,7 +11,12 @@ import pytest
 from latentim.config.exploration import ExplorationConfig
 from latentim.exploration import native
 from latentim.exploration.data_model import ExplorationData, RunSpec
-from latentim.exploration.engine import LockstepEngine, select_kernel, to_engine_layout
+from latentim.exploration.engine import (
+    LockstepEngine,
+    kernel_label,
+    select_kernel,
+    to_engine_layout,
+)
 from latentim.exploration.forward_model import TorchForwardModel, init_weights
 from latentim.exploration.native import (
     FusedKernel,
@@ -123,7 +128,7 @@ def test_auto_falls_back_to_torch_when_hidden_units_do_not_fit(
     spec = RunSpec(0, "latent", "ime", 0.3, 2, seed=0, K=32, steps=2)
     with pytest.warns(RuntimeWarning):
         engine = LockstepEngine(small_data, [spec], cfg)
-    assert engine.kernel_name == "torch"
+    assert engine.kernel is None and kernel_label(engine.kernel) == "torch"
     assert np.isfinite(engine.run()[0].probes).all()
 
 

@@ -24,9 +24,11 @@ def test_round_trip_on_a_few_images() -> None:
     imgs = data.depth[:3]
     ae = DepthAutoencoder.create(32, 8, [4, 8], seed=0)
     ae.fit_depth_range(imgs)
-    before, _ = ae.reconstruction_mse(imgs)
+    # the fit's measure: per-image MSE in scaled units, the RMSE in metres from it
+    before = ae.encode_with_error(imgs)[1].mean()
     losses = ae.fit(imgs, epochs=600, batch_size=3, learning_rate=3e-3, seed=0)
-    after, rmse_m = ae.reconstruction_mse(imgs)
+    after = ae.encode_with_error(imgs)[1].mean()
+    rmse_m = np.sqrt(after) * (ae.depth_max - ae.depth_min)
     assert losses[-1] < 0.1 * losses[0]
     assert after < 0.05 * before
     assert rmse_m < 0.01  # the discs are 6-15 cm high: under 1 cm of error

@@ -47,7 +47,10 @@ def test_torch_default_vae_gives_the_weights_of_the_code_before(one_thread: None
 def test_keras_initialisation_is_glorot_uniform_with_zero_biases() -> None:
     vae = LatentVAE.create(4, 3, 2, seed=5, variant="keras")
     gen = torch.Generator().manual_seed(5)
-    for layer in vae.net.linear_layers():  # the order the Keras example builds them
+    net = vae.net
+    # the five dense layers in the order the Keras example builds them
+    keras_order = [net.hidden[0], net.mu, getattr(net, net.head_name), *net.decoder[::2]]
+    for layer in keras_order:
         fan_out, fan_in = layer.weight.shape
         bound = math.sqrt(6 / (fan_in + fan_out))
         expected = torch.empty(fan_out, fan_in).uniform_(-bound, bound, generator=gen)
@@ -55,9 +58,7 @@ def test_keras_initialisation_is_glorot_uniform_with_zero_biases() -> None:
         assert layer.weight.abs().max() <= bound
         assert torch.count_nonzero(layer.bias) == 0
     # the module order is the Keras build order: glorot_uniform_ walks the same layers
-    assert [m for m in vae.net.modules() if isinstance(m, torch.nn.Linear)] == list(
-        vae.net.linear_layers()
-    )
+    assert [m for m in vae.net.modules() if isinstance(m, torch.nn.Linear)] == keras_order
 
 
 def test_glorot_uniform_has_the_glorot_variance() -> None:

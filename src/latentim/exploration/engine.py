@@ -179,11 +179,6 @@ class LockstepEngine:
         self.history: list[list[float]] = [[] for _ in range(self.n_models)]
 
     # ---------------------------------------------------------------- model maths
-    @property
-    def kernel_name(self) -> str:
-        """Which training path runs: ``native C (16 float lanes, <build>)`` or ``torch``."""
-        return kernel_label(self.kernel)
-
     def _views(self, flat: torch.Tensor) -> tuple[torch.Tensor, ...]:
         """(w1 [n,13,h], b1 [n,1,h], w2t [n,5,h], b2 [n,1,5]) views of flat rows [n, P]."""
         n, h = flat.shape[0], self.hidden

@@ -236,14 +236,6 @@ class DepthAutoencoder:
             return np.zeros((0, self.net.latent_dim), np.float32), np.zeros(0, np.float32)
         return np.concatenate(codes), np.concatenate(errors)
 
-    def reconstruction_mse(self, images: Any, batch_size: int = 1024) -> tuple[float, float]:
-        """(MSE in scaled units, RMSE in metres) over ``images``."""
-        rec = self.reconstruct(images, batch_size)
-        err = rec - np.asarray(images, dtype=np.float32)
-        span = self.depth_max - self.depth_min
-        mse_m = float(np.mean(err.astype(np.float64) ** 2))
-        return mse_m / (span * span if span > 0 else 1.0), float(np.sqrt(mse_m))
-
     def state(self) -> dict[str, Any]:
         return {
             "image_size": self.net.image_size,

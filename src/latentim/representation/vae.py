@@ -70,11 +70,6 @@ class VAENet(nn.Module):
             nn.Linear(latent_dim, hidden_dim), nn.ReLU(), nn.Linear(hidden_dim, input_dim)
         )
 
-    def linear_layers(self) -> list[nn.Linear]:
-        """The five dense layers in the order the Keras example builds them."""
-        head = getattr(self, self.head_name)
-        return [self.hidden[0], self.mu, head, self.decoder[0], self.decoder[2]]
-
     def heads(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """(mu, raw spread head): log sigma (torch_default) or log sigma^2 (keras)."""
         h = self.hidden(x)
