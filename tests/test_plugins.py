@@ -60,8 +60,8 @@ CONFIG = {
         "n_regions": 2,
         "probe_every": 5,
         "shard_runs": 2,
-        # only the k fitted above: the config refuses a grid asking for another
-        "grids": {"table8_2": {"methods": ["latent", "halves"], "region_counts": [2]}},
+        # a grid of the k fitted above (the thesis's table8_2 asks for 2..7, refused here)
+        "grids": {"fig8_2": {"methods": ["latent", "halves"]}},
     },
 }
 EXPLORE = ["--methods", "halves,latent", "--strategies", "greedy_lp,ime", "--runs", "2"]

@@ -75,8 +75,8 @@ CONFIG = {
         "n_regions": 2,
         "probe_every": 5,
         "shard_runs": 2,
-        # only the k fitted above: the config refuses a grid asking for another
-        "grids": {"table8_2": {"methods": ["effect", "dz_cuts"], "region_counts": [2, 3]}},
+        # a grid of the k fitted above (the thesis's table8_2 asks for 2..7, refused here)
+        "grids": {"fig8_2": {"methods": ["effect", "dz_cuts"]}},
     },
 }
 

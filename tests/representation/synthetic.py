@@ -75,6 +75,9 @@ def small_config_dict(seed: int = 0) -> dict:
         # exploration asks only for the k fitted above (the config refuses any other)
         "exploration": {
             "n_regions": 3,
-            "grids": {"table8_2": {"methods": ["latent", "effect"], "region_counts": [2, 3]}},
+            "grids": {
+                "fig8_2": {"methods": ["latent", "effect"]},
+                "table8_2": {"methods": ["latent", "effect"], "region_counts": [2, 3]},
+            },
         },
     }
