@@ -84,7 +84,7 @@ def run_pipeline(config: LatentIMConfig, plan: PipelinePlan) -> dict[str, Path]:
                 f"defines {', '.join(config.exploration.grids)}"
             )
     if "explore" in plan.stages:
-        from latentim.exploration.grid import named_grid
+        from latentim.exploration.runner import named_grid
 
         for name in plan.grids:
             named_grid(config, name).validate()
@@ -127,7 +127,7 @@ def _write_config(config: LatentIMConfig, out: Path) -> None:
 
 
 def _run_stages(config: LatentIMConfig, plan: PipelinePlan, out: Path) -> dict[str, Path]:
-    from latentim.exploration.grid import named_grid
+    from latentim.exploration.runner import named_grid
 
     _write_config(config, out)
     products: dict[str, Path] = {}

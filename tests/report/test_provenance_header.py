@@ -8,7 +8,6 @@ import pytest
 
 from latentim import __version__
 from latentim.config import LatentIMConfig, load_config
-from latentim.provenance import code_version, library_versions
 from latentim.report.header import (
     GridScale,
     config_name,
@@ -17,6 +16,7 @@ from latentim.report.header import (
     report_provenance,
 )
 from latentim.report.records import load_experiment
+from latentim.versions import code_version, library_versions
 
 
 def _header(text: str) -> str:

@@ -46,7 +46,7 @@ from latentim.report.build import install_files
 from latentim.report.claims import DIFFERS, MISSING, REPRODUCED, UNTESTABLE, Claim
 from latentim.report.compute import Chapter8Report, compute_report
 from latentim.report.html import esc, figure_png, page
-from latentim.report.records import Experiment, load_experiments
+from latentim.report.records import Experiment, load_experiments, region_count
 from latentim.report.sections.sensitivity import (
     ANCHOR,
     CI_LEVEL,
@@ -280,10 +280,9 @@ def variant_result(variant: Variant, settings: ReportConfig | None = None) -> Va
     sig = rep.tables.get("fig8_2b_significance", pd.DataFrame())
     last_sig = sig.sort_values("step").iloc[-1] if len(sig) else pd.Series(dtype=object)
     kw = rep.tables.get("fig8_4_kruskal")
-    latent_runs = exp.runs[exp.runs["method"] == "latent"]
     kinds: tuple[str, ...] = ()
-    if len(latent_runs):
-        k = int(latent_runs["n_regions"].mode().iloc[0])
+    k = region_count(exp.runs, "latent")
+    if k is not None:
         models_regions = variant.models / "regions.parquet"
         if models_regions.is_file():
             try:

@@ -70,11 +70,6 @@ class VAENet(nn.Module):
             nn.Linear(latent_dim, hidden_dim), nn.ReLU(), nn.Linear(hidden_dim, input_dim)
         )
 
-    def linear_layers(self) -> list[nn.Linear]:
-        """The five dense layers in the order the Keras example builds them."""
-        head = getattr(self, self.head_name)
-        return [self.hidden[0], self.mu, head, self.decoder[0], self.decoder[2]]
-
     def heads(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """(mu, raw spread head): log sigma (torch_default) or log sigma^2 (keras)."""
         h = self.hidden(x)
@@ -335,7 +330,7 @@ class LatentVAE:
 
     @classmethod
     def from_state(cls, state: dict[str, Any]) -> LatentVAE:
-        # Files written before the variants existed hold the torch_default network.
+        # a state that names no variant holds the torch_default network
         net = VAENet(
             state["input_dim"],
             state["hidden_dim"],

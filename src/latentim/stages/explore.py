@@ -12,7 +12,7 @@ from latentim.contract import CUSTOM_GRID, FIG8_2, PROBES_FILE, RUNS_FILE
 from latentim.parallel import check_backend
 
 if TYPE_CHECKING:
-    from latentim.exploration.grid import Grid
+    from latentim.exploration.runner import Grid
 
 LOG = logging.getLogger("latentim")
 
@@ -41,7 +41,7 @@ def build_grid(
 ) -> Grid:
     """The named grid (default fig8_2) with the given axes over it; a grid with axes
     given and no name is the custom grid. ``epsilons``/``region_counts``: comma lists."""
-    from latentim.exploration.grid import Grid
+    from latentim.exploration.runner import Grid
 
     base = Grid.named(config, name or FIG8_2, runs=runs)
     custom: dict[str, tuple | None] = {
@@ -77,8 +77,8 @@ def run_explore(
 ) -> Path:
     """Run (or resume) ``grid`` on the models folder ``inputs`` into ``out``; returns it."""
     check_backend(backend, scheduler)
-    from latentim.exploration.grid import run_grid, small_regions
     from latentim.exploration.inputs import inputs_file
+    from latentim.exploration.runner import run_grid, small_regions
     from latentim.outputs import EXPLORE, writing_folder
 
     specs = grid.expand(config)

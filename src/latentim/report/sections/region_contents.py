@@ -11,7 +11,7 @@ from latentim.report import ch8_tables
 from latentim.report.cells import percent_text
 from latentim.report.content import SectionContent
 from latentim.report.html import table_html
-from latentim.report.records import Experiment
+from latentim.report.records import Experiment, region_count
 from latentim.report.section import ReportContext
 from latentim.report.thesis import chapter8 as thesis_values
 
@@ -23,19 +23,14 @@ TITLE = "Section 8.1 — what the regions contain"
 class RegionContents(SectionContent):
     """Every region former's regions (``region_purity``); ``shown``: those on the page."""
 
-    shown: pd.DataFrame  # the LatentIM regions at the region count its runs mostly used
+    shown: pd.DataFrame  # the LatentIM regions at the region count its runs explored
 
 
 def compute(exp: Experiment) -> RegionContents:
     """Section 8.1 from the experiment's ``regions.parquet``."""
     purity = ch8_tables.region_purity(exp.regions)
-    # Show the region count the LatentIM runs mostly used (5 in the thesis); the CSV has all.
-    latent_runs = exp.runs[exp.runs["method"] == "latent"]
-    k = (
-        int(latent_runs["n_regions"].mode().iloc[0])
-        if len(latent_runs)
-        else thesis_values.N_REGIONS
-    )
+    # Show the region count the LatentIM runs explored (5 in the thesis); the CSV has all.
+    k = region_count(exp.runs, "latent") or thesis_values.N_REGIONS
     latent = purity[(purity["method"] == "latent") & (purity["n_regions"] == k)]
     return RegionContents(
         tables={"region_purity": purity}, shown=latent if not latent.empty else purity
