@@ -119,8 +119,8 @@ def main(argv: list[str]) -> None:
         }
     )
     methods = ("latent", "effect", "state", "action", "random")
-    grid = Grid(name="bench", methods=methods, runs=args.runs)
-    warm_grid = Grid(name="warm", methods=("latent", "random"), runs=args.shard_runs)
+    grid = Grid.of(name="bench", methods=methods, runs=args.runs)
+    warm_grid = Grid.of(name="warm", methods=("latent", "random"), runs=args.shard_runs)
     n_runs = len(grid.expand(config))
     n_shards = -(-n_runs // args.shard_runs)
     print(
@@ -137,7 +137,7 @@ def main(argv: list[str]) -> None:
     tiny_config = load_config_dict(
         {"exploration": {"hidden_units": 16, "steps": 1, "probe_every": 1, "shard_runs": 1}}
     )
-    tiny_grid = Grid(name="tiny", methods=methods, runs=4)
+    tiny_grid = Grid.of(name="tiny", methods=methods, runs=4)
     n_tiny = len(tiny_grid.expand(tiny_config))
 
     def timed(name: str, warm: bool = True, tiny: bool = False, **where: Any) -> float:

@@ -53,7 +53,7 @@ def _training_samples(result: Any, epochs: int) -> int:
 def _specs(runs_per_method: int, steps: int, config: Any) -> list[Any]:
     from latentim.exploration.runner import Grid
 
-    grid = Grid(
+    grid = Grid.of(
         name="fig8_2",
         methods=("latent", "effect", "state", "action", "random"),
         runs=runs_per_method,

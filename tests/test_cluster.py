@@ -154,7 +154,7 @@ def config(steps: int = 12, shard_runs: int = 2) -> LatentIMConfig:
     )
 
 
-GRID = Grid(methods=("latent", "random"), strategies=("ime", "fc"), runs=2)  # 8 runs, 4 shards
+GRID = Grid.of(methods=("latent", "random"), strategies=("ime", "fc"), runs=2)  # 8 runs, 4 shards
 
 
 @pytest.fixture(scope="module")
@@ -310,7 +310,7 @@ def test_a_worker_killed_mid_grid_is_replaced_and_every_run_is_done_once(
     cluster: Cluster, models: Path, tmp_path: Path
 ) -> None:
     cfg = config(steps=60, shard_runs=1)
-    grid = Grid(methods=("latent", "random"), runs=3)  # 6 shards of one run
+    grid = Grid.of(methods=("latent", "random"), runs=3)  # 6 shards of one run
     local = run_grid(cfg, models, tmp_path / "local", grid, progress=False, backend="sequential")
     victim = cluster.worker_address("w1")
     killed: list[int] = []
@@ -472,7 +472,7 @@ def test_a_worker_without_a_compiler_trains_with_torch_and_says_so(
             pytest.warns(RuntimeWarning, match="training with torch"),
         ):
             out = run_grid(
-                config(), models, tmp_path / "exp", Grid(methods=("latent",), runs=1),
+                config(), models, tmp_path / "exp", Grid.of(methods=("latent",), runs=1),
                 progress=False, backend="dask", scheduler=local_cluster.scheduler_address,
                 log=lines.append,
             )  # fmt: skip

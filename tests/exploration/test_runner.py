@@ -36,8 +36,8 @@ def test_thesis_grids_have_the_thesis_sizes() -> None:
 
 def test_seeds_do_not_shift_when_runs_are_added() -> None:
     cfg = LatentIMConfig()
-    few = Grid(methods=("latent",), runs=2).expand(cfg)
-    more = Grid(methods=("latent",), runs=5).expand(cfg)
+    few = Grid.of(methods=("latent",), runs=2).expand(cfg)
+    more = Grid.of(methods=("latent",), runs=5).expand(cfg)
     assert [s.seed for s in few] == [s.seed for s in more[:2]]
 
 
@@ -73,7 +73,7 @@ def small(shard_runs: int = 2) -> LatentIMConfig:
 
 
 def test_experiment_folder_follows_the_contract(models: Path, tmp_path: Path) -> None:
-    grid = Grid(methods=("latent", "random"), strategies=("ime", "fc"), runs=2)
+    grid = Grid.of(methods=("latent", "random"), strategies=("ime", "fc"), runs=2)
     exp = run_grid(small(), models, tmp_path / "exp", grid, progress=False)
     runs = pd.read_parquet(exp / "runs.parquet")
     steps = pd.read_parquet(exp / "steps.parquet")
@@ -113,7 +113,7 @@ def test_experiment_folder_follows_the_contract(models: Path, tmp_path: Path) ->
 
 
 def test_rerun_skips_finished_shards(models: Path, tmp_path: Path) -> None:
-    grid = Grid(methods=("latent",), runs=4)
+    grid = Grid.of(methods=("latent",), runs=4)
     out = tmp_path / "exp"
     run_grid(small(), models, out, grid, progress=False)
     shards = sorted((out / "shards").iterdir())
@@ -128,13 +128,13 @@ def test_rerun_skips_finished_shards(models: Path, tmp_path: Path) -> None:
 
 def test_other_experiment_in_the_same_folder_is_refused(models: Path, tmp_path: Path) -> None:
     out = tmp_path / "exp"
-    run_grid(small(), models, out, Grid(methods=("latent",), runs=1), progress=False)
+    run_grid(small(), models, out, Grid.of(methods=("latent",), runs=1), progress=False)
     with pytest.raises(DataError, match="already holds a different experiment"):
-        run_grid(small(), models, out, Grid(methods=("latent",), runs=2), progress=False)
+        run_grid(small(), models, out, Grid.of(methods=("latent",), runs=2), progress=False)
 
 
 def test_two_processes_give_the_same_records(models: Path, tmp_path: Path) -> None:
-    grid = Grid(methods=("latent", "effect"), runs=2, region_counts=(2,))
+    grid = Grid.of(methods=("latent", "effect"), runs=2, region_counts=(2,))
     one = run_grid(small(), models, tmp_path / "one", grid, n_jobs=1, progress=False)
     two = run_grid(small(), models, tmp_path / "two", grid, n_jobs=2, progress=False)
     for name in ("runs", "steps", "probes"):
@@ -151,7 +151,7 @@ def test_a_strategy_registered_in_the_parent_runs_in_worker_processes(
             return len(lp) - 1
 
     monkeypatch.setitem(STRATEGIES, "last", lambda spec: LastRegion())
-    grid = Grid(methods=("latent",), strategies=("last",), runs=4, region_counts=(2,))
+    grid = Grid.of(methods=("latent",), strategies=("last",), runs=4, region_counts=(2,))
     out = run_grid(small(shard_runs=2), models, tmp_path / "exp", grid, n_jobs=2, progress=False)
     steps = pd.read_parquet(out / "steps.parquet")
     chosen = steps[(steps["phase"] == "explore") & steps["chosen"]]
@@ -160,7 +160,7 @@ def test_a_strategy_registered_in_the_parent_runs_in_worker_processes(
 
 def test_runs_take_the_loop_sizes_from_the_config() -> None:
     cfg = small()
-    (spec,) = Grid(methods=("effect",), runs=1).expand(cfg)
+    (spec,) = Grid.of(methods=("effect",), runs=1).expand(cfg)
     ex = cfg.exploration
     assert (spec.theta, spec.K, spec.kappa, spec.steps) == (ex.theta, ex.K, ex.kappa, ex.steps)
     assert spec == RunSpec.from_config(
@@ -179,7 +179,7 @@ def test_a_grid_takes_the_registered_formers_and_strategies(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
     cfg = LatentIMConfig()
-    grid = Grid(methods=("latent", "halves"), strategies=("ime", "last"), runs=1)
+    grid = Grid.of(methods=("latent", "halves"), strategies=("ime", "last"), runs=1)
     with pytest.raises(ConfigError) as err:
         grid.expand(cfg)
     assert str(err.value) == (
@@ -203,7 +203,7 @@ def test_one_epsilon_rule_everywhere() -> None:
         lambda: check_epsilon(1.5),
         lambda: EpsilonGreedy(1.5),
         lambda: RunSpec(0, "latent", "ime", 1.5, 5, seed=0),
-        lambda: Grid(epsilons=(1.5,), runs=1).expand(cfg),
+        lambda: Grid.of(epsilons=(1.5,), runs=1).expand(cfg),
     ):
         with pytest.raises(ConfigError) as err:
             make()

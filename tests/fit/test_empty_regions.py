@@ -64,7 +64,7 @@ def tiny() -> Any:
 def test_the_grid_skips_the_cell_with_an_empty_region_and_says_why(
     models: Path, tmp_path: Path
 ) -> None:
-    grid = Grid(methods=("latent", "effect"), region_counts=(2, 3), runs=2)
+    grid = Grid.of(methods=("latent", "effect"), region_counts=(2, 3), runs=2)
     # the CLI's note on small regions no longer stops at the empty one
     assert small_regions(tiny(), models / "exploration_inputs.npz", grid.expand(tiny())) == []
     exp = run_grid(tiny(), models, tmp_path / "exp", grid, progress=False)
@@ -84,6 +84,6 @@ def test_the_grid_skips_the_cell_with_an_empty_region_and_says_why(
 
 
 def test_a_grid_with_only_empty_cells_is_refused_in_one_line(models: Path, tmp_path: Path) -> None:
-    grid = Grid(methods=("effect",), region_counts=(3,), runs=1)
+    grid = Grid.of(methods=("effect",), region_counts=(3,), runs=1)
     with pytest.raises(DataError, match=r"every run of grid 'custom'.*labels_effect_k3: \[2\]"):
         run_grid(tiny(), models, tmp_path / "exp", grid, progress=False)

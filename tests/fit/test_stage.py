@@ -217,7 +217,7 @@ def test_cli_fit_writes_models_and_reports_bad_data_in_one_line(data, tmp_path, 
                 str(tmp_path / "m"),
                 "--config",
                 str(cfg),
-                "--no-progress",
+                "-q",
                 "--no-figures",
                 "--set",
                 "representation.autoencoder.epochs=1",
@@ -228,7 +228,7 @@ def test_cli_fit_writes_models_and_reports_bad_data_in_one_line(data, tmp_path, 
     capsys.readouterr()
     broken = _save_npz(data, tmp_path / "broken.npz", drop="effect")
     with pytest.raises(SystemExit) as err:
-        main(["fit", "--data", str(broken), "--out", str(tmp_path / "m2"), "--no-progress"])
+        main(["fit", "--data", str(broken), "--out", str(tmp_path / "m2"), "-q"])
     assert err.value.code == 1
     lines = capsys.readouterr().err.strip().splitlines()
     assert lines == [f"error: data set {broken}: field 'effect' is missing"]

@@ -201,7 +201,7 @@ def test_explore_runs_on_a_seed_folder(study, tmp_path) -> None:
         {"exploration": {"hidden_units": 16, "K": 16, "steps": 3, "probe_every": 3, "n_regions": 3}}
     )
     exp = run_grid(
-        cfg, out / "vae_seeds" / "seed_1", tmp_path / "exp", Grid(runs=1), progress=False
+        cfg, out / "vae_seeds" / "seed_1", tmp_path / "exp", Grid.of(runs=1), progress=False
     )
     runs = pd.read_parquet(exp / "runs.parquet")
     assert list(runs["method"]) == ["latent"] and list(runs["n_regions"]) == [3]
@@ -216,7 +216,7 @@ def test_cli_fit_runs_the_seed_study_and_reuses_an_encoder(data, tmp_path, capsy
     npz = tmp_path / "d.npz"
     fields = ("depth", "object_type", "object_params", "action", "effect", "flags", "index")
     np.savez(npz, **{f: getattr(data, f) for f in fields})
-    common = ["--data", str(npz), "--config", str(path), "--no-progress", "--no-figures"]
+    common = ["--data", str(npz), "--config", str(path), "-q", "--no-figures"]
     with pytest.raises(SystemExit) as ok:
         main(["fit", *common, "--out", str(tmp_path / "m"), "--vae-seeds", "2"])
     assert ok.value.code in (0, None)

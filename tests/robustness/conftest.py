@@ -107,7 +107,7 @@ class Artefacts:
 
     def fit_args(self, data: Path, out: Path) -> list[str]:
         return ["fit", "--config", "demo", *TINY, "--data", str(data), "--out", str(out),
-                "--no-progress", "--no-figures"]  # fmt: skip
+                "-q", "--no-figures"]  # fmt: skip
 
     def explore_args(self, models: Path, out: Path) -> list[str]:
         return ["explore", "--config", "demo", *TINY, "--inputs", str(models), "--out",

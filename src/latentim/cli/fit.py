@@ -63,9 +63,6 @@ def fit(
     quiet: QuietOpt = False,
     verbose: VerboseOpt = 0,
     log_file: LogFileOpt = None,
-    progress: Annotated[
-        bool, typer.Option("--progress/--no-progress", hidden=True, help="old name of -q")
-    ] = True,
 ) -> None:
     """Fit the depth autoencoder, the VAE and every region former; write MODELS."""
     start_logging(verbose, quiet, log_file, out / LOG_NAME, ready=_models_folder)
@@ -79,7 +76,7 @@ def fit(
         reuse_encoder=reuse_encoder,
         vae_seeds=vae_seeds,
         n_jobs=n_jobs,
-        progress=progress and not quiet,
+        progress=not quiet,
         note=lambda text: typer.echo(text, err=True),
     )
     for line in fit_summary(out_dir, cfg.representation.regions.n_regions):

@@ -24,19 +24,21 @@ import shutil
 import time
 from collections.abc import Callable, Generator, Sequence
 from contextlib import closing
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import pandas as pd
 import yaml
+from pydantic import ValidationError
 
 from latentim.atomic import atomic_write
 from latentim.config import LatentIMConfig, comparable_config
-from latentim.config.base import ConfigError
-from latentim.config.exploration import check_epsilon
+from latentim.config.base import ConfigError, format_validation_error
+from latentim.config.exploration import GridSpec
 from latentim.config.yaml_io import safe_load
 from latentim.contract import (
+    CUSTOM_GRID,
     EXPERIMENT_FILE,
     MANIFEST_FILE,
     REGIONS_FILE,
@@ -66,21 +68,32 @@ from latentim.versions import PROVENANCE_KEY, library_versions
 
 @dataclass(frozen=True)
 class Grid:
-    """Every combination of methods x strategies x epsilons x region counts, ``runs`` each.
+    """A grid of the config (:class:`GridSpec`: its lists and runs) with the name that
+    labels its runs and files: every combination of methods x strategies x epsilons x
+    region counts, ``runs`` each. ``None`` for epsilons / region_counts means the config's
+    single value.
 
-    ``None`` for epsilons / region_counts means the config's single value.
-
-    >>> g = Grid(name="demo", methods=("latent", "effect"), runs=2)
+    >>> g = Grid.of(name="demo", methods=("latent", "effect"), runs=2)
     >>> len(g.expand(LatentIMConfig()))
     4
     """
 
-    name: str = "custom"
-    methods: tuple[str, ...] = ("latent",)
-    strategies: tuple[str, ...] = ("ime",)
-    epsilons: tuple[float, ...] | None = None
-    region_counts: tuple[int, ...] | None = None
-    runs: int = 30
+    spec: GridSpec
+    name: str = CUSTOM_GRID
+
+    @classmethod
+    def of(cls, name: str = CUSTOM_GRID, **axes: Any) -> Grid:
+        """A grid from its axes (``methods=("latent",), runs=2``, ...), checked by the
+        config's own rules for a grid: ConfigError (one line) for a bad value."""
+        lists = {k: list(v) if isinstance(v, tuple) else v for k, v in axes.items()}
+        try:
+            spec = GridSpec.model_validate(lists)
+        except ValidationError as err:
+            inner = err.errors()[0].get("ctx", {}).get("error")
+            if isinstance(inner, ConfigError):  # a rule of ours: its own line
+                raise inner from None
+            raise ConfigError(format_validation_error(err, f"grid {name!r}: ")) from None
+        return cls(spec, name)
 
     @classmethod
     def named(cls, config: LatentIMConfig, name: str, runs: int | None = None) -> Grid:
@@ -88,30 +101,37 @@ class Grid:
         grids = config.exploration.grids
         if name not in grids:
             raise ConfigError(f"--grid {name!r} is unknown; the config defines {', '.join(grids)}")
-        spec = grids[name]
-        return cls(
-            name=name,
-            methods=tuple(spec.methods),
-            strategies=tuple(spec.strategies),
-            epsilons=tuple(spec.epsilons) if spec.epsilons is not None else None,
-            region_counts=tuple(spec.region_counts) if spec.region_counts is not None else None,
-            runs=runs if runs is not None else spec.runs,
-        )
+        if runs is None:
+            return cls(grids[name], name)
+        return cls.of(name, **{**grids[name].model_dump(), "runs": runs})
+
+    @property
+    def methods(self) -> tuple[str, ...]:
+        return tuple(self.spec.methods)
+
+    @property
+    def strategies(self) -> tuple[str, ...]:
+        return tuple(self.spec.strategies)
+
+    @property
+    def epsilons(self) -> tuple[float, ...] | None:
+        return None if self.spec.epsilons is None else tuple(self.spec.epsilons)
+
+    @property
+    def region_counts(self) -> tuple[int, ...] | None:
+        return None if self.spec.region_counts is None else tuple(self.spec.region_counts)
+
+    @property
+    def runs(self) -> int:
+        return self.spec.runs
 
     def validate(self) -> None:
         """ConfigError (one line) for a name no registry knows (a plug-in's must be loaded
-        by now) or a value out of range."""
+        by now); the values were checked when the spec was made."""
         if name_problem(self.name) is not None:  # it names the report's files of this grid
             raise ConfigError(f"grid {self.name!r}: not a grid name ({name_problem(self.name)})")
         check_registered(f"grid {self.name!r}: methods", self.methods, former_names())
         check_registered(f"grid {self.name!r}: strategies", self.strategies, strategy_names())
-        for eps in self.epsilons or ():
-            check_epsilon(eps)
-        for k in self.region_counts or ():
-            if k < 1:
-                raise ConfigError(f"region count {k} must be >= 1")
-        if self.runs < 1:
-            raise ConfigError(f"runs = {self.runs} must be >= 1")
 
     def expand(self, config: LatentIMConfig) -> list[RunSpec]:
         """The grid's runs, run ids 0..n-1; seeds depend on the cell and repetition only."""
@@ -147,8 +167,7 @@ class Grid:
         return specs
 
     def to_dict(self) -> dict[str, Any]:
-        d = asdict(self)
-        return {k: (list(v) if isinstance(v, tuple) else v) for k, v in d.items()}
+        return {"name": self.name, **self.spec.model_dump()}
 
 
 def named_grid(config: LatentIMConfig, name: str, runs: int | None = None) -> Grid:

@@ -53,7 +53,7 @@ def build_grid(
     given = {k: v for k, v in custom.items() if v is not None}
     if runs is not None and runs < 1:
         raise ConfigError(f"--runs {runs}: must be >= 1")
-    return Grid(
+    return Grid.of(
         name=base.name if (name or not given) else CUSTOM_GRID,
         methods=given.get("methods", base.methods),
         strategies=given.get("strategies", base.strategies),
