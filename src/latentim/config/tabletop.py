@@ -89,6 +89,12 @@ class ObjectsConfig(StrictModel):
     rolling_friction: float = Field(
         0.002, ge=0, le=1, description="rolling friction of the sphere [m], so a pushed ball stops"
     )
+    torsional_friction: bool = Field(
+        False,
+        description="true: cup and cylinder get MuJoCo condim 4, so that their torsional "
+        "friction (0.005 m) acts; false (today, the thesis config's): condim 3, none "
+        "(docs/preregistration.md §2)",
+    )
 
     @field_validator("cylinder_radius", "cylinder_height", "sphere_radius")
     @classmethod
@@ -131,6 +137,14 @@ class PathConfig(StrictModel):
     )
     duration: float = Field(2.0, gt=0, le=60, description="time to follow the path [s]")
     settle_time: float = Field(0.1, ge=0, le=10, description="time the object settles before [s]")
+    settle_after: float = Field(
+        0.0,
+        ge=0,
+        le=10,
+        description="time the hand holds its last pose after the path before the final pose "
+        "is read [s]; 0 (the thesis's, 7.2): read at the end of the path "
+        "(docs/preregistration.md §3)",
+    )
     reflex_pause: float = Field(
         0.3,
         ge=0,
@@ -173,6 +187,15 @@ class TableTopConfig(StrictModel):
     timestep: float = Field(0.002, gt=0, le=0.01, description="physics timestep [s]")
     table_half_size: float = Field(
         0.5, gt=0.2, le=5, description="half side of the square table [m]"
+    )
+    rotation_reading: Literal["euler_zyx_yaw", "twist_z", "euler_xyz_gamma", "zero_for_sphere"] = (
+        Field(
+            "euler_zyx_yaw",
+            description="how dphi_z is read from the first and last pose (7.1.3; "
+            "envs/tabletop/rotation.py, docs/preregistration.md §1). The default keeps "
+            "today's numbers; the preregistered thesis default twist_z is switched in a "
+            "later, deliberate commit that regenerates them",
+        )
     )
     lift_threshold: float = Field(
         0.05, gt=0, le=1, description="dz above which an interaction counts as a lift [m]"

@@ -40,6 +40,7 @@ from .hand import (
 from .objects import OBJECT_BODY, ObjectParams, object_from_unit
 from .path import SemicirclePath
 from .robot import Carrier, make_carrier
+from .rotation import READINGS, wrap_angle, yaw_of
 from .scene import build_spec, compile_scene, hand_pose_at
 
 CONTROL_PERIOD = 0.01  # s between updates of the carrier's targets (100 Hz)
@@ -193,19 +194,15 @@ def override_spec(
     return spec
 
 
-def yaw_of(quat: np.ndarray) -> float:
-    """Rotation about the world z axis of a (w, x, y, z) quaternion (ZYX Euler yaw)."""
-    w, x, y, z = quat
-    return float(np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
-
-
-def wrap_angle(a: float) -> float:
-    """``a`` wrapped to [-pi, pi)."""
-    return float((a + np.pi) % (2 * np.pi) - np.pi)
-
-
-def effect_of(first_pose: np.ndarray, last_pose: np.ndarray) -> np.ndarray:
-    """Section 7.1.3: E = (dx, dy, dz, sin dphi_z, cos dphi_z) from two (pos, quat) poses.
+def effect_of(
+    first_pose: np.ndarray,
+    last_pose: np.ndarray,
+    reading: str = "euler_zyx_yaw",
+    obj: str = "",
+) -> np.ndarray:
+    """Section 7.1.3: E = (dx, dy, dz, sin dphi_z, cos dphi_z) from two (pos, quat) poses;
+    dphi_z is read by ``reading`` (rotation.READINGS; ``obj`` names the object, which
+    zero_for_sphere needs).
 
     >>> q0 = np.array([0, 0, 0.1, 1, 0, 0, 0.0])
     >>> q1 = np.array([0.1, 0, 0.1, np.cos(np.pi / 4), 0, 0, np.sin(np.pi / 4)])
@@ -213,7 +210,7 @@ def effect_of(first_pose: np.ndarray, last_pose: np.ndarray) -> np.ndarray:
     [0.1, 0.0, 0.0, 1.0, 0.0]
     """
     d = last_pose[:3] - first_pose[:3]
-    dphi = wrap_angle(yaw_of(last_pose[3:]) - yaw_of(first_pose[3:]))
+    dphi = READINGS[reading](first_pose[3:], last_pose[3:], obj)
     return np.array([d[0], d[1], d[2], np.sin(dphi), np.cos(dphi)], dtype=np.float32)
 
 
@@ -337,7 +334,9 @@ class TableTopSimulator:
             last = first.copy()
         else:
             effect = (
-                effect_of(first, last) if planned else np.array([0, 0, 0, 0, 1], dtype=np.float32)
+                effect_of(first, last, cfg.rotation_reading, spec.object.name)
+                if planned
+                else np.array([0, 0, 0, 0, 1], dtype=np.float32)
             )
             hs = cfg.table_half_size
             if abs(last[0]) > hs or abs(last[1]) > hs or last[2] < -0.01:
@@ -388,6 +387,12 @@ class TableTopSimulator:
             if unstable:
                 return True
             i += 1
+        # the hand holds its last pose while a pushed or dropped object comes to rest
+        # (docs/preregistration.md §3); 0 s reads the final pose at the path's end (7.2)
+        for _ in range(round(cfg.settle_after / dt)):
+            self.carrier.command(model, data, 1.0, poses[n_path])
+            if advance():
+                return True
         return unstable or not _finite(data)
 
 

@@ -100,6 +100,10 @@ def add_object(spec: mujoco.MjSpec, obj: ObjectParams, cfg: ObjectsConfig) -> No
     else:
         geoms.extend(_add_cup_geoms(body, obj, cfg))
     for g in geoms:
+        if cfg.torsional_friction and obj.name != "sphere":
+            # condim 3 ignores the torsional coefficient; 4 lets the contact patch resist
+            # turning (docs/preregistration.md §2)
+            g.condim = 4
         _set_contact(g, OBJECT_CONTACT)
         g.friction = friction
         if g.group != COLLISION_GROUP:
