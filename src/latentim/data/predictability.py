@@ -20,12 +20,13 @@ does, so the bound stands beside every method's weighted MSE.
 
 >>> rng = np.random.default_rng(0)
 >>> x = rng.uniform(size=(400, 3))
->>> e = np.column_stack([x[:, 0], x[:, 1] ** 2, rng.uniform(size=400), x[:, 2], x[:, 0]])  # dz: noise
+>>> noise = rng.uniform(size=400)  # dz: independent of x
+>>> e = np.column_stack([x[:, 0], x[:, 1] ** 2, noise, x[:, 2], x[:, 0]])
 >>> table = predictability_bound(x, e, folds=3, seed=0)
 >>> list(table.columns)
 ['group', 'channel', 'n', 'variance', 'constant_mse', 'model_mse', 'bound', 'ratio', 'best']
 >>> row = table[(table.group == "all") & (table.channel == "dz")].iloc[0]
->>> 0.9 < row.ratio < 1.1, row.best
+>>> bool(0.9 < row.ratio < 1.1), row.best
 (True, 'constant')
 """
 
