@@ -198,6 +198,7 @@ def _check_number(opt: NumericOption, value: Any) -> None:
 OUTPUT_OPTIONS: dict[tuple[str, str], tuple[str, tuple[str, ...]]] = {
     ("latentim show", "--out"): ("file", (".png",)),
     ("latentim show", "--gif"): ("file", (".gif",)),
+    ("latentim data predictability", "--out"): ("file", (".csv",)),
 }
 
 

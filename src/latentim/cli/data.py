@@ -22,6 +22,7 @@ from latentim.cli.options import (
     out_option,
 )
 from latentim.config import ConfigError
+from latentim.errors import DataError
 from latentim.stages import load_config, run_collect
 
 
@@ -210,9 +211,88 @@ def show_cmd(
     )
 
 
+def predictability_cmd(
+    models: Annotated[
+        Path, typer.Argument(help="models folder made by `latentim fit` (or its npz)")
+    ],
+    folds: Annotated[
+        int, typer.Option("--folds", help="cross-validation folds (out-of-fold errors)")
+    ] = 5,
+    seed: Annotated[int, typer.Option("--seed", help="seed of the folds and the boosting")] = 0,
+    out: Annotated[Path | None, out_option("CSV file of the table (default: print only)")] = None,
+    force: Annotated[
+        bool, typer.Option("--force", help="replace an existing file latentim did not write")
+    ] = False,
+    quiet: QuietOpt = False,
+    verbose: VerboseOpt = 0,
+    log_file: LogFileOpt = None,
+) -> None:
+    """The best out-of-fold error from (S, A) alone, per effect channel and object x aperture."""
+    from latentim.outputs import check_new_file, record_new_files
+
+    if folds < 2:
+        raise ConfigError(f"--folds = {folds}: must be >= 2")
+    if out is not None:  # before any work: a file there that latentim did not write is the user's
+        check_new_file(out, "data predictability", "--out", force)
+    start_logging(verbose, quiet, log_file)
+    import numpy as np
+    from rich.console import Console
+    from rich.table import Table
+
+    from latentim.data.predictability import ALL_GROUP, predictability_bound
+    from latentim.envs.tabletop.names import APERTURE_NAMES, OBJECT_NAMES
+    from latentim.exploration.inputs import inputs_file, load_inputs
+
+    data = load_inputs(models)  # validated; its effect is the probes' scaled one
+    with np.load(inputs_file(models), allow_pickle=False) as npz:
+        names = set(npz.files)
+        obj = npz["object_type"] if "object_type" in names else None
+        ape = npz["aperture"] if "aperture" in names else None
+    groups = None  # object x aperture, or as much of it as the npz holds
+    parts = []
+    for field, values, names_of in (
+        ("object_type", obj, OBJECT_NAMES),
+        ("aperture", ape, APERTURE_NAMES),
+    ):
+        if values is None:
+            continue
+        if values.shape != (len(data.x),) or not np.isin(values, range(len(names_of))).all():
+            raise DataError(
+                f"{inputs_file(models)}: field {field!r} has values outside 0..{len(names_of) - 1}"
+                f" or shape {values.shape} (expected [{len(data.x)}])"
+            )
+        parts.append(np.asarray(names_of, dtype=object)[values.astype(np.int64)])
+    if parts:
+        groups = np.array([" ".join(p) for p in zip(*parts, strict=True)])
+    if folds > len(data.x):
+        raise ConfigError(f"--folds = {folds}: more than the {len(data.x)} interactions")
+    table = predictability_bound(data.x, data.y, groups, folds=folds, seed=seed)
+    if out is not None:
+        table.to_csv(out, index=False)
+        record_new_files([out], "data predictability")
+    if not quiet:
+        shown = Table(title=f"{models}: (S, A) bound, {folds}-fold, seed {seed} (all groups)")
+        for col in ("channel", "variance", "constant", "boosting", "bound", "bound / var"):
+            shown.add_column(col, justify="left" if col == "channel" else "right")
+        for r in table[table["group"] == ALL_GROUP].itertuples():
+            shown.add_row(
+                str(r.channel),
+                f"{r.variance:.4f}",
+                f"{r.constant_mse:.4f}",
+                f"{r.model_mse:.4f}",
+                f"{r.bound:.4f}",
+                f"{r.ratio:.2f}",
+            )
+        Console().print(shown)
+        Console().print("errors in the probes' scaled effect; per object x aperture: the CSV")
+    if out is not None:
+        result(str(out))
+
+
 def register(app: typer.Typer) -> None:
-    """Add collect, data check and show."""
+    """Add collect, data check, data predictability and show."""
     app.command("collect")(collect_cmd)
     data_app.command("check")(check_cmd)
+    data_app.command("predictability")(predictability_cmd)
     app.add_typer(data_app, name="data")
     app.command("show")(show_cmd)
