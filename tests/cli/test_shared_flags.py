@@ -45,6 +45,7 @@ EXPECTED = {
     ("reproduce",): {"--n-jobs", *CONFIG, *STAGE},
     ("config", "show"): {*CONFIG, "--plugin", *LOGGING},
     ("data", "check"): LOGGING,
+    ("data", "predictability"): {"--seed", *STAGE},
 }
 
 

@@ -147,3 +147,12 @@ def test_command_names_a_folder_without_inputs(
     assert _exit_code(["data", "predictability", str(tmp_path)]) == 1
     err = capsys.readouterr().err.strip()
     assert "\n" not in err and "exploration_inputs.npz" in err and "not found" in err
+
+
+def test_command_seeds_from_the_models_config(tmp_path: Path) -> None:
+    models = _models(tmp_path / "models", n=150)
+    (models / "config.yaml").write_text("seed: 7\n")
+    base = ["data", "predictability", str(models), "--folds", "2", "-q"]
+    assert _exit_code([*base, "-o", str(tmp_path / "a.csv")]) == 0
+    assert _exit_code([*base, "--seed", "7", "-o", str(tmp_path / "b.csv")]) == 0
+    assert (tmp_path / "a.csv").read_bytes() == (tmp_path / "b.csv").read_bytes()

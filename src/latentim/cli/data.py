@@ -211,6 +211,19 @@ def show_cmd(
     )
 
 
+def _models_seed(folder: Path) -> int:
+    """The root seed in the models folder's config.yaml; 0 where there is none."""
+    import yaml
+
+    from latentim.contract import CONFIG_FILE
+
+    try:
+        seed = yaml.safe_load((folder / CONFIG_FILE).read_text()).get("seed", 0)
+    except (OSError, yaml.YAMLError, AttributeError):
+        return 0
+    return seed if isinstance(seed, int) and 0 <= seed < 2**32 else 0
+
+
 def predictability_cmd(
     models: Annotated[
         Path, typer.Argument(help="models folder made by `latentim fit` (or its npz)")
@@ -218,7 +231,7 @@ def predictability_cmd(
     folds: Annotated[
         int, typer.Option("--folds", help="cross-validation folds (out-of-fold errors)")
     ] = 5,
-    seed: Annotated[int, typer.Option("--seed", help="seed of the folds and the boosting")] = 0,
+    seed: SeedOpt = None,
     out: Annotated[Path | None, out_option("CSV file of the table (default: print only)")] = None,
     force: Annotated[
         bool, typer.Option("--force", help="replace an existing file latentim did not write")
@@ -227,7 +240,9 @@ def predictability_cmd(
     verbose: VerboseOpt = 0,
     log_file: LogFileOpt = None,
 ) -> None:
-    """The best out-of-fold error from (S, A) alone, per effect channel and object x aperture."""
+    """The best out-of-fold error from (S, A) alone, per effect channel and object x aperture.
+
+    Folds and boosting are seeded by --seed, by default the models' own root seed."""
     from latentim.outputs import check_new_file, record_new_files
 
     if folds < 2:
@@ -244,6 +259,8 @@ def predictability_cmd(
     from latentim.exploration.inputs import inputs_file, load_inputs
 
     data = load_inputs(models)  # validated; its effect is the probes' scaled one
+    if seed is None:  # the models' own root seed: the bound of a data set is reproducible
+        seed = _models_seed(inputs_file(models).parent)
     with np.load(inputs_file(models), allow_pickle=False) as npz:
         names = set(npz.files)
         obj = npz["object_type"] if "object_type" in names else None
