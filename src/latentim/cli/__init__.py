@@ -117,6 +117,7 @@ NUMERIC_OPTIONS: dict[str, tuple[float | None, float | None]] = {
     "--seed": (0, 2**32 - 1),  # narrower than the config field seed (up to 2**63 - 1)
     "--vae-seeds": (0, 1000),
     "--index": (0, 2**63 - 1),
+    "--folds": (2, None),  # at most the interactions: checked by data predictability
     "--dpi": field_range(ReportConfig, "dpi"),
     "--smoothing-window": field_range(ReportConfig, "smoothing_window"),
     "--kruskal-from": field_range(ReportConfig, "kruskal_from"),

@@ -245,8 +245,6 @@ def predictability_cmd(
     Folds and boosting are seeded by --seed, by default the models' own root seed."""
     from latentim.outputs import check_new_file, record_new_files
 
-    if folds < 2:
-        raise ConfigError(f"--folds = {folds}: must be >= 2")
     if out is not None:  # before any work: a file there that latentim did not write is the user's
         check_new_file(out, "data predictability", "--out", force)
     start_logging(verbose, quiet, log_file)
