@@ -117,6 +117,7 @@ NUMERIC_OPTIONS: dict[str, tuple[float | None, float | None]] = {
     "--seed": (0, 2**32 - 1),  # narrower than the config field seed (up to 2**63 - 1)
     "--vae-seeds": (0, 1000),
     "--index": (0, 2**63 - 1),
+    "--folds": (2, None),  # at most the interactions: checked by data predictability
     "--dpi": field_range(ReportConfig, "dpi"),
     "--smoothing-window": field_range(ReportConfig, "smoothing_window"),
     "--kruskal-from": field_range(ReportConfig, "kruskal_from"),
@@ -198,6 +199,7 @@ def _check_number(opt: NumericOption, value: Any) -> None:
 OUTPUT_OPTIONS: dict[tuple[str, str], tuple[str, tuple[str, ...]]] = {
     ("latentim show", "--out"): ("file", (".png",)),
     ("latentim show", "--gif"): ("file", (".gif",)),
+    ("latentim data predictability", "--out"): ("file", (".csv",)),
 }
 
 
