@@ -12,6 +12,7 @@ from latentim.cli.options import (
     DEFAULT_JOBS,
     BackendOpt,
     ConfigOpt,
+    ForceOpt,
     JobsOpt,
     LogFileOpt,
     QuietOpt,
@@ -162,9 +163,7 @@ def show_cmd(
     yaw: Annotated[
         float | None, typer.Option("--yaw", help="override the object's z-orientation [rad]")
     ] = None,
-    force: Annotated[
-        bool, typer.Option("--force", help="replace an existing file latentim did not write")
-    ] = False,
+    force: ForceOpt = False,
     quiet: QuietOpt = False,
     verbose: VerboseOpt = 0,
     log_file: LogFileOpt = None,
@@ -233,9 +232,7 @@ def predictability_cmd(
     ] = 5,
     seed: SeedOpt = None,
     out: Annotated[Path | None, out_option("CSV file of the table (default: print only)")] = None,
-    force: Annotated[
-        bool, typer.Option("--force", help="replace an existing file latentim did not write")
-    ] = False,
+    force: ForceOpt = False,
     quiet: QuietOpt = False,
     verbose: VerboseOpt = 0,
     log_file: LogFileOpt = None,

@@ -37,6 +37,9 @@ SetOpt = Annotated[list[str] | None, typer.Option("--set", help=SET_HELP, metava
 SeedOpt = Annotated[int | None, typer.Option("--seed", help=SEED_HELP, metavar="N")]
 JobsOpt = Annotated[int, typer.Option("--n-jobs", "-j", help=JOBS_HELP, metavar="N")]
 QuietOpt = Annotated[bool, typer.Option("--quiet", "-q", help=QUIET_HELP)]
+ForceOpt = Annotated[
+    bool, typer.Option("--force", help="replace an existing file latentim did not write")
+]
 VerboseOpt = Annotated[
     int, typer.Option("--verbose", "-v", count=True, help=VERBOSE_HELP, show_default=False)
 ]
