@@ -101,16 +101,17 @@ def test_effect_of_uses_the_named_reading() -> None:
     first = np.concatenate([[0, 0, 0.1], _q(UP)])
     last = np.concatenate([[0, 0, 0.1], _q(_about("z", 30) * _about("x", 90))])
     sin_default = effect_of(first, last)[3]
-    assert sin_default == effect_of(first, last, "euler_zyx_yaw")[3]
-    assert effect_of(first, last, "twist_z")[3] == pytest.approx(np.sin(np.pi / 6), abs=1e-6)
+    assert sin_default == effect_of(first, last, "twist_z")[3]
+    assert sin_default == pytest.approx(np.sin(np.pi / 6), abs=1e-6)
 
 
 # -- the config ----------------------------------------------------------------------------
 
 
-def test_the_defaults_are_todays() -> None:
+def test_the_defaults_are_the_preregistered_ones() -> None:
+    # docs/preregistration.md §1-3: twist_z, condim 3 for cup and cylinder, no settle
     cfg = TableTopConfig()
-    assert cfg.rotation_reading == "euler_zyx_yaw"
+    assert cfg.rotation_reading == "twist_z"
     assert cfg.object_model.torsional_friction is False
     assert cfg.path.settle_after == 0.0
 

@@ -190,11 +190,11 @@ class TableTopConfig(StrictModel):
     )
     rotation_reading: Literal["euler_zyx_yaw", "twist_z", "euler_xyz_gamma", "zero_for_sphere"] = (
         Field(
-            "euler_zyx_yaw",
+            "twist_z",
             description="how dphi_z is read from the first and last pose (7.1.3; "
-            "envs/tabletop/rotation.py, docs/preregistration.md §1). The default keeps "
-            "today's numbers; the preregistered thesis default twist_z is switched in a "
-            "later, deliberate commit that regenerates them",
+            "envs/tabletop/rotation.py). twist_z, the turn about the world z axis of the "
+            "relative rotation, is the preregistered thesis reading "
+            "(docs/preregistration.md §1); euler_zyx_yaw was the default before 2026-12-18",
         )
     )
     lift_threshold: float = Field(

@@ -197,7 +197,7 @@ def override_spec(
 def effect_of(
     first_pose: np.ndarray,
     last_pose: np.ndarray,
-    reading: str = "euler_zyx_yaw",
+    reading: str = "twist_z",
     obj: str = "",
 ) -> np.ndarray:
     """Section 7.1.3: E = (dx, dy, dz, sin dphi_z, cos dphi_z) from two (pos, quat) poses;
