@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 
@@ -86,6 +86,13 @@ def check_cmd(
             help="compare with another data set, field by field (exit 1 if any differs)",
         ),
     ] = None,
+    rotation: Annotated[
+        bool,
+        typer.Option(
+            "--rotation",
+            help="also print |dphi_z| per object x aperture x outcome (lifted, pushed, still)",
+        ),
+    ] = False,
     quiet: QuietOpt = False,
     verbose: VerboseOpt = 0,
     log_file: LogFileOpt = None,
@@ -124,6 +131,8 @@ def check_cmd(
         )
     console.print(table)
     console.print("lifted and moved are shares of the valid interactions; flagged of all")
+    if rotation:
+        _print_rotation(console, data, report.lift_threshold)
     if report.problems:
         for p in report.problems:
             typer.echo(f"problem: {p}", err=True)
@@ -221,6 +230,35 @@ def _models_seed(folder: Path) -> int:
     except (OSError, yaml.YAMLError, AttributeError):
         return 0
     return seed if isinstance(seed, int) and 0 <= seed < 2**32 else 0
+
+
+def _print_rotation(console: Any, data: Path, lift_threshold: float) -> None:
+    import numpy as np
+    from rich.table import Table
+
+    from latentim.data.rotation_summary import rotation_table
+    from latentim.data.store import InteractionStore
+
+    valid = InteractionStore.open(data).interactions(only_valid=True)
+    rows = rotation_table(
+        valid.effect, np.asarray(valid.object_type), np.asarray(valid.aperture), lift_threshold
+    )
+    table = Table(title="|dphi_z| of the valid interactions (tabletop.rotation_reading)")
+    for col in ("object", "aperture", "outcome", "n", "share", "median", "q75", "> 45°"):
+        left = col in ("object", "aperture", "outcome")
+        table.add_column(col, justify="left" if left else "right")
+    for r in rows.itertuples():
+        table.add_row(
+            r.object,
+            r.aperture,
+            r.outcome,
+            str(r.n),
+            f"{r.share:.0%}",
+            f"{r.median_deg:.1f}°",
+            f"{r.q75_deg:.1f}°",
+            f"{r.over_45deg:.0%}",
+        )
+    console.print(table)
 
 
 def predictability_cmd(

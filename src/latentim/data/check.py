@@ -48,6 +48,7 @@ class CheckReport:
     code_version: str = ""
     carrier: str = ""
     verified: bool = True  # every chunk decoded, the index and the hashes matched
+    lift_threshold: float = 0.05  # the dz [m] counted as a lift in the summary
 
 
 def check_store(
@@ -146,6 +147,7 @@ def check_store(
         problems=problems,
         code_version=str(store.attrs.get("code_version", "")),
         carrier=str(cfg.get("carrier", "")),
+        lift_threshold=lift_threshold,
     )
     aperture = data.aperture
     objects = cfg.get("objects", list(OBJECT_NAMES))
