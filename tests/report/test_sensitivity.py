@@ -23,11 +23,13 @@ from latentim.errors import DataError
 from latentim.report import compute_report
 from latentim.report.claims import DIFFERS, REPRODUCED, UNTESTABLE
 from latentim.report.records import load_experiment
+from latentim.report.sections.probes import WHERE_BOUND, WHERE_ROUTED, WHERE_UNSEEN
 from latentim.report.sections.sensitivity import (
     DEPENDS,
     FAILS,
     HOLDS,
     NOT_EVERYWHERE,
+    measurements,
     section_html,
     sensitivity_markdown,
 )
@@ -118,7 +120,9 @@ def test_numbers_are_those_of_the_variants_own_report(result, variants_file):
         rep = compute_report(exp, ReportConfig(dpi=50))
         theirs = {(c.where, c.claim): c.verdict for c in rep.claims}
         for c in r.claims:
-            if c.where != "Sec. 8.1":
+            # Sec. 8.1 comes from the models folder; the probe rows are tested in
+            # test_sensitivity_probes.py (these folders record no decomposition)
+            if c.where not in ("Sec. 8.1", WHERE_ROUTED, WHERE_UNSEEN, WHERE_BOUND):
                 assert theirs[(c.where, c.claim)] == c.verdict
         kw = rep.tables["fig8_4_kruskal"]
         assert r.kruskal_h == pytest.approx(float(kw["H"].iloc[0]))
@@ -163,7 +167,7 @@ def test_table_markdown_and_summary_line(result):
            "**depends on the variant** |" in md  # fmt: skip
     assert "| runs per method | 6 | 6 | 6 | |" in md
     assert f"{BEST} (reproduced in base, kinds; differs in swapped)" in md
-    assert md.count("\n|") == 2 + 5 + len(result.claims)  # header, rule, rows
+    assert md.count("\n|") == 2 + len(measurements(result)) + len(result.claims)  # header, rule
 
 
 def test_build_writes_the_section_alone(result, tmp_path):

@@ -280,3 +280,40 @@ def fig_strategies(summary: pd.DataFrame) -> Figure:
         [name for name in STRATEGY_COLOURS if name in set(summary["strategy"])],
         title="Exploration strategies in the latent space",
     )
+
+
+def probes_over_steps(
+    summary: pd.DataFrame, bound: float | None = None, probes: Sequence[str] = ("thesis", "routed")
+) -> Figure:
+    """Weighted MSE per probe step, mean over runs, per method: the thesis's probe solid,
+    the (S, A)-routed one dashed; ``bound`` (the data set's (S, A) bound) as a line.
+
+    ``summary`` is :func:`latentim.report.probe_decomposition.summarise`'s long table by
+    (method, step) with ``probe`` in ``probes``.
+    """
+    styles = {"thesis": "-", "routed": "--", "unseen": ":", "floor": "-."}
+    labels = {"thesis": "thesis probe", "routed": "routed by (S, A)", "unseen": "unseen points",
+              "floor": "region-mean floor"}  # fmt: skip
+    fig = Figure(figsize=(7.5, 4.2), layout="constrained")
+    ax = fig.add_subplot()
+    for method in method_order(summary["method"]):
+        for probe in probes:
+            sub = summary[(summary["method"] == method) & (summary["probe"] == probe)]
+            sub = sub[sub["step"] >= 0].sort_values("step")
+            if sub.empty or sub["mean"].isna().all():
+                continue
+            ax.plot(sub["step"], sub["mean"], color=METHOD_COLOURS[method],
+                    ls=styles.get(probe, "-"), lw=1.8 if probe == "thesis" else 1.5)  # fmt: skip
+    if bound is not None and np.isfinite(bound):
+        ax.axhline(bound, color="black", lw=1.0, ls=":")
+    _style(ax, "exploration step", "weighted MSE (scaled effect space)",
+           "Weighted MSE through exploration, mean over runs, by probe")  # fmt: skip
+    present = method_order(summary["method"])
+    handles = [Line2D([], [], color=METHOD_COLOURS[m], lw=1.8, label=METHOD_NAMES[m])
+               for m in present]  # fmt: skip
+    handles += [Line2D([], [], color="black", ls=styles.get(p, "-"), lw=1.5, label=labels.get(p, p))
+                for p in probes]  # fmt: skip
+    if bound is not None and np.isfinite(bound):
+        handles.append(Line2D([], [], color="black", ls=":", lw=1.0, label="(S, A) bound"))
+    ax.legend(handles=handles, frameon=False, fontsize=8.5, ncol=2)
+    return fig

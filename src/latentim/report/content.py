@@ -52,7 +52,10 @@ class ComputedSection:
 
     @property
     def title(self) -> str:
-        return self.section.title
+        """The section's title, or the one its content computed from the numbers (a
+        ``title`` field that is not empty), for a section titled by what it shows."""
+        computed = getattr(self.content, "title", "")
+        return computed if isinstance(computed, str) and computed else self.section.title
 
 
 @dataclass

@@ -7,8 +7,12 @@ with at least the Fig. 8.2 grid (``latentim explore --grid fig8_2``). For each v
 variant's Fig. 8.2 runs, so every number and verdict is the one its report would show) and
 keeps, per variant: Fig. 8.2's last-step order with 95 % intervals, the LatentIM - EffectIM
 difference at the last probe with its post-hoc p, the kinds of the latent regions
-(Section 8.1), the Kruskal-Wallis H and p of Section 8.3, and each claim's verdict. Each
-claim then holds in every variant, fails in every variant, or depends on the variant.
+(Section 8.1, and the strict verdict of :mod:`latentim.report.section81`), the
+Kruskal-Wallis H and p of Section 8.3, the order under the probes that do not read the
+effect and the data set's (S, A) bound (:mod:`latentim.report.sections.probes`; untestable
+for a variant whose folders do not record them), the world's rotation reading and physics
+(from the models folder's ``config.yaml``), and each claim's verdict. Each claim then holds
+in every variant, fails in every variant, or depends on the variant.
 
 Rendering (one table, one figure, one summary line; HTML and markdown) is kept apart from
 the computation. Usage::
@@ -34,7 +38,6 @@ import numpy as np
 import pandas as pd
 import yaml
 from pydantic import ConfigDict, Field, TypeAdapter, ValidationError, field_validator
-from scipy import stats
 
 from latentim.config.base import ConfigError, StrictModel, format_validation_error
 from latentim.config.report import ReportConfig
@@ -42,11 +45,22 @@ from latentim.config.yaml_io import safe_load, yaml_problem
 from latentim.contract import FIG8_2, INPUTS_FILE, RUNS_FILE
 from latentim.errors import DataError
 from latentim.names import check_name
+from latentim.report import section81
 from latentim.report.build import install_files
-from latentim.report.claims import DIFFERS, MISSING, REPRODUCED, UNTESTABLE, Claim
+from latentim.report.ch8_tables import region_purity
+from latentim.report.claims import DIFFERS, MISSING, REPRODUCED, Claim
 from latentim.report.compute import Chapter8Report, compute_report
 from latentim.report.html import esc, figure_png, page
-from latentim.report.records import Experiment, load_experiments, region_count
+from latentim.report.probe_decomposition import config_value, t_halfwidth
+from latentim.report.records import (
+    Experiment,
+    load_experiments,
+    region_count,
+    weighted_probe_errors,
+    with_run_info,
+)
+from latentim.report.sections import SECTIONS
+from latentim.report.sections import probes as probe_section
 from latentim.report.sections.sensitivity import (
     ANCHOR,
     CI_LEVEL,
@@ -61,11 +75,16 @@ from latentim.report.sections.sensitivity import (
     sensitivity_markdown,
     tables,
 )
-from latentim.report.thesis import chapter8 as thesis_values
 
 GRID = FIG8_2
-# Section 8.1 names the five kinds of latent region that Section 8.3 then orders.
-THESIS_KINDS: tuple[str, ...] = tuple(sorted(thesis_values.DEVELOPMENTAL_ORDER))
+THESIS_KINDS = section81.THESIS_KINDS  # Section 8.1's five kinds, which Section 8.3 orders
+# The world a variant's data set was collected in, from its models folder's config.yaml:
+# (dotted config name, what the panel's header row calls it).
+WORLD_SETTINGS: tuple[tuple[str, str], ...] = (
+    ("tabletop.rotation_reading", "rotation reading (Δφz)"),
+    ("tabletop.object_model.torsional_friction", "torsional friction on cup and cylinder"),
+    ("tabletop.path.settle_after", "settle after the path [s]"),
+)
 # The report's claims that this section follows (their `where`), after Section 8.1's own.
 FOLLOWED = ("Fig. 8.2(a)", "Fig. 8.2(b)", "Sec. 8.3")
 RESERVED_NAMES = frozenset({"where", "claim", "thesis", "across"})  # columns of the claims table
@@ -167,6 +186,10 @@ class VariantResult:
     kruskal_p: float
     kruskal_steps: str  # the interval actually tested, e.g. "[0, 139]"
     claims: list[Claim]
+    world: dict[str, str] = field(default_factory=dict)  # WORLD_SETTINGS name -> value
+    probe_orders: dict[str, tuple[str, ...]] = field(default_factory=dict)  # probe -> methods
+    bound: float = float("nan")  # the data set's (S, A) bound (channel mean)
+    probes_recorded: bool = False  # the folders hold probe_decomposition.parquet
 
     @property
     def order(self) -> tuple[str, ...]:
@@ -237,22 +260,34 @@ def latent_kinds(regions: pd.DataFrame, n_regions: int) -> tuple[str, ...]:
     return tuple(str(v) for v in rows.sort_values("region")["label"])
 
 
-def _kinds_claim(kinds: tuple[str, ...]) -> Claim:
-    ok = tuple(sorted(kinds)) == THESIS_KINDS
-    return Claim(
-        "Sec. 8.1",
-        "The latent regions are the thesis's five kinds, one each",
-        ", ".join(THESIS_KINDS),
-        ", ".join(kinds) if kinds else "no region labels",
-        (REPRODUCED if ok else DIFFERS) if kinds else UNTESTABLE,
-    )
+def latent_rows(regions: pd.DataFrame, n_regions: int) -> pd.DataFrame:
+    """The latent regions R1..Rk of ``regions.parquet`` (empty if absent)."""
+    rows = regions[(regions["method"] == "latent") & (regions["n_regions"] == n_regions)]
+    return rows.sort_values("region").reset_index(drop=True)
+
+
+def world_settings(models: Path) -> dict[str, str]:
+    """The variant's rotation reading and physics, read from ``models/config.yaml``
+    ("not recorded" where the file or the setting is absent: an older models folder)."""
+    from latentim.contract import CONFIG_FILE
+
+    path = models / CONFIG_FILE
+    config = None
+    if path.is_file():
+        try:
+            config = safe_load(path.read_text())
+        except (yaml.YAMLError, OSError, UnicodeDecodeError):
+            raise DataError(f"{path}: not valid YAML; refit the models") from None
+    out = {}
+    for name, _ in WORLD_SETTINGS:
+        value = config_value(config if isinstance(config, dict) else None, name)
+        out[name] = "not recorded" if value is None else str(value).lower()
+    return out
 
 
 def _final_with_ci(last: pd.DataFrame, level: float = CI_LEVEL) -> pd.DataFrame:
     """Add the t-interval of each mean (NaN for a single run)."""
-    n = last["n"].to_numpy(dtype=float)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        half = stats.t.ppf(0.5 + level / 2, n - 1) * last["std"].to_numpy(dtype=float) / np.sqrt(n)
+    half = t_halfwidth(last["std"].to_numpy(dtype=float), last["n"].to_numpy(dtype=float), level)
     return last.assign(ci_low=last["mean"] - half, ci_high=last["mean"] + half).reset_index(
         drop=True
     )
@@ -275,25 +310,35 @@ def variant_result(variant: Variant, settings: ReportConfig | None = None) -> Va
             "give each method's runs once (e.g. `explore --methods latent` for a seed variant)"
         )
     _check_inputs(variant, exp)
-    rep: Chapter8Report = compute_report(exp, settings)
+    # the probes section reads its bound from the variant's own models folder, below
+    others = [section for section in SECTIONS if section.anchor != probe_section.ANCHOR]
+    rep: Chapter8Report = compute_report(exp, settings, sections=others)
+    probes = probe_section.compute(
+        exp, with_run_info(weighted_probe_errors(exp.probes), exp.runs), models=variant.models
+    )
     final = _final_with_ci(rep.tables["fig8_2a_last_step"])
     sig = rep.tables.get("fig8_2b_significance", pd.DataFrame())
     last_sig = sig.sort_values("step").iloc[-1] if len(sig) else pd.Series(dtype=object)
     kw = rep.tables.get("fig8_4_kruskal")
     kinds: tuple[str, ...] = ()
+    latent = pd.DataFrame()
     k = region_count(exp.runs, "latent")
     if k is not None:
         models_regions = variant.models / "regions.parquet"
         if models_regions.is_file():
             try:
-                kinds = latent_kinds(pd.read_parquet(models_regions), k)
+                latent = latent_rows(pd.read_parquet(models_regions), k)
+                kinds = tuple(str(v) for v in latent["label"])
             except Exception as err:  # pyarrow raises several types; a bad column: KeyError
                 raise DataError(
                     f"variant {variant.name!r}: {models_regions} cannot be read "
                     f"({err.__class__.__name__}); refit the models"
                 ) from None
         if not kinds:
-            kinds = latent_kinds(exp.regions, k)
+            latent = latent_rows(exp.regions, k)
+            kinds = tuple(str(v) for v in latent["label"])
+    strict = section81.strict_claim(section81.region_uniformity(region_purity(latent))
+                                    if not latent.empty else latent)  # fmt: skip
     followed = [c for c in rep.claims if c.where in FOLLOWED and c.verdict != MISSING]
     return VariantResult(
         name=variant.name,
@@ -307,7 +352,11 @@ def variant_result(variant: Variant, settings: ReportConfig | None = None) -> Va
         kruskal_df=int(kw["df"].iloc[0]) if kw is not None else 0,
         kruskal_p=float(kw["p"].iloc[0]) if kw is not None else float("nan"),
         kruskal_steps=str(kw["interval"].iloc[0]) if kw is not None else "",
-        claims=[_kinds_claim(kinds), *followed],
+        claims=[section81.kinds_claim(kinds), strict, *followed, *probes.claims],
+        world=world_settings(variant.models),
+        probe_orders={p: probes.orders.get(p, ()) for p in ("thesis", "routed", "unseen")},
+        bound=probes.bound.get("mean", float("nan")),
+        probes_recorded=not probes.absent,
     )
 
 

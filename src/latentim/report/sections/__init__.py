@@ -1,7 +1,8 @@
 """The report's sections, in page order: :data:`SECTIONS`, and :func:`register_section`.
 
 Each module holds one section (:class:`latentim.report.section.Section`): Chapter 5,
-Section 8.1 (``region_contents``), 8.2 (``fig8_2``), 8.3 (``developmental_order``),
+Section 8.1 (``region_contents``), 8.2 (``fig8_2``), the probes that do not read the
+effect (``probes``), 8.3 (``developmental_order``),
 Table 8.1, Table 8.2, 8.4.3 (``strategy_comparison``), the grids none of the thesis's
 (``custom_grids``) and the claims across variants (``sensitivity``). A section is on the
 page when it ``applies`` to the runs; adding one is a module and a line below, or, from a
@@ -18,6 +19,7 @@ from latentim.report.sections.chapter5 import Chapter5Section
 from latentim.report.sections.custom_grids import CustomGridsSection
 from latentim.report.sections.developmental_order import DevelopmentalOrderSection
 from latentim.report.sections.fig8_2 import OverallPerformanceSection
+from latentim.report.sections.probes import ProbeDecompositionSection
 from latentim.report.sections.region_contents import RegionContentsSection
 from latentim.report.sections.sensitivity import SensitivitySection
 from latentim.report.sections.strategy_comparison import StrategyComparisonSection
@@ -28,6 +30,7 @@ SECTIONS: list[AnySection] = [
     Chapter5Section(),
     RegionContentsSection(),
     OverallPerformanceSection(),
+    ProbeDecompositionSection(),
     DevelopmentalOrderSection(),
     EpsilonEffectSection(),
     ClusterCountSection(),

@@ -4,7 +4,7 @@ SensitivityResult` (computed by :func:`latentim.report.sensitivity.compute_sensi
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -55,15 +55,48 @@ def _runs_text(r: VariantResult) -> str:
     return str(lo) if lo == hi else f"{lo}-{hi}"
 
 
+def _probe_order_text(probe: str) -> Callable[[VariantResult], str]:
+    def text(r: VariantResult) -> str:
+        order = r.probe_orders.get(probe, ())
+        if not order:
+            return "not recorded" if not r.probes_recorded else "—"
+        return " < ".join(METHOD_NAMES.get(m, m) for m in order)
+
+    return text
+
+
+def _bound_text(r: VariantResult) -> str:
+    if not np.isfinite(r.bound):
+        return "not recorded"
+    lowest = r.final.iloc[0] if len(r.final) else None
+    best = "" if lowest is None else f"; lowest thesis probe {lowest['mean']:.4f}"
+    return f"{r.bound:.4f}{best}"
+
+
+def _world_text(name: str) -> Callable[[VariantResult], str]:
+    return lambda r: r.world.get(name, "not recorded")
+
+
 def measurements(result: SensitivityResult) -> pd.DataFrame:
-    """The table's measurement rows as plain text: one row per quantity, a column per variant."""
-    rows = {
+    """The table's measurement rows as plain text: one row per quantity, a column per variant.
+
+    The world each variant was collected in comes first (its rotation reading and physics),
+    then its numbers."""
+    from latentim.report.sensitivity import WORLD_SETTINGS
+
+    rows: dict[str, Callable[[VariantResult], str]] = {
+        label: _world_text(name) for name, label in WORLD_SETTINGS
+    }
+    rows.update({
         "runs per method": _runs_text,
         "last-step order (weighted MSE)": _order_text,
+        "last-step order, routed by (S, A)": _probe_order_text("routed"),
+        "last-step order, unseen points": _probe_order_text("unseen"),
+        "(S, A) bound (weighted MSE)": _bound_text,
         "LatentIM − EffectIM, last probe": _diff_text,
         "kinds of the latent regions (R1, R2, ...)": lambda r: ", ".join(r.kinds) or "—",
         "Kruskal-Wallis over the regions' LP": _kruskal_text,
-    }
+    })  # fmt: skip
     return pd.DataFrame(
         [{"": label, **{r.name: fn(r) for r in result.variants}} for label, fn in rows.items()]
     )
