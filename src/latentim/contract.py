@@ -56,6 +56,23 @@ FIGURES_DIR = "figures"
 VAE_SEEDS_FILE = "vae_seeds.json"
 VAE_SEEDS_SUMMARY = "vae_seeds.md"
 VAE_SEEDS_DIR = "vae_seeds"
+# The (S, A) routing of every label array (issue 22): arrays ``routed_<method>_k<K>`` [N],
+# each point's region as an out-of-fold classifier on (S, A) predicts it, and one row per
+# label array of how well it did.
+ROUTING_FILE = "routing.npz"
+ROUTING_TABLE = "routing.csv"
+ROUTING_COLUMNS: tuple[str, ...] = (
+    "key",
+    "method",
+    "n_regions",
+    "classifier",
+    "splitter",
+    "folds",
+    "neighbours",
+    "accuracy",
+)
+# The data set's (S, A) predictability bound (latentim.data.predictability), as fit writes it.
+PREDICTABILITY_FILE = "predictability.csv"
 
 # The region formers that come with latentim (Section 8): LatentIM and its four baselines.
 # A user's own former, registered with ``register_former``, is named like these.
@@ -71,6 +88,11 @@ def region_key(method: str, n_regions: int) -> str:
 def labels_key(method: str, n_regions: int) -> str:
     """Name of a label array in :data:`INPUTS_FILE`: the regions of ``method`` at k regions."""
     return f"labels_{region_key(method, n_regions)}"
+
+
+def routed_key(method: str, n_regions: int) -> str:
+    """Name of a routed label array in :data:`ROUTING_FILE`: ``routed_latent_k5``."""
+    return f"routed_{region_key(method, n_regions)}"
 
 
 def former_state_prefix(method: str, n_regions: int) -> str:
@@ -151,6 +173,26 @@ STEP_COLUMNS: tuple[str, ...] = (
     "n_train",
 )
 PROBE_COLUMNS: tuple[str, ...] = ("run_id", "step", "region", "n_points", *PROBE_METRICS)
+
+# Beside the thesis's probe (issue 22, docs/exploration.md "Probes that do not read the
+# answer"): its scaled MSE per channel, the same over the points the FM has not trained on,
+# the (S, A)-routed probe, and the region-mean floor. One row per (run, probe step, region).
+PROBE_DECOMPOSITION_FILE = "probe_decomposition.parquet"
+EFFECT_CHANNELS: tuple[str, ...] = ("dx", "dy", "dz", "sin", "cos")
+PROBE_DECOMPOSITION_COLUMNS: tuple[str, ...] = (
+    "run_id",
+    "step",
+    "region",
+    "n_points",
+    *(f"mse_{c}" for c in EFFECT_CHANNELS),
+    "n_unseen",
+    "unseen_mse",
+    "routed_n_points",
+    "routed_mse",
+    *(f"routed_mse_{c}" for c in EFFECT_CHANNELS),
+    "floor_mse",
+    *(f"floor_mse_{c}" for c in EFFECT_CHANNELS),
+)
 
 # What a reader of the experiment folder needs of each table (the writer writes the full
 # lists above): ``grid`` is inferred from the runs when absent, the engine's parameters

@@ -249,7 +249,11 @@ def predictability_cmd(
     from rich.console import Console
     from rich.table import Table
 
-    from latentim.data.predictability import ALL_GROUP, predictability_bound
+    from latentim.data.predictability import (
+        ALL_GROUP,
+        object_aperture_groups,
+        predictability_bound,
+    )
     from latentim.envs.tabletop.names import APERTURE_NAMES, OBJECT_NAMES
     from latentim.exploration.inputs import inputs_file, load_inputs
 
@@ -260,8 +264,7 @@ def predictability_cmd(
         names = set(npz.files)
         obj = npz["object_type"] if "object_type" in names else None
         ape = npz["aperture"] if "aperture" in names else None
-    groups = None  # object x aperture, or as much of it as the npz holds
-    parts = []
+    parts = []  # object x aperture, or as much of it as the npz holds
     for field, values, names_of in (
         ("object_type", obj, OBJECT_NAMES),
         ("aperture", ape, APERTURE_NAMES),
@@ -273,9 +276,8 @@ def predictability_cmd(
                 f"{inputs_file(models)}: field {field!r} has values outside 0..{len(names_of) - 1}"
                 f" or shape {values.shape} (expected [{len(data.x)}])"
             )
-        parts.append(np.asarray(names_of, dtype=object)[values.astype(np.int64)])
-    if parts:
-        groups = np.array([" ".join(p) for p in zip(*parts, strict=True)])
+        parts.append((values, names_of))
+    groups = object_aperture_groups(parts)
     if folds > len(data.x):
         raise ConfigError(f"--folds = {folds}: more than the {len(data.x)} interactions")
     table = predictability_bound(data.x, data.y, groups, folds=folds, seed=seed)

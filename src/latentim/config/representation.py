@@ -243,3 +243,19 @@ class RepresentationConfig(StrictModel):
             " depend on it (1: the documented numbers); `latentim fit -j N` gives the speed"
         ),
     )
+    predictability_folds: int = Field(
+        5,
+        ge=0,
+        le=1000,
+        description=(
+            "folds of the (S, A) predictability bound the fit writes as predictability.csv"
+            " (latentim.data.predictability, seeded by the root seed); 0: not computed"
+        ),
+    )
+
+    @field_validator("predictability_folds")
+    @classmethod
+    def _zero_or_two_folds(cls, v: int) -> int:
+        if v == 1:
+            raise ValueError("1 fold has no held-out points: give 0 (skip) or at least 2")
+        return v

@@ -107,6 +107,18 @@ def predictability_bound(
     return table
 
 
+def object_aperture_groups(parts: list[tuple[np.ndarray, tuple[str, ...]]]) -> np.ndarray | None:
+    """[N] group names ("cup closed") from integer codes and their names, one pair per
+    field (object type, aperture; either may be absent); None when there is none."""
+    names = [
+        np.asarray(names_of, dtype=object)[np.asarray(values).astype(np.int64)]
+        for values, names_of in parts
+    ]
+    if not names:
+        return None
+    return np.array([" ".join(p) for p in zip(*names, strict=True)])
+
+
 def _out_of_fold(
     x: np.ndarray, y: np.ndarray, folds: int, seed: int
 ) -> tuple[np.ndarray, np.ndarray]:

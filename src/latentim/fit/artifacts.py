@@ -34,13 +34,17 @@ from latentim.contract import (
     GMMS_FILE,
     INPUTS_FILE,
     MANIFEST_FILE,
+    PREDICTABILITY_FILE,
     REGION_COLUMNS,
     REGIONS_FILE,
+    ROUTING_FILE,
+    ROUTING_TABLE,
     SCALING_FILE,
     STATE_CODES_FILE,
     VAE_FILE,
     former_state_prefix,
     labels_key,
+    routed_key,
 )
 from latentim.data.interactions import Interactions
 from latentim.envs.tabletop.names import APERTURE_NAMES
@@ -116,8 +120,15 @@ def write_models(
     elbow: ElbowScan,
     figures: bool,
     manifest: dict[str, Any],
+    routing: tuple[dict[str, np.ndarray], pd.DataFrame] | None = None,
+    predictability: pd.DataFrame | None = None,
 ) -> None:
-    """Write one complete models folder (the contract of ``latentim explore``)."""
+    """Write one complete models folder (the contract of ``latentim explore``).
+
+    ``routing``: the routed label arrays and their table (:mod:`latentim.fit.routing`),
+    written as :data:`~latentim.contract.ROUTING_FILE` and ``ROUTING_TABLE``;
+    ``predictability``: the (S, A) bound, written as ``PREDICTABILITY_FILE``.
+    """
     rank = _Rank(methods_in_order(config))
     inputs: dict[str, Any] = {
         "state": spaces.state.astype(np.float32),
@@ -135,6 +146,14 @@ def write_models(
     rows = sorted(regions.rows, key=rank.row)
     pd.DataFrame(rows, columns=list(REGION_COLUMNS)).to_parquet(folder / REGIONS_FILE, index=False)
     elbow.table.to_csv(folder / ELBOW_FILE, index=False)
+    if routing is not None:
+        routed, routing_table = routing
+        order = [routed_key(*key) for key in sorted(regions.labels, key=rank.key)]
+        routed_arrays: dict[str, Any] = {name: routed[name] for name in order}
+        np.savez(folder / ROUTING_FILE, **routed_arrays)
+        routing_table.to_csv(folder / ROUTING_TABLE, index=False)
+    if predictability is not None:
+        predictability.to_csv(folder / PREDICTABILITY_FILE, index=False)
     torch.save(encoding.ae.state(), folder / AUTOENCODER_FILE)
     np.savez(folder / STATE_CODES_FILE, state=encoding.state, index=valid.index)
     torch.save(vae.state(), folder / VAE_FILE)

@@ -29,7 +29,7 @@ import torch
 
 from latentim.atomic import staged_folder
 from latentim.config import ConfigError, LatentIMConfig
-from latentim.contract import VAE_SEEDS_FILE
+from latentim.contract import PREDICTABILITY_FILE, ROUTING_FILE, ROUTING_TABLE, VAE_SEEDS_FILE
 from latentim.data.interactions import Interactions
 from latentim.errors import DataError
 from latentim.fit.artifacts import (
@@ -43,6 +43,12 @@ from latentim.fit.artifacts import (
 )
 from latentim.fit.progress import Progress
 from latentim.fit.reading import data_hash_start, load_depth, validate_interactions
+from latentim.fit.routing import (
+    CLASSIFIER_NAME,
+    ROUTING_FOLDS,
+    fit_predictability,
+    route_label_arrays,
+)
 from latentim.fit.steps import (
     ElbowScan,
     FittedRegions,
@@ -152,6 +158,24 @@ def fit_all(
         regions = form_regions(config, spaces, vae, list(rcfg.methods), counts, valid, bar, jobs)
         timings["region_formers"] = time.perf_counter() - t0
 
+        # The (S, A) inputs exactly as exploration reads them (float32, then 13 wide).
+        x_sa = np.concatenate(
+            [spaces.state.astype(np.float32), spaces.action.astype(np.float32)], axis=1
+        )
+        t0 = time.perf_counter()
+        predictability = None
+        if rep.predictability_folds:
+            predictability = fit_predictability(
+                x_sa,
+                spaces.effect.astype(np.float32),
+                valid.object_type,
+                valid.aperture,
+                rep.predictability_folds,
+                seed,
+            )
+        timings["predictability"] = time.perf_counter() - t0
+        routing_cache: dict[tuple[str, int], Any] = {}
+
         def write(
             folder: Path,
             cfg: LatentIMConfig,
@@ -162,6 +186,9 @@ def fit_all(
             vae_summary_k: dict[str, Any],
             extra: dict[str, Any],
         ) -> None:
+            t_route = time.perf_counter()
+            routing = route_label_arrays(x_sa, regions_k.labels, seed, routing_cache)
+            timings["routing"] = timings.get("routing", 0.0) + time.perf_counter() - t_route
             write_models(
                 folder,
                 cfg,
@@ -174,6 +201,8 @@ def fit_all(
                 regions=regions_k,
                 elbow=elbow_k,
                 figures=figures,
+                routing=routing,
+                predictability=predictability,
                 manifest={
                     "format_version": FIT_FORMAT_VERSION,
                     "data_path": data_path,
@@ -194,6 +223,17 @@ def fit_all(
                     "autoencoder": encoding.summary,
                     "vae": vae_summary_k,
                     "empty_regions": regions_k.empty,
+                    "routing": {
+                        "file": ROUTING_FILE,
+                        "table": ROUTING_TABLE,
+                        "classifier": CLASSIFIER_NAME,
+                        "folds": ROUTING_FOLDS,
+                    },
+                    "predictability": (
+                        {"file": PREDICTABILITY_FILE, "folds": rep.predictability_folds}
+                        if predictability is not None
+                        else None
+                    ),
                     **extra,
                     "torch_version": torch.__version__,
                     PROVENANCE_KEY: library_versions(),
