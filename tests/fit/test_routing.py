@@ -129,7 +129,7 @@ def test_the_fit_routes_every_label_array(fitted: Path) -> None:
         r = routed[routed_key(row.method, row.n_regions)]
         assert r.shape == labels.shape and r.dtype == np.int64
         assert row.accuracy == pytest.approx(np.mean(r == labels))
-        assert 0 <= r.min() and r.max() < row.n_regions
+        assert r.min() >= 0 and r.max() < row.n_regions
     # the state former's regions are a function of S: (S, A) routes them better than random
     acc = table.set_index("key")["accuracy"]
     assert acc[labels_key("state", 2)] > acc[labels_key("random", 2)]

@@ -154,6 +154,11 @@ class ExplorationConfig(StrictModel):
         "units decay into denormals, which cost ~100x per operation on x86)",
     )
     torch_threads: int = Field(1, ge=1, le=1024, description="torch threads per process")
+    decomposed_probes: bool = Field(
+        True,
+        description="also record probe_decomposition.parquet: the thesis probe per channel,"
+        " over unseen points, (S, A)-routed, and the region-mean floor (docs/exploration.md)",
+    )
 
     grids: dict[str, GridSpec] = Field(default_factory=_thesis_grids)
 

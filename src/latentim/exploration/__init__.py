@@ -9,6 +9,15 @@ selection strategies, a plain one-run reference loop and the lockstep engine.
 
 from latentim.contract import labels_key
 from latentim.exploration.data_model import ExplorationData, RunRecord, RunSpec
+from latentim.exploration.decomposition import (
+    ProbeDecomposition,
+    weighted_by_count,
+    weighted_channel_mse,
+    weighted_decomposition,
+    weighted_floor_mse,
+    weighted_routed_mse,
+    weighted_unseen_mse,
+)
 from latentim.exploration.engine import LockstepEngine, run_lockstep
 from latentim.exploration.reference import run_reference
 from latentim.exploration.selection import (
@@ -27,6 +36,7 @@ __all__ = [
     "ExplorationData",
     "FixedCurriculum",
     "LockstepEngine",
+    "ProbeDecomposition",
     "RandomSelection",
     "RunRecord",
     "RunSpec",
@@ -39,4 +49,10 @@ __all__ = [
     "register_strategy",
     "run_lockstep",
     "run_reference",
+    "weighted_by_count",
+    "weighted_channel_mse",
+    "weighted_decomposition",
+    "weighted_floor_mse",
+    "weighted_routed_mse",
+    "weighted_unseen_mse",
 ]

@@ -10,6 +10,7 @@ import numpy as np
 from latentim.config.exploration import ExplorationConfig, check_epsilon
 from latentim.contract import PROBE_METRICS, labels_key
 from latentim.errors import DataError
+from latentim.exploration.decomposition import ProbeDecomposition
 
 __all__ = [
     "N_ACTION",
@@ -111,7 +112,9 @@ class ExplorationData:
     """The scaled interactions: x = (state, action) [N, 13], y = effect [N, 5], in [0, 1].
 
     ``effect_min``/``effect_max`` undo the effect scaling (physical = min + y * (max - min),
-    metres for dx, dy, dz); ``labels`` maps ``labels_<method>_k<K>`` to region labels [N].
+    metres for dx, dy, dz); ``labels`` maps ``labels_<method>_k<K>`` to region labels [N];
+    ``routed`` maps the same keys to the (S, A)-routed labels [N] of the fit's
+    ``routing.npz`` (latentim.fit.routing), where the models folder has them.
     """
 
     x: np.ndarray
@@ -119,6 +122,7 @@ class ExplorationData:
     effect_min: np.ndarray
     effect_max: np.ndarray
     labels: dict[str, np.ndarray] = field(default_factory=dict)
+    routed: dict[str, np.ndarray] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         n = len(self.x)
@@ -152,6 +156,22 @@ class ExplorationData:
             )
         return points
 
+    def routed_points(self, key: str, n_regions: int) -> list[np.ndarray] | None:
+        """Global indices of the points routed to each region; None without routing."""
+        if key not in self.routed:
+            return None
+        routed = np.asarray(self.routed[key])
+        if routed.shape != (len(self.x),):
+            raise DataError(
+                f"routing: {key} has shape {routed.shape} but there are {len(self.x)} interactions"
+            )
+        if len(routed) and (routed.min() < 0 or routed.max() >= n_regions):
+            raise DataError(
+                f"routing: {key} has labels in {routed.min()}..{routed.max()}, "
+                f"expected 0..{n_regions - 1}; refit the models"
+            )
+        return [np.flatnonzero(routed == m) for m in range(n_regions)]
+
     def _points(self, key: str, n_regions: int) -> list[np.ndarray]:
         if key not in self.labels:
             known = ", ".join(sorted(self.labels)) or "none"
@@ -183,6 +203,8 @@ class RunRecord:
     probes: np.ndarray  # [P, n_regions, len(PROBE_METRICS)]
     n_points: np.ndarray  # [n_regions]
     exhausted: np.ndarray  # [n_regions] bool: all points were taken at some step
+    # the probes beside the thesis's (exploration.decomposed_probes), or None when off
+    decomposition: ProbeDecomposition | None = None
 
     def weighted_mse(self) -> np.ndarray:
         """Sum(n_points * mse) / sum(n_points) at every probe (Section 8.2)."""

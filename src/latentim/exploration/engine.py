@@ -37,6 +37,7 @@ from latentim.exploration.data_model import (
     RunSpec,
     probe_schedule,
 )
+from latentim.exploration.decomposition import ProbeDecomposition, region_floor
 from latentim.exploration.forward_model import MLPWeights, denormals_flushed, init_weights
 from latentim.exploration.native import FusedKernel, NativeKernelUnavailable, load_kernel
 from latentim.exploration.probes import probe_sums, sums_to_metrics
@@ -176,6 +177,21 @@ class LockstepEngine:
         self.y = torch.from_numpy(data.y)
         self._dirty = np.ones(self.n_models, dtype=bool)  # trained since the last probe
         self._probe_cache = np.full((self.n_models, len(PROBE_METRICS)), np.nan)
+        # The probes beside the thesis's (decomposition.py), cached like it per model.
+        self.decomposed = config.decomposed_probes
+        self.routed_by_key: dict[str, list[np.ndarray] | None] = {}
+        self.floor_by_key: dict[str, np.ndarray] = {}
+        if self.decomposed:
+            for s in self.specs:
+                if s.labels_key not in self.routed_by_key:
+                    self.routed_by_key[s.labels_key] = data.routed_points(s.labels_key, s.n_regions)
+                    self.floor_by_key[s.labels_key] = region_floor(
+                        data.y, points_by_key[s.labels_key]
+                    )
+        self._channel_cache = np.full((self.n_models, N_EFFECT), np.nan)
+        self._unseen_n_cache = np.zeros(self.n_models, dtype=np.int64)
+        self._unseen_cache = np.full(self.n_models, np.nan)
+        self._routed_cache = np.full((self.n_models, N_EFFECT), np.nan)
         self.history: list[list[float]] = [[] for _ in range(self.n_models)]
 
     # ---------------------------------------------------------------- model maths
@@ -361,15 +377,65 @@ class LockstepEngine:
                 if len(model_ids) == 0:
                     continue
                 sums = torch.zeros(len(model_ids), len(PROBE_METRICS), dtype=torch.float64)
+                if self.decomposed:
+                    unseen = torch.from_numpy(
+                        np.stack([~self.samplers[i].drawn_mask() for i in model_ids])
+                    )
+                    channel_sums = torch.zeros(len(model_ids), N_EFFECT, dtype=torch.float64)
+                    unseen_sums = torch.zeros(len(model_ids), dtype=torch.float64)
                 for start, pred in self._predictions(model_ids, pts):
                     y = self.y[torch.from_numpy(pts[start : start + pred.shape[1]])]
                     sums += probe_sums(pred, y, e_min, e_span).double()
+                    if self.decomposed:
+                        sq = (pred - y).square()  # [g, chunk, 5]
+                        channel_sums += sq.sum(dim=1).double()
+                        chunk_unseen = unseen[:, start : start + pred.shape[1]]
+                        unseen_sums += (sq.sum(dim=2) * chunk_unseen).sum(dim=1).double()
                 self._probe_cache[model_ids] = sums_to_metrics(sums, len(pts)).numpy()
+                if self.decomposed:
+                    self._channel_cache[model_ids] = (channel_sums / len(pts)).numpy()
+                    n_unseen = unseen.sum(dim=1).numpy()
+                    self._unseen_n_cache[model_ids] = n_unseen
+                    with np.errstate(invalid="ignore", divide="ignore"):
+                        self._unseen_cache[model_ids] = np.where(
+                            n_unseen > 0, unseen_sums.numpy() / (N_EFFECT * n_unseen), np.nan
+                        )
+                    self._probe_routed(key, m, model_ids)
         self._dirty[:] = False
         out = np.full((len(self.specs), self.max_regions, len(PROBE_METRICS)), np.nan)
         run_of_model = np.repeat(np.arange(len(self.specs)), self.n_regions)
         out[run_of_model, self.model_region] = self._probe_cache
         return out
+
+    def _probe_routed(self, key: str, region: int, model_ids: np.ndarray) -> None:
+        """Per channel MSE of models ``model_ids`` (region ``region`` of their runs) over
+        the points the (S, A) router sends to that region; NaN for none or no routing."""
+        routed = self.routed_by_key.get(key)
+        if routed is None or len(routed[region]) == 0:
+            self._routed_cache[model_ids] = np.nan
+            return
+        pts = routed[region]
+        channel_sums = torch.zeros(len(model_ids), N_EFFECT, dtype=torch.float64)
+        for start, pred in self._predictions(model_ids, pts):
+            y = self.y[torch.from_numpy(pts[start : start + pred.shape[1]])]
+            channel_sums += (pred - y).square().sum(dim=1).double()
+        self._routed_cache[model_ids] = (channel_sums / len(pts)).numpy()
+
+    def _decomposition_now(self) -> tuple[np.ndarray, ...]:
+        """The cached decomposed probes as [runs, max_regions, ...] arrays (NaN / 0 padded):
+        (channel MSE [.., 5], unseen count, unseen MSE, routed channel MSE [.., 5])."""
+        runs = len(self.specs)
+        run_of_model = np.repeat(np.arange(runs), self.n_regions)
+        at = (run_of_model, self.model_region)
+        channel = np.full((runs, self.max_regions, N_EFFECT), np.nan)
+        channel[at] = self._channel_cache
+        n_unseen = np.zeros((runs, self.max_regions), dtype=np.int64)
+        n_unseen[at] = self._unseen_n_cache
+        unseen = np.full((runs, self.max_regions), np.nan)
+        unseen[at] = self._unseen_cache
+        routed = np.full((runs, self.max_regions, N_EFFECT), np.nan)
+        routed[at] = self._routed_cache
+        return channel, n_unseen, unseen, routed
 
     def _predictions(
         self, model_ids: np.ndarray, pts: np.ndarray
@@ -433,6 +499,11 @@ class LockstepEngine:
         n_train = np.zeros((n_runs, n_global, kmax), dtype=np.int64)
         probe_steps = probe_schedule(self.steps, self.cfg.probe_every)
         probes = np.full((n_runs, len(probe_steps), kmax, len(PROBE_METRICS)), np.nan)
+        n_probes = len(probe_steps)
+        channel_mse = np.full((n_runs, n_probes, kmax, N_EFFECT), np.nan)
+        n_unseen = np.zeros((n_runs, n_probes, kmax), dtype=np.int64)
+        unseen_mse = np.full((n_runs, n_probes, kmax), np.nan)
+        routed_mse = np.full((n_runs, n_probes, kmax, N_EFFECT), np.nan)
         lp_now = np.full((n_runs, kmax), np.nan)
         all_models = np.arange(self.n_models)
 
@@ -455,6 +526,13 @@ class LockstepEngine:
         for s in range(self.steps + 1):
             if next_probe < len(probe_steps) and probe_steps[next_probe] == s:
                 probes[:, next_probe] = self._probe()
+                if self.decomposed:
+                    (
+                        channel_mse[:, next_probe],
+                        n_unseen[:, next_probe],
+                        unseen_mse[:, next_probe],
+                        routed_mse[:, next_probe],
+                    ) = self._decomposition_now()
                 next_probe += 1
             if s == self.steps:
                 break
@@ -483,6 +561,20 @@ class LockstepEngine:
         for r, spec in enumerate(self.specs):
             k = spec.n_regions
             first = self.offsets[r]
+            decomposition = None
+            if self.decomposed:
+                routed_points = self.routed_by_key[spec.labels_key]
+                decomposition = ProbeDecomposition(
+                    channel_mse=channel_mse[r, :, :k],
+                    n_unseen=n_unseen[r, :, :k],
+                    unseen_mse=unseen_mse[r, :, :k],
+                    routed_n_points=np.array(
+                        [0] * k if routed_points is None else [len(p) for p in routed_points],
+                        dtype=np.int64,
+                    ),
+                    routed_channel_mse=routed_mse[r, :, :k],
+                    floor_channel_mse=self.floor_by_key[spec.labels_key],
+                )
             results.append(
                 RunRecord(
                     spec=spec,
@@ -494,6 +586,7 @@ class LockstepEngine:
                     probes=probes[r, :, :k],
                     n_points=np.array([len(p) for p in self.points_by_key[spec.labels_key]]),
                     exhausted=np.array([self.samplers[first + m].exhausted for m in range(k)]),
+                    decomposition=decomposition,
                 )
             )
         return results

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from latentim.contract import INPUTS_FILE, REGIONS_FILE
+from latentim.contract import INPUTS_FILE, REGIONS_FILE, ROUTING_FILE
 from latentim.errors import DataError
 from latentim.exploration.data_model import ExplorationData
 
@@ -75,6 +75,7 @@ def load_inputs(path: Path) -> ExplorationData:
     for key, lab in labels.items():
         if lab.shape != (len(state),):
             raise DataError(f"{file}: {key} has shape {lab.shape}, expected [{len(state)}]")
+    routed = load_routing(file.parent, labels, len(state))
     try:
         return ExplorationData(
             x=np.concatenate([state, action], axis=1),
@@ -82,6 +83,31 @@ def load_inputs(path: Path) -> ExplorationData:
             effect_min=arrays["effect_min"],
             effect_max=arrays["effect_max"],
             labels=labels,
+            routed=routed,
         )
     except DataError as err:
         raise DataError(f"{file}: {err}") from None
+
+
+def load_routing(folder: Path, labels: dict[str, np.ndarray], n: int) -> dict[str, np.ndarray]:
+    """The (S, A)-routed labels of the models folder's ``routing.npz``, keyed like the
+    labels (``labels_<method>_k<K>``); empty when the folder has none (an older fit)."""
+    file = folder / ROUTING_FILE
+    if not file.is_file():
+        return {}
+    try:
+        with np.load(file, allow_pickle=False) as npz:
+            arrays = {k: npz[k] for k in npz.files}
+    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as err:
+        raise DataError(
+            f"{file}: cannot be read ({err.__class__.__name__}: {err}); "
+            "refit the models to rewrite it"
+        ) from None
+    routed = {}
+    for key in labels:
+        name = "routed_" + key.removeprefix("labels_")
+        if name in arrays:
+            if arrays[name].shape != (n,) or not np.issubdtype(arrays[name].dtype, np.integer):
+                raise DataError(f"{file}: {name} has shape {arrays[name].shape}, expected [{n}]")
+            routed[key] = arrays[name]
+    return routed

@@ -21,6 +21,7 @@ from latentim.exploration.data_model import (
     RunSpec,
     probe_schedule,
 )
+from latentim.exploration.decomposition import ProbeDecomposition, region_floor
 from latentim.exploration.forward_model import (
     TorchForwardModel,
     denormals_flushed,
@@ -87,6 +88,13 @@ def _run_reference(
     n_train = np.zeros((n_global, n_regions), dtype=np.int64)
     probe_steps = probe_schedule(spec.steps, config.probe_every)
     probes = np.full((len(probe_steps), n_regions, len(PROBE_METRICS)), np.nan)
+    # The decomposed probes (decomposition.py), in float64 numpy from each FM's predictions.
+    routed_points = data.routed_points(spec.labels_key, n_regions)
+    n_probes = len(probe_steps)
+    channel_mse = np.full((n_probes, n_regions, N_EFFECT), np.nan)
+    n_unseen = np.zeros((n_probes, n_regions), dtype=np.int64)
+    unseen_mse = np.full((n_probes, n_regions), np.nan)
+    routed_mse = np.full((n_probes, n_regions, N_EFFECT), np.nan)
 
     def explore_region(g: int, m: int) -> None:
         """Region m takes kappa samples, records its error on them, trains on all its data."""
@@ -115,6 +123,18 @@ def _run_reference(
                 torch.from_numpy(data.effect_max - data.effect_min).float(),
             )
             probes[p, m] = sums_to_metrics(sums.double(), len(pts)).numpy()
+            if not config.decomposed_probes:
+                continue
+            sq = (pred.double().numpy() - data.y[pts].astype(np.float64)) ** 2  # [n, 5]
+            channel_mse[p, m] = sq.mean(axis=0)
+            unseen = ~samplers[m].drawn_mask()
+            n_unseen[p, m] = unseen.sum()
+            if unseen.any():
+                unseen_mse[p, m] = sq[unseen].mean()
+            if routed_points is not None and len(routed_points[m]):
+                routed = routed_points[m]
+                routed_pred = models[m].predict(data.x[routed]).astype(np.float64)
+                routed_mse[p, m] = ((routed_pred - data.y[routed]) ** 2).mean(axis=0)
 
     # Bootstrapping (6.6): every FM takes K samples in K/kappa batches; each batch's
     # error is recorded before the FM trains on it.
@@ -152,4 +172,17 @@ def _run_reference(
         probes=probes,
         n_points=np.array([len(p) for p in region_points]),
         exhausted=np.array([s.exhausted for s in samplers]),
+        decomposition=None
+        if not config.decomposed_probes
+        else ProbeDecomposition(
+            channel_mse=channel_mse,
+            n_unseen=n_unseen,
+            unseen_mse=unseen_mse,
+            routed_n_points=np.array(
+                [0] * n_regions if routed_points is None else [len(p) for p in routed_points],
+                dtype=np.int64,
+            ),
+            routed_channel_mse=routed_mse,
+            floor_channel_mse=region_floor(data.y, region_points),
+        ),
     )

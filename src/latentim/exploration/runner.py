@@ -400,6 +400,13 @@ def _run_grid(
             f" region ({', '.join(f'{k}: {v}' for k, v in empty.items())}); refit with fewer"
             " regions or another region former"
         )
+    unrouted = sorted({s.labels_key for s in specs} - set(data.routed))
+    if config.exploration.decomposed_probes and unrouted:
+        logging.getLogger("latentim").warning(
+            f"{inputs.parent}: no (S, A) routing of {', '.join(unrouted)} (models fitted"
+            " before routing.npz existed): the routed probe columns are NaN; refit the"
+            " models (`latentim fit`) to get them"
+        )
     header = _experiment_header(config, inputs, grid, len(all_specs))
     if empty:
         header["skipped_cells"] = skipped_cells(inputs, all_specs, empty)
@@ -408,15 +415,18 @@ def _run_grid(
     with open_pool(backend, n_jobs, scheduler) as pool:
         _check_or_write_header(out_dir, header)
         folders = [out_dir / SHARDS_DIR / f"shard_{i:04d}" for i in range(len(shards))]
+        decomposed = config.exploration.decomposed_probes
         todo = [
-            i for i, f in enumerate(folders) if not shard_done(f, [s.run_id for s in shards[i]])
+            i
+            for i, f in enumerate(folders)
+            if not shard_done(f, [s.run_id for s in shards[i]], decomposed)
         ]
         for i in todo:  # a shard interrupted while writing is started again
             if folders[i].exists():
                 shutil.rmtree(folders[i])
         if todo:
             _run_shards(config, grid, data, shards, folders, todo, pool, progress, on_shard, say)
-    merge_shards(folders, out_dir)
+    merge_shards(folders, out_dir, config.exploration.decomposed_probes)
     _copy_regions(inputs, out_dir, all_specs)  # skipped cells too: their empty regions
     return out_dir
 

@@ -42,13 +42,23 @@ class RegionSampler:
         self.points = np.asarray(points, dtype=np.int64)
         self.seed, self.region, self.mode = seed, region, mode
         self.taken = 0
-        self._pass_order = self._order(0)
+        self._first_perm = self._permutation(0)  # positions in points, first pass
+        self._pass_order = self.points[self._first_perm]
         self._train: list[np.ndarray] = []
         self._train_flat: np.ndarray = np.empty(0, dtype=np.int64)
 
+    def _permutation(self, pass_id: int) -> np.ndarray:
+        return stream(self.seed, "sample", self.region, pass_id).permutation(len(self.points))
+
     def _order(self, pass_id: int) -> np.ndarray:
-        perm = stream(self.seed, "sample", self.region, pass_id).permutation(len(self.points))
-        return self.points[perm]
+        return self.points[self._permutation(pass_id)]
+
+    def drawn_mask(self) -> np.ndarray:
+        """[len(points)] bool, in the order of ``points``: the points drawn so far (the
+        forward model trains on each point from the step that draws it)."""
+        mask = np.zeros(len(self.points), dtype=bool)
+        mask[self._first_perm[: self.taken]] = True  # every point, once a pass is complete
+        return mask
 
     @property
     def exhausted(self) -> bool:

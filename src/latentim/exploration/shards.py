@@ -61,6 +61,7 @@ def needed_inputs(data: ExplorationData, specs: Sequence[RunSpec]) -> Exploratio
         data.effect_min,
         data.effect_max,
         {k: v for k, v in data.labels.items() if k in keys},
+        {k: v for k, v in data.routed.items() if k in keys},
     )
 
 
