@@ -1,7 +1,8 @@
 """Lockstep engine vs the plain reference loop, then Fig. 8.2's 200 runs and the whole grid.
 
 ``python -m benchmarks engine [--ref-runs=2] [--steps=400] [--runs=40] [--n-jobs=2]
-[--threads=1] [--kernel=auto|native|torch] [--skip-ref] [--skip-fig]`` (options with `=`:
+[--threads=1] [--kernel=auto|native|torch] [--skip-ref] [--skip-fig]
+[--decomposed=on|off]`` (options with `=`:
 the runner takes bare words for benchmark names)
 
 1. The reference loop (one ``nn.Module`` per region) on ``--ref-runs`` runs, and the engine
@@ -90,6 +91,12 @@ def main(argv: list[str]) -> None:
     parser.add_argument("--kernel", choices=["auto", "native", "torch"], default="auto")
     parser.add_argument("--skip-ref", action="store_true")
     parser.add_argument("--skip-fig", action="store_true")
+    parser.add_argument(
+        "--decomposed",
+        choices=["on", "off"],
+        default="on",
+        help="exploration.decomposed_probes (probe_decomposition.parquet's probes)",
+    )
     args = parser.parse_args(argv)
 
     import torch
@@ -100,16 +107,29 @@ def main(argv: list[str]) -> None:
     from latentim.exploration.synthetic import synthetic_data
 
     config = LatentIMConfig()
-    ex = config.exploration.model_copy(update={"steps": args.steps, "engine_kernel": args.kernel})
+    ex = config.exploration.model_copy(
+        update={
+            "steps": args.steps,
+            "engine_kernel": args.kernel,
+            "decomposed_probes": args.decomposed == "on",
+        }
+    )
     kernel = select_kernel(ex.engine_kernel, ex.hidden_units)
     data = synthetic_data(n=40_000, n_regions=5, seed=0)
+    # A stand-in for the fit's (S, A) routing (fit/routing.py), of its cost: each label
+    # array with a third of its points sent to another region, as an imperfect router does.
+    rng = np.random.default_rng(0)
+    data.routed = {
+        key: np.where(rng.uniform(size=len(v)) < 1 / 3, rng.integers(5, size=len(v)), v)
+        for key, v in data.labels.items()
+    }
     load = os.getloadavg()[0]
     print(
         f"machine: {os.cpu_count()} cores, load average {load:.1f} at start "
         "(others' load makes wall times pessimistic)"
     )
     print(f"synthetic inputs: {len(data.x)} interactions, 5 regions; steps = {args.steps}")
-    print(f"engine training kernel: {kernel_label(kernel)}")
+    print(f"engine training kernel: {kernel_label(kernel)}; decomposed probes {args.decomposed}")
 
     if not args.skip_ref:
         torch.set_num_threads(1)

@@ -44,6 +44,7 @@ from latentim.config.base import ConfigError
 from latentim.contract import (
     EXPERIMENT_FILE,
     MANIFEST_FILE,
+    PROBE_DECOMPOSITION_FILE,
     PROBES_FILE,
     REGIONS_FILE,
     RUNS_FILE,
@@ -455,7 +456,15 @@ FIT = FolderSpec(
 )
 EXPLORE = FolderSpec(
     "explore",
-    products=(EXPERIMENT_FILE, SHARDS_DIR, RUNS_FILE, STEPS_FILE, PROBES_FILE, REGIONS_FILE),
+    products=(
+        EXPERIMENT_FILE,
+        SHARDS_DIR,
+        RUNS_FILE,
+        STEPS_FILE,
+        PROBES_FILE,
+        PROBE_DECOMPOSITION_FILE,
+        REGIONS_FILE,
+    ),
     marker=EXPERIMENT_FILE,
     record=True,
     marker_keys=EXPERIMENT_HEADER_KEYS,
