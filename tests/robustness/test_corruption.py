@@ -127,7 +127,8 @@ READERS: dict[str, list[Reader]] = {
                _same_store),
     ],
     "models": [
-        Reader("explore", lambda f: f in ("exploration_inputs.npz", "regions.parquet"),
+        Reader("explore", lambda f: f in ("exploration_inputs.npz", "regions.parquet",
+                                          "routing.npz"),
                lambda a, c, s: a.explore_args(c, s / "exp"),
                lambda a, c, s: _same_experiment(a, s / "exp")),
         Reader("fit (again, same folder)", lambda f: True,
