@@ -36,20 +36,20 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
+from latentim.contract import (
+    PREDICTABILITY_FILE,
+    PROBE_DECOMPOSITION_COLUMNS,
+    PROBE_DECOMPOSITION_FILE,
+    ROUTING_TABLE,
+)
 from latentim.data.predictability import ALL_GROUP, CHANNELS, MEAN_ROW
 from latentim.errors import DataError
+from latentim.exploration.decomposition import weighted_decomposition as engine_weighting
 from latentim.report.records import Experiment
 
-DECOMPOSITION_FILE = "probe_decomposition.parquet"
-PREDICTABILITY_FILE = "predictability.csv"
-ROUTING_FILE = "routing.csv"
-DECOMPOSITION_COLUMNS: tuple[str, ...] = (
-    "run_id", "step", "region", "n_points",
-    *(f"mse_{c}" for c in CHANNELS),
-    "n_unseen", "unseen_mse",
-    "routed_n_points", "routed_mse", *(f"routed_mse_{c}" for c in CHANNELS),
-    "floor_mse", *(f"floor_mse_{c}" for c in CHANNELS),
-)  # fmt: skip
+DECOMPOSITION_FILE = PROBE_DECOMPOSITION_FILE
+ROUTING_FILE = ROUTING_TABLE
+DECOMPOSITION_COLUMNS = PROBE_DECOMPOSITION_COLUMNS
 PREDICTABILITY_COLUMNS: tuple[str, ...] = ("group", "channel", "bound")
 ROUTING_COLUMNS: tuple[str, ...] = ("key", "folds", "classifier", "accuracy")
 
@@ -61,15 +61,16 @@ PROBE_NAMES: dict[str, str] = {
     "unseen": "unseen points",
     "floor": "region-mean floor",
 }
-# What each weighted column is: (value column, weight column) of the decomposition.
-_WEIGHTED: dict[str, tuple[str, str]] = {
-    **{f"thesis_{c}": (f"mse_{c}", "n_points") for c in CHANNELS},
-    "unseen": ("unseen_mse", "n_unseen"),
-    "routed": ("routed_mse", "routed_n_points"),
-    **{f"routed_{c}": (f"routed_mse_{c}", "routed_n_points") for c in CHANNELS},
-    "floor": ("floor_mse", "n_points"),
-    **{f"floor_{c}": (f"floor_mse_{c}", "n_points") for c in CHANNELS},
+# The report's name of each weighted column of the decomposition (the engine's name).
+_RENAMED: dict[str, str] = {
+    **{f"mse_{c}": f"thesis_{c}" for c in CHANNELS},
+    "unseen_mse": "unseen",
+    "routed_mse": "routed",
+    **{f"routed_mse_{c}": f"routed_{c}" for c in CHANNELS},
+    "floor_mse": "floor",
+    **{f"floor_mse_{c}": f"floor_{c}" for c in CHANNELS},
 }
+_WEIGHTED: tuple[str, ...] = tuple(_RENAMED.values())
 CI_LEVEL = 0.95
 
 
@@ -178,21 +179,14 @@ def weighted_decomposition(decomp: pd.DataFrame, wmse: pd.DataFrame) -> pd.DataF
 
     ``thesis`` is the recorded thesis probe (``wmse``, Fig. 8.2's number), joined on
     (run_id, step); ``thesis_<ch>``, ``routed``, ``routed_<ch>``, ``unseen``, ``floor``
-    and ``floor_<ch>`` are weighted from ``decomp``. NaN where a probe has no point.
+    and ``floor_<ch>`` are weighted from ``decomp`` by
+    :func:`latentim.exploration.decomposition.weighted_decomposition` (the one
+    implementation), renamed here. NaN where a probe has no point.
     """
-    weighted = {"run_id": decomp["run_id"].to_numpy(), "step": decomp["step"].to_numpy()}
-    for out, (value, weight) in _WEIGHTED.items():
-        w = decomp[weight].to_numpy(dtype=float)
-        v = decomp[value].to_numpy(dtype=float)
-        weighted[out] = np.where(w > 0, v * w, 0.0)  # a region with no point adds nothing
-        weighted[f"_w_{out}"] = w
-    sums = pd.DataFrame(weighted).groupby(["run_id", "step"], sort=True).sum()
-    out_df = pd.DataFrame(index=sums.index)
-    for out in _WEIGHTED:
-        total = sums[f"_w_{out}"]
-        out_df[out] = (sums[out] / total).where(total > 0)
-    thesis = wmse.set_index(["run_id", "step"])["wmse"].rename("thesis")
-    return out_df.join(thesis, how="left").reset_index()
+    weighted = engine_weighting(decomp).rename(columns=_RENAMED)
+    out_df = weighted[["run_id", "step", *_WEIGHTED]]
+    thesis = wmse[["run_id", "step", "wmse"]].rename(columns={"wmse": "thesis"})
+    return out_df.merge(thesis, on=["run_id", "step"], how="left")
 
 
 def with_methods(per_run: pd.DataFrame, runs: pd.DataFrame) -> pd.DataFrame:
