@@ -64,6 +64,24 @@ def _constant(x: np.ndarray, scale: float | None = None) -> bool:
     return bool(np.ptp(x) <= 1e-10 * size)
 
 
+def sample_sd(values: Sequence[float] | np.ndarray, axis: int | None = None) -> np.ndarray | float:
+    """The sample standard deviation (ddof = 1) over ``axis``: the one convention of every
+    "± sd" in the report, Chapter 5 and Chapter 8 alike (the spread of the runs as an
+    estimate of the spread of all runs, as pandas' ``std`` and the thesis's tables give it).
+    NaN with fewer than 2 values, where it is undefined.
+
+    >>> sample_sd([1.0, 2.0, 3.0]), sample_sd([4.0])
+    (1.0, nan)
+    """
+    x = np.asarray(values, dtype=float)
+    n = x.size if axis is None else x.shape[axis]
+    if n < 2:
+        nan = np.full(np.delete(x.shape, axis) if axis is not None else (), np.nan)
+        return float(nan) if nan.ndim == 0 else nan
+    sd = np.std(x, axis=axis, ddof=1)
+    return float(sd) if np.ndim(sd) == 0 else sd
+
+
 @dataclass(frozen=True)
 class AnovaResult:
     """One-way ANOVA: F(df_between, df_within), p."""
@@ -364,19 +382,32 @@ def mann_whitney(
 def kendalls_w(ranks: np.ndarray) -> tuple[float, float]:
     """Kendall's coefficient of concordance W of ``ranks`` [m raters, n items], and its p.
 
-    W = 12 S / (m^2 (n^3 - n)), S = sum over items of (R_i - mean R)^2 with R_i the rank sum
-    (no tie correction); p from chi^2 = m (n - 1) W with n - 1 degrees of freedom.
-    1 = every rater (run) gives the same order, 0 = no agreement.
+    Through Friedman's test, whose chi^2 is corrected for ties (thesis Section 8.3 gives
+    the order, not the formula): ``scipy.stats.friedmanchisquare`` over the n items,
+    W = chi^2 / (m (n - 1)), p from chi^2 with n - 1 degrees of freedom; ``ranks`` may be
+    the raw values, each rater's row is ranked (ties averaged). Tied runs are common here
+    (two regions that peak at the same probe step), and without the correction W comes
+    out too low. 1 = every rater (run) gives the same order, 0 = no agreement. NaN when
+    it is undefined: fewer than 2 raters or 3 items (scipy's Friedman test needs 3), or
+    every rater ties every item.
 
     >>> kendalls_w(np.array([[1, 2, 3], [1, 2, 3]]))
     (1.0, 0.1353352832366127)
+    >>> w, p = kendalls_w(np.array([[1, 2, 2], [1, 2, 3], [1, 3, 2]]))  # a tie in row 1
+    >>> round(w, 4), round(p, 4)
+    (0.8182, 0.0859)
     """
     r = np.asarray(ranks, dtype=float)
+    nan = float("nan")
+    if r.ndim != 2:
+        return nan, nan
     m, n = r.shape
-    if m < 1 or n < 2:
-        return float("nan"), float("nan")
-    sums = r.sum(axis=0)
-    s = float(((sums - sums.mean()) ** 2).sum())
-    w = 12.0 * s / (m**2 * (n**3 - n))
-    p = float(stats.chi2.sf(m * (n - 1) * w, n - 1))
-    return w, p
+    if m < 2 or n < 3 or all(_constant(row) for row in r):
+        return nan, nan
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # rows that all tie: scipy divides by zero, gives nan
+        res = stats.friedmanchisquare(*r.T)
+    chi2 = float(res.statistic)
+    if not np.isfinite(chi2):
+        return nan, nan
+    return chi2 / (m * (n - 1)), float(res.pvalue)

@@ -120,3 +120,41 @@ def test_kendalls_w_extremes():
     assert kendalls_w(same)[0] == pytest.approx(1.0)
     opposite = np.array([[1, 2, 3, 4], [4, 3, 2, 1]])
     assert kendalls_w(opposite)[0] == pytest.approx(0.0)
+
+
+# Five runs ranking four regions, three of the runs with a tie (two regions peaking at the
+# same probe step): the ties correction matters here.
+TIED = np.array(
+    [[1, 2.5, 2.5, 4], [1, 2, 3, 4], [1.5, 1.5, 3, 4], [1, 2, 3.5, 3.5], [2, 1, 3, 4]]
+)
+
+
+def test_kendalls_w_with_ties_is_friedmans_from_scipy_and_pingouin():
+    w, p = kendalls_w(TIED)
+    m, n = TIED.shape
+    friedman = sps.friedmanchisquare(*TIED.T)
+    assert w == pytest.approx(friedman.statistic / (m * (n - 1)), rel=1e-12)
+    assert p == pytest.approx(friedman.pvalue, rel=1e-12)
+    wide = pd.DataFrame(TIED, columns=[f"r{i}" for i in range(n)])
+    ping = pg.friedman(wide).iloc[0]
+    assert w == pytest.approx(ping["W"], rel=1e-12)
+    assert p == pytest.approx(ping["p_unc"], rel=1e-12)
+    # the formula without the correction gives a lower W: the defect this replaces
+    sums = TIED.sum(axis=0)
+    uncorrected = 12 * ((sums - sums.mean()) ** 2).sum() / (m**2 * (n**3 - n))
+    assert uncorrected < w - 0.01
+
+
+def test_kendalls_w_undefined_cases_are_nan():
+    assert np.isnan(kendalls_w(np.array([[1, 2, 3]]))[0])  # one rater
+    assert np.isnan(kendalls_w(np.array([[1, 2], [1, 2]]))[0])  # two items
+    assert np.isnan(kendalls_w(np.full((3, 4), 2.0))[0])  # every item ties
+
+
+def test_chapter5_sd_is_the_sample_sd_as_in_chapter8():
+    from latentim.iac.summary import _mean_sd
+
+    values = np.array([0.1, 0.3, 0.35])
+    assert _mean_sd(values)["sd"] == pytest.approx(pd.Series(values).std())  # ddof = 1
+    assert _mean_sd(values)["sd"] != pytest.approx(float(np.std(values)))
+    assert np.isnan(_mean_sd(np.array([0.2]))["sd"])

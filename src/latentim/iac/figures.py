@@ -21,6 +21,7 @@ from latentim.config.report import DEFAULT_DPI
 from latentim.iac.agent import METHOD_LABEL
 from latentim.iac.evaluation import SM_DIM_NAMES, RunResult
 from latentim.smoothing import moving_average
+from latentim.statistics import sample_sd
 
 METHOD_COLOUR = {"pe": "tab:blue", "v": "tab:orange"}
 
@@ -185,7 +186,7 @@ def plot_test_error(runs: dict[str, list[RunResult]], path: Path) -> Path:
     for method, results in runs.items():
         sizes = np.asarray(results[0].training_sizes)
         per_seed = np.stack([r.test_mse.mean(axis=1) for r in results])
-        mean, sd = per_seed.mean(axis=0), per_seed.std(axis=0)
+        mean, sd = per_seed.mean(axis=0), sample_sd(per_seed, axis=0)
         colour = METHOD_COLOUR.get(method)
         ax.plot(sizes, mean, "o-", color=colour, label=f"{METHOD_LABEL.get(method, method)}")
         ax.fill_between(sizes, mean - sd, mean + sd, color=colour, alpha=0.2)

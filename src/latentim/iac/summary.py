@@ -18,7 +18,7 @@ from latentim.config.iac import IACConfig
 from latentim.envs.playground2d import Playground2D
 from latentim.iac.agent import METHOD_LABEL
 from latentim.iac.evaluation import SM_DIM_NAMES, RunResult
-from latentim.statistics import mann_whitney, stars
+from latentim.statistics import mann_whitney, sample_sd, stars
 
 
 def error_frame(runs: dict[str, list[RunResult]]) -> pd.DataFrame:
@@ -41,7 +41,7 @@ def error_frame(runs: dict[str, list[RunResult]]) -> pd.DataFrame:
 
 
 def _mean_sd(x: np.ndarray) -> dict[str, float]:
-    return {"mean": float(np.mean(x)), "sd": float(np.std(x)), "n": int(x.size)}
+    return {"mean": float(np.mean(x)), "sd": float(sample_sd(x)), "n": int(x.size)}
 
 
 def summarise(config: IACConfig, runs: dict[str, list[RunResult]]) -> dict[str, Any]:
