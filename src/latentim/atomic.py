@@ -75,6 +75,12 @@ def atomic_write(target: str | Path, content: str | bytes) -> None:
             tmp.write_bytes(content)
 
 
+def staging_path(target: str | Path, tag: str = "partial") -> Path:
+    """Where this process stages ``target`` (:func:`staged_folder`): ``.NAME.TAG-PID``."""
+    target = Path(target)
+    return target.parent / f".{target.name}.{tag}-{os.getpid()}"
+
+
 @contextmanager
 def staged_folder(target: str | Path, tag: str = "partial", install: bool = True) -> Iterator[Path]:
     """Yield a fresh ``.NAME.TAG-PID`` folder beside ``target``.
@@ -86,7 +92,7 @@ def staged_folder(target: str | Path, tag: str = "partial", install: bool = True
     """
     target = Path(target)
     target.parent.mkdir(parents=True, exist_ok=True)
-    stage = target.parent / f".{target.name}.{tag}-{os.getpid()}"
+    stage = staging_path(target, tag)
     if stage.exists():
         shutil.rmtree(stage)
     stage.mkdir()

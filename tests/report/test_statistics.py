@@ -124,9 +124,7 @@ def test_kendalls_w_extremes():
 
 # Five runs ranking four regions, three of the runs with a tie (two regions peaking at the
 # same probe step): the ties correction matters here.
-TIED = np.array(
-    [[1, 2.5, 2.5, 4], [1, 2, 3, 4], [1.5, 1.5, 3, 4], [1, 2, 3.5, 3.5], [2, 1, 3, 4]]
-)
+TIED = np.array([[1, 2.5, 2.5, 4], [1, 2, 3, 4], [1.5, 1.5, 3, 4], [1, 2, 3.5, 3.5], [2, 1, 3, 4]])
 
 
 def test_kendalls_w_with_ties_is_friedmans_from_scipy_and_pingouin():

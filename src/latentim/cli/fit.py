@@ -65,7 +65,7 @@ def fit(
     log_file: LogFileOpt = None,
 ) -> None:
     """Fit the depth autoencoder, the VAE and every region former; write MODELS."""
-    start_logging(verbose, quiet, log_file, out / LOG_NAME, ready=_models_folder)
+    start_logging(verbose, quiet, log_file, out / LOG_NAME, ready=_models_folder, staged=True)
     cfg = load_config(config, set_, seed)
     out_dir = run_fit(
         cfg,

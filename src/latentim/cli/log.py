@@ -61,14 +61,23 @@ class FolderLog(logging.Handler):
     """Appends to ``path`` once ``ready(path)`` holds; lines logged before wait in memory.
 
     So a command refused on bad input leaves no folder behind, and a folder that the
-    command replaces at its end (``fit`` swaps in the new models folder) still gets
-    every line of the command.
+    command replaces at its end still gets every line of the command. ``where`` (when
+    given) says where the log goes now instead, or None for "not yet": ``fit`` writes it
+    into the models folder it is building (:func:`staged_log`), so that a batch job's log
+    grows as the fit runs and moves into ``OUT`` with the models.
     """
 
-    def __init__(self, path: Path, ready: Callable[[Path], bool], level: int) -> None:
+    def __init__(
+        self,
+        path: Path,
+        ready: Callable[[Path], bool],
+        level: int,
+        where: Callable[[], Path | None] | None = None,
+    ) -> None:
         super().__init__(level)
         self.path = path
         self.ready = ready
+        self.where = where or (lambda: self.path if self.ready(self.path) else None)
         self.lines: list[str] = []
         self.written = 0
         self.folder: tuple[int, int] | None = None
@@ -86,24 +95,44 @@ class FolderLog(logging.Handler):
         _log_failed(self)
 
     def flush(self) -> None:
-        if self.broken or not self.lines or not self.ready(self.path):
+        if self.broken or not self.lines:
             return
         try:
-            self._write()
+            path = self.where()
+            if path is not None:
+                self._write(path)
         except OSError as exc:
             _log_failed(self, exc)
 
-    def _write(self) -> None:
-        st = os.stat(self.path.parent)
+    def _write(self, path: Path) -> None:
+        st = os.stat(path.parent)
         folder = (st.st_dev, st.st_ino)
-        if self.folder is not None and (folder != self.folder or not self.path.exists()):
-            self.written = 0  # the folder was replaced, or the log removed: write all again
+        # another folder (the old one replaced, or the log moved to the staged one), or the
+        # log removed: write all again. A folder renamed into place keeps its inode: its log
+        # goes on where it was.
+        if self.folder is not None and (folder != self.folder or not path.exists()):
+            self.written = 0
         self.folder = folder
         todo = self.lines[self.written :]
         if todo:
-            with open(self.path, "a", encoding="utf-8") as f:
+            with open(path, "a", encoding="utf-8") as f:
                 f.write("\n".join(todo) + "\n")
             self.written = len(self.lines)
+
+
+def staged_log(out_log: Path, ready: Callable[[Path], bool]) -> Callable[[], Path | None]:
+    """Where the log of a command that stages its folder goes now: the staging folder while
+    it exists (``.OUT.partial-PID``, :func:`latentim.atomic.staging_path`), else ``out_log``
+    once ``ready`` holds, else nowhere yet."""
+    from latentim.atomic import staging_path
+
+    def where() -> Path | None:
+        stage = staging_path(out_log.parent)
+        if stage.is_dir():
+            return stage / out_log.name
+        return out_log if ready(out_log) else None
+
+    return where
 
 
 def _check_log_file(log_file: Path) -> None:
@@ -136,9 +165,11 @@ def start_logging(
     log_file: Path | None,
     out_log: Path | None = None,
     ready: Callable[[Path], bool] = folder_ready,
+    staged: bool = False,
 ) -> None:
     """Route the ``latentim`` logger: stderr (info; -q warnings; -v debug), ``out_log``
-    (the output folder's log, once it exists) and ``log_file``."""
+    (the output folder's log, once it exists; ``staged``: in the staging folder while the
+    command builds it, :func:`staged_log`) and ``log_file``."""
     stop_logging()
     root = logging.getLogger()
     level = logging.DEBUG if verbose else logging.INFO
@@ -146,7 +177,8 @@ def start_logging(
     console.setFormatter(_ConsoleFormat())
     handlers: list[logging.Handler] = [console]
     if out_log is not None:
-        handlers.append(FolderLog(out_log, ready, level))
+        where = staged_log(out_log, ready) if staged else None
+        handlers.append(FolderLog(out_log, ready, level, where))
     if log_file is not None:
         _check_log_file(log_file)
         handlers.append(FolderLog(log_file, folder_ready, level))

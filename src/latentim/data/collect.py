@@ -248,10 +248,11 @@ def collect(
     from rich.progress import (
         BarColumn,
         MofNCompleteColumn,
-        Progress,
         TextColumn,
         TimeRemainingColumn,
     )
+
+    from latentim.progress import progress_bar
 
     columns = (
         TextColumn("collect"),
@@ -260,7 +261,7 @@ def collect(
         TextColumn("{task.fields[rate]}"),
         TimeRemainingColumn(),
     )
-    with Progress(*columns, transient=False) as bar:
+    with progress_bar(*columns) as bar:
         finished, total, _ = next(steps)
         task = bar.add_task("collect", total=total, completed=finished, rate="")
         t0, start_count = time.monotonic(), finished

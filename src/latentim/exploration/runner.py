@@ -321,13 +321,14 @@ def _progress_bar(show: bool) -> Any:
         return _NoBar()
     from rich.progress import (
         BarColumn,
-        Progress,
         TextColumn,
         TimeElapsedColumn,
         TimeRemainingColumn,
     )
 
-    return Progress(
+    from latentim.progress import progress_bar
+
+    return progress_bar(
         TextColumn("{task.description}"),
         BarColumn(),
         TextColumn("{task.percentage:>3.0f}%"),
@@ -335,7 +336,6 @@ def _progress_bar(show: bool) -> Any:
         TimeElapsedColumn(),
         TextColumn("left"),
         TimeRemainingColumn(),
-        transient=False,
     )
 
 

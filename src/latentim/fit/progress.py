@@ -1,4 +1,5 @@
-"""The fit's progress bar (rich) at the edge; a no-op when disabled."""
+"""The fit's progress bar at the edge (:func:`latentim.progress.progress_bar`: rich's live bar
+on a terminal, plain lines in a batch job); a no-op when disabled."""
 
 from __future__ import annotations
 
@@ -6,7 +7,7 @@ from typing import Any
 
 
 class Progress:
-    """A rich progress bar of named tasks; every call does nothing when disabled.
+    """A progress bar of named tasks; every call does nothing when disabled.
 
     >>> with Progress(enabled=False) as bar:
     ...     task = bar.task("reading depth images", 10)
@@ -25,15 +26,15 @@ class Progress:
                 TimeElapsedColumn,
                 TimeRemainingColumn,
             )
-            from rich.progress import Progress as RichProgress
 
-            self.bar = RichProgress(
+            from latentim.progress import progress_bar
+
+            self.bar = progress_bar(
                 TextColumn("{task.description:<26}"),
                 BarColumn(),
                 MofNCompleteColumn(),
                 TimeElapsedColumn(),
                 TimeRemainingColumn(),
-                transient=False,
             )
 
     def __enter__(self) -> Progress:
@@ -47,7 +48,9 @@ class Progress:
 
     def task(self, description: str, total: int) -> Any:
         """A new task of ``total`` steps (None when disabled)."""
-        return self.bar.add_task(description, total=total) if self.bar is not None else None
+        if self.bar is None:
+            return None
+        return self.bar.add_task(f"fit: {description}", total=total)
 
     def advance(self, task: Any, n: float = 1) -> None:
         """``n`` more steps of ``task`` done."""

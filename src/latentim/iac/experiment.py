@@ -184,7 +184,7 @@ def run_methods(
             _job, todo, n_jobs=n_jobs, ordered=False
         )
         if progress:
-            from rich.progress import track
+            from latentim.progress import track
 
             stream = track(stream, total=len(todo), description="IAC runs")
         for done_method, done_seed, done_path in stream:
