@@ -22,7 +22,9 @@ arrive in this process from the sequential and Dask backends, and are dropped by
 
 A worker imports the plug-in modules this process has loaded (:mod:`latentim.plugins`)
 before it runs a job, so that a user's region formers and strategies are registered
-there too; a Dask worker that cannot import one is refused when the pool connects.
+there too. On Dask the scheduler and every worker import them when the pool connects,
+through Dask's scheduler and worker plug-ins (:mod:`latentim.dask_plugins`); a machine
+that cannot import one is refused then, in one line naming its address and the module.
 """
 
 from __future__ import annotations
@@ -329,8 +331,9 @@ def connect(scheduler: str, timeout: float | None = None) -> Any:
             "start one (`dask scheduler`) or check --scheduler"
         )
     try:
+        _check_dask_versions(client, scheduler)
         _check_worker_versions(client)
-        _check_worker_plugins(client)
+        _load_cluster_plugins(client, scheduler)
     except BaseException:
         client.close()
         raise
@@ -417,12 +420,40 @@ def _check_worker_versions(client: Any) -> None:
                 )
 
 
-def _check_worker_plugins(client: Any) -> None:
-    """Every worker imports this process's plug-in modules now, before anything is written
-    (a worker that joins later imports them with its first job)."""
+def _check_dask_versions(client: Any, scheduler: str) -> None:
+    """Dask's own check that the client, scheduler and workers run the same Python, Dask
+    and serialisation libraries (``get_versions(check=True)``), as one line."""
+    try:
+        client.get_versions(check=True)
+    except ValueError as exc:  # "Mismatched versions found" and a table of them
+        text = " ".join(str(exc).split())
+        raise LatentIMError(
+            f"the Dask cluster at {scheduler} runs other versions than this machine: {text}"
+        ) from None
+
+
+def _load_cluster_plugins(client: Any, scheduler: str) -> None:
+    """The scheduler and every worker import this process's plug-in modules now, before
+    anything is written, with Dask's plug-ins (:mod:`latentim.dask_plugins`); a worker that
+    joins later imports them as it starts."""
     plugins = loaded_plugins()
-    if plugins:
-        client.run(import_plugins_here, plugins)
+    if not plugins:
+        return
+    from latentim.dask_plugins import SchedulerModules, WorkerModules
+
+    for plugin, where in (
+        (SchedulerModules(plugins), f"the Dask scheduler at {scheduler}"),
+        (WorkerModules(plugins), "a Dask worker"),
+    ):
+        try:
+            client.register_plugin(plugin)
+        except ConfigError:
+            raise  # one line, naming the machine and the module
+        except Exception as exc:  # it could not even unpickle the plug-in: no latentim there
+            raise LatentIMError(
+                f"{where} cannot load latentim's plug-ins {list(plugins)} "
+                f"({_first_line(exc)}); install latentim and the plug-ins there"
+            ) from None
 
 
 @contextmanager
