@@ -354,6 +354,36 @@ def smallest_mann_whitney_p(n_x: int, n_y: int, alternative: Alternative = "two-
     return one_sided if alternative != "two-sided" else min(1.0, 2.0 * one_sided)
 
 
+def smallest_kruskal_p(sizes: Sequence[int]) -> float:
+    """The smallest p of the Kruskal-Wallis test (chi^2 approximation, as
+    :func:`kruskal_wallis` computes it) for groups of ``sizes``: that of complete
+    separation, the ranks of no two groups overlapping, in the order of groups that gives
+    the largest H. With 5 groups of 2 runs it is 0.068: no data can give p < 0.01.
+
+    >>> round(smallest_kruskal_p([2] * 5), 3), round(smallest_kruskal_p([3] * 5), 4)
+    (0.068, 0.0091)
+    """
+    from itertools import permutations
+
+    sizes = [int(n) for n in sizes if n > 0]
+    k, total = len(sizes), sum(sizes)
+    if k < 2 or total <= k:
+        return float("nan")
+    best = 0.0
+    # every order of the group sizes (7 groups: 5040); beyond that, the sorted ones
+    orders = (
+        set(permutations(sizes)) if k <= 7 else {tuple(sorted(sizes)), tuple(sorted(sizes))[::-1]}
+    )
+    for order in orders:
+        start, h = 0, 0.0
+        for n in order:
+            mean_rank = start + (n + 1) / 2  # ranks start+1 .. start+n
+            h += n * mean_rank**2
+            start += n
+        best = max(best, 12.0 / (total * (total + 1)) * h - 3.0 * (total + 1))
+    return float(stats.chi2.sf(best, k - 1))
+
+
 def mann_whitney(
     x: Sequence[float] | np.ndarray,
     y: Sequence[float] | np.ndarray,

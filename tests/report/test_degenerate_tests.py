@@ -203,14 +203,15 @@ def test_mann_whitney_knows_the_smallest_p_its_sample_sizes_allow():
     assert mann_whitney(np.arange(30.0), np.arange(30.0) + 0.5, "less").can_reach(1e-3)
 
 
-def test_strategy_claims_with_two_runs_are_untestable_not_differs(make_experiment):
+def test_strategy_claims_with_two_runs_are_indicative_not_differs(make_experiment):
     from latentim.report import compute_report
     from latentim.report.records import load_experiment
 
     rep = compute_report(load_experiment(make_experiment("strategies", n_runs=2, steps=31)))
     pairs = [c for c in rep.claims if c.where == "Sec. 8.4.3" and "is less than" in c.claim]
     assert len(pairs) == 6
-    assert {c.verdict for c in pairs} == {"untestable"}
+    # p is defined, but 2 + 2 runs cannot reach the thesis's p < 0.01: not a difference
+    assert {c.verdict for c in pairs} == {"indicative"}
     assert all("2 and 2 runs give p ≥ 0.17 whatever the data" in c.ours for c in pairs)
     # with enough runs the same planted data is tested, and IME < SGS holds
     rep8 = compute_report(load_experiment(make_experiment("strategies", n_runs=8, steps=31)))
@@ -231,3 +232,19 @@ def test_point_orderings_say_when_no_ordering_can_be_significant(
     tests = rep.tables["fig8_4_point_tests"]
     assert np.allclose(tests["min_p"], 2 / math.comb(2 * n_runs, n_runs))
     assert (f"With {n_runs} runs no ordering can be significant" in body) is powerless
+
+
+@pytest.mark.parametrize(("n_runs", "verdict"), [(2, "indicative"), (40, "differs")])
+def test_kruskal_claim_is_indicative_only_where_fewer_runs_cannot_reach_the_thesis_p(
+    n_runs, verdict
+):
+    """5 regions of 2 runs: Kruskal-Wallis gives p >= 0.068 whatever the data, so p = 0.4 is
+    no evidence against the thesis's p < 0.01; at the thesis's N (40) it is."""
+    from latentim.report.sections.developmental_order import _kruskal_claim
+
+    claim = _kruskal_claim(3.9, 0.42, 4, "", (0, 139), "[0, 99]", n_runs)
+    assert claim.verdict == verdict
+    assert ("2 runs per region give p ≥ 0.068 whatever the data" in claim.ours) is (
+        verdict == "indicative"
+    )
+    assert _kruskal_claim(3.9, 0.42, 4, "", (0, 139), "[0, 99]", 3).verdict == "differs"

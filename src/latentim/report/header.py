@@ -126,7 +126,9 @@ def _seed(header: dict[str, Any]) -> int | None:
     return int(seed) if isinstance(seed, int) else None
 
 
-def _thesis_runs(grid: str) -> tuple[int | None, str]:
+def thesis_runs(grid: str) -> tuple[int | None, str]:
+    """Runs per condition in the thesis: its text (Sections 8.2, Tables 8.1, 8.2), else the
+    thesis config (Section 8.4.3 does not say); with where the number comes from."""
     if grid in THESIS_RUNS:
         return THESIS_RUNS[grid], "thesis text"
     from latentim.config import LatentIMConfig
@@ -144,7 +146,7 @@ def grid_scales(exp: Experiment) -> list[GridScale]:
     for grid in exp.grids:
         runs = exp.grid_runs(grid)
         per_cell = runs.groupby(["method", "strategy", "epsilon", "n_regions"]).size()
-        n, source = _thesis_runs(grid)
+        n, source = thesis_runs(grid)
         out.append(
             GridScale(
                 grid,

@@ -11,16 +11,17 @@ import pandas as pd
 from scipy.stats import kendalltau
 
 from latentim.config.report import ReportConfig
-from latentim.contract import FIG8_2
+from latentim.contract import FIG8_2, THESIS_RUNS
 from latentim.report import ch8_development, ch8_figures
 from latentim.report.cells import percent_text
 from latentim.report.ch8_development import DevelopmentalOrder, LPCube
-from latentim.report.claims import Claim, verdict_for
+from latentim.report.claims import INDICATIVE, Claim, indicative_if_out_of_reach, verdict_for
 from latentim.report.content import SectionContent
 from latentim.report.html import esc, figure_html, fmt_p, table_html
 from latentim.report.records import Experiment
 from latentim.report.section import ReportContext
 from latentim.report.thesis import chapter8 as thesis_values
+from latentim.statistics import smallest_kruskal_p
 
 GRID = FIG8_2
 ANCHOR = "sec8_3"
@@ -54,18 +55,36 @@ def plain_label(label: str) -> str:
 
 
 def _kruskal_claim(
-    h: float, p: float, df: int, reason: str, requested: tuple[int, int], tested: str
+    h: float,
+    p: float,
+    df: int,
+    reason: str,
+    requested: tuple[int, int],
+    tested: str,
+    n_runs: int = 0,
 ) -> Claim:
-    """Sec. 8.3: Kruskal-Wallis over the regions' LP (thesis: H(4), p < 0.01)."""
+    """Sec. 8.3: Kruskal-Wallis over the regions' LP (thesis: H(4), p < 0.01); indicative
+    when ``n_runs`` (one value per run and region) is below the thesis's and cannot reach
+    its p (:func:`~latentim.report.claims.indicative_if_out_of_reach`)."""
     lo, hi = requested
+    alpha = thesis_values.KRUSKAL_P
+    floor = smallest_kruskal_p([n_runs] * (df + 1)) if n_runs else float("nan")
+    ours = (
+        f"H({df}) undefined: {reason}"
+        if reason
+        else f"H({df}) = {h:.2f}, p = {fmt_p(p)} on {tested}"
+    )
+    verdict = indicative_if_out_of_reach(
+        verdict_for(bool(p < alpha), p), n_runs, THESIS_RUNS.get(GRID), floor, alpha
+    )
+    if verdict == INDICATIVE:
+        ours += f" ({n_runs} runs per region give p ≥ {fmt_p(floor)} whatever the data)"
     return Claim(
         "Sec. 8.3",
         f"Kruskal-Wallis over the regions' LP on t = [{lo}, {hi}]",
-        f"H({thesis_values.KRUSKAL_DF}), p < {thesis_values.KRUSKAL_P:g}",
-        f"H({df}) undefined: {reason}"
-        if reason
-        else f"H({df}) = {h:.2f}, p = {fmt_p(p)} on {tested}",
-        verdict_for(bool(p < thesis_values.KRUSKAL_P), p),
+        f"H({thesis_values.KRUSKAL_DF}), p < {alpha:g}",
+        ours,
+        verdict,
     )
 
 
@@ -125,7 +144,9 @@ def compute(exp: Experiment, settings: ReportConfig) -> DevelopmentalOrderConten
     tested = f"[{lo}, {min(hi, int(cube.steps.max()))}]"  # the runs may end before ``hi``
     tables["fig8_4_kruskal"] = kw_summary.assign(H=h, df=df, p=p, interval=tested)
     reason = str(kw_summary["reason"].iloc[0]) if len(kw_summary) else ""
-    claims = [_kruskal_claim(h, p, df, reason, settings.kruskal_interval, tested)]
+    claims = [
+        _kruskal_claim(h, p, df, reason, settings.kruskal_interval, tested, len(cube.run_ids))
+    ]
 
     tests = ch8_development.point_tests(cube, points, window, mode)
     orderings = None

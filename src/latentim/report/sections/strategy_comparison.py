@@ -6,13 +6,13 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass
 
-import numpy as np
 import pandas as pd
 
 from latentim.contract import STRATEGIES
 from latentim.report import ch8_figures, ch8_tables
-from latentim.report.claims import Claim, verdict_for
+from latentim.report.claims import INDICATIVE, Claim, indicative_if_out_of_reach, verdict_for
 from latentim.report.content import SectionContent
+from latentim.report.header import thesis_runs
 from latentim.report.html import UndefinedNotes, esc, figure_html, fmt_p, table_html
 from latentim.report.section import ReportContext
 from latentim.report.thesis import chapter8 as thesis_values
@@ -67,12 +67,18 @@ def _pair_claims(tests: pd.DataFrame) -> list[Claim]:
             bound = THESIS_P[channel].get((str(rec.a), str(rec.b)))
             if bound is None:
                 continue
-            # too few runs for the bound: no data could reach it, so the claim is not tested
-            powerless = not rec.reason and not rec.min_p_less < bound
+            # too few runs for the bound: no data could reach it, so p says nothing
             p_text = f"p undefined: {rec.reason}" if rec.reason else f"p = {fmt_p(rec.p_less)}"
-            if powerless:
+            verdict = indicative_if_out_of_reach(
+                verdict_for(bool(rec.p_less < bound), rec.p_less),
+                min(int(rec.n_a), int(rec.n_b)),
+                thesis_runs(GRID)[0],
+                float(rec.min_p_less),
+                bound,
+            )
+            if verdict == INDICATIVE:
                 p_text += (
-                    f" (untestable: {rec.n_a} and {rec.n_b} runs give p ≥ "
+                    f" ({rec.n_a} and {rec.n_b} runs give p ≥ "
                     f"{fmt_p(rec.min_p_less)} whatever the data)"
                 )
             a, b = str(rec.a), str(rec.b)
@@ -82,7 +88,7 @@ def _pair_claims(tests: pd.DataFrame) -> list[Claim]:
                     f"{CHANNEL_NAMES[channel]} error of {a.upper()} is less than {b.upper()}'s",
                     f"{thesis_means[a]:g} vs {thesis_means[b]:g} {UNITS[channel]}, p < {bound:g}",
                     f"{rec.mean_a:.3f} vs {rec.mean_b:.3f} {UNITS[channel]}, {p_text}",
-                    verdict_for(bool(rec.p_less < bound), np.nan if powerless else rec.p_less),
+                    verdict,
                 )
             )
     return claims
@@ -154,7 +160,7 @@ def render(section: Strategies, png: Mapping[str, bytes]) -> str:
             view[columns],
             raw=["p_less", "p_two_sided"],
             formats={"min_p_less": fmt_p},
-            headers={"min_p_less": "smallest possible p_less"},
+            headers={"min_p_less": "smallest p possible (a < b)"},
             left=["channel", "a", "b"],
         )
         + notes.html()
