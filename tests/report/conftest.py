@@ -208,10 +208,17 @@ def all_grids(tmp_path_factory: pytest.TempPathFactory) -> list[Path]:
 
 @pytest.fixture(scope="session")
 def demo_report(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """The report on demo-sized folders (``demo`` config sizes and headers), built once."""
+    """The report on demo-sized folders (``demo`` config sizes and headers) and a small
+    Chapter 5 folder (two seeds per method, so Fig. 5.2 has four trees), built once."""
+    from latentim.config import load_config_dict
+    from latentim.iac.experiment import compare_methods
     from latentim.report import build_report
 
     from .demo_sized import write_demo_sized
 
     root = tmp_path_factory.mktemp("demo_sized")
-    return build_report(write_demo_sized(root / "exp"), root / "report")
+    iac = root / "iac"
+    tiny = {"n_iterations": 160, "split_threshold": 80, "training_sizes": [80, 160],
+            "n_test_sets": 2, "test_set_size": 100}  # fmt: skip
+    compare_methods(load_config_dict({"iac": tiny}), n_seeds=2, out_dir=iac, progress=False)
+    return build_report(write_demo_sized(root / "exp"), root / "report", iac_dir=iac)

@@ -1,8 +1,12 @@
 """The demo-sized report in a real browser: Debian's headless Chromium, driven by Playwright.
 
 Checks what a reader would meet: no console error, every figure loaded and shown at its
-own width, no empty table, nothing fetched from outside, no sideways scrolling on a
-420 px phone, the demo-size warning visible; and saves screenshots that must not be blank.
+own width (Fig. 5.2's trees two by two), each a link to its PNG in ``figures/`` (Chapter
+5's too), no empty table, no snake_case header, nothing fetched from outside, no sideways
+scrolling on a 420 px phone, the demo-size warning visible; at 1280 and at 420 px every
+verdict in sight (the claims become stacked cards on a phone), the navigation one row,
+and each section's heading below it after an anchor jump; the verdict cards and the
+title count both chapters. Saves screenshots that must not be blank.
 
 Skipped only when no Chromium is installed (``.ci/run`` installs it with apt-get), and
 then loudly, in the skip reason and in a banner on the terminal. Playwright is a dev
@@ -36,7 +40,8 @@ NO_BROWSER = (
     "Install Debian's headless Chromium (`apt-get install -y chromium-headless-shell`, as "
     ".ci/run does) or set LATENTIM_CHROMIUM to a Chromium binary."
 )
-FIGURES = 6  # fig8_2a, fig8_2b, fig8_3, fig8_4, fig8_5, strategies
+# fig8_2a, fig8_2b, fig8_3, fig8_4, fig8_5, strategies; Chapter 5: four trees, 5.3, 5.4, 5.5
+FIGURES = 13
 
 
 def find_browser() -> str | None:
@@ -89,6 +94,62 @@ def chromium(pytestconfig: pytest.Config) -> str:
     return exe
 
 
+VERDICTS = """() => {
+  const w = document.documentElement.clientWidth;
+  return [...document.querySelectorAll('td .badge')].map(b => {
+    const r = b.getBoundingClientRect();
+    return {text: b.textContent, left: r.left, right: r.right, width: r.width, w: w};
+  });
+}"""
+
+# Where each section's heading lands after a jump to its anchor, below the sticky nav.
+JUMPS = """async () => {
+  const out = [];
+  for (const a of document.querySelectorAll('nav a')) {
+    const id = a.getAttribute('href').slice(1);
+    a.click();
+    await new Promise(r => setTimeout(r, 60));
+    const nav = document.querySelector('nav').getBoundingClientRect();
+    const h = document.getElementById(id).querySelector('h2').getBoundingClientRect();
+    out.push({id, navBottom: nav.bottom, top: h.top, bottom: h.bottom, h: window.innerHeight});
+  }
+  window.scrollTo(0, 0);
+  return out;
+}"""
+
+CARDS = """() => Object.fromEntries([...document.querySelectorAll('.cards .card')].map(c =>
+  [c.className.replace('card', '').trim() || 'untestable',
+   {n: +c.querySelector('b').textContent, text: c.textContent}]))"""
+
+BADGES = """() => {
+  const count = {};
+  for (const b of document.querySelectorAll('td.verdict .badge')) {
+    count[b.textContent] = (count[b.textContent] || 0) + 1;
+  }
+  return count;
+}"""
+
+
+def _check_layout(page, width: int) -> list[str]:
+    """What the checks at one viewport width find wrong (empty: all good)."""
+    problems = []
+    verdicts = page.evaluate(VERDICTS)
+    if not verdicts:
+        problems.append(f"{width}px: no verdict on the page")
+    hidden = [v for v in verdicts if v["width"] <= 0 or v["left"] < 0 or v["right"] > v["w"] + 1]
+    if hidden:
+        problems.append(f"{width}px: {len(hidden)} verdicts off-screen, e.g. {hidden[0]}")
+    nav_height = page.evaluate("document.querySelector('nav').getBoundingClientRect().height")
+    if nav_height > 60:
+        problems.append(f"{width}px: the navigation wraps ({nav_height:.0f} px high)")
+    for jump in page.evaluate(JUMPS):
+        below_nav = jump["top"] >= jump["navBottom"] - 1
+        in_sight = jump["bottom"] <= jump["h"]
+        if not (below_nav and in_sight):
+            problems.append(f"{width}px: after #{jump['id']} its heading is hidden: {jump}")
+    return problems
+
+
 def test_demo_report_in_a_real_browser(
     chromium: str, demo_report: Path, tmp_path: Path, capsys, request: pytest.FixtureRequest
 ) -> None:
@@ -104,7 +165,7 @@ def test_demo_report_in_a_real_browser(
     shots = {
         "desktop": shot_dir / "report_desktop_1280.png",
         "phone": shot_dir / "report_phone_420_full.png",
-    }
+    }  # and report_phone_420.png: the top of the page on a phone
     with sync_playwright() as pw:
         context = pw.chromium.launch_persistent_context(
             str(tmp_path / "chromium-profile"),  # a fresh profile for every run
@@ -150,10 +211,26 @@ def test_demo_report_in_a_real_browser(
             warning_visible = warning.is_visible()
             warning_text = warning.inner_text() if warning_visible else ""
             title = page.title()
+            figure_links = page.evaluate(
+                "[...document.images].map(i => { const a = i.closest('a.full');"
+                " return a ? a.getAttribute('href') : null; })"
+            )
+            headers = page.evaluate("[...document.querySelectorAll('th')].map(t => t.textContent)")
+            cards = page.evaluate(CARDS)
+            badges = page.evaluate(BADGES)
+            trees = page.evaluate(
+                "[...document.querySelectorAll('.fig-grid img')].map(i => {"
+                " const r = i.getBoundingClientRect();"
+                " return {top: Math.round(r.top), left: r.left, shown: i.clientWidth,"
+                " natural: i.naturalWidth}; })"
+            )
+            problems = _check_layout(page, 1280)
             page.screenshot(path=str(shots["desktop"]))
 
             page.set_viewport_size({"width": 420, "height": 900})
             page.wait_for_timeout(100)
+            problems += _check_layout(page, 420)
+            page.screenshot(path=str(shot_dir / "report_phone_420.png"))
             widths = page.evaluate(
                 "({scroll: document.documentElement.scrollWidth,"
                 " client: document.documentElement.clientWidth})"
@@ -169,20 +246,38 @@ def test_demo_report_in_a_real_browser(
 
     assert console_errors == [], console_errors
     assert outside == [], f"the page fetched from outside: {outside}"
-    assert all(u.startswith(("data:", "#")) for u in links), [u[:60] for u in links]
+    assert all(u.startswith(("data:", "#", "figures/")) for u in links), [u[:60] for u in links]
+    assert problems == [], problems
 
     assert len(images) == FIGURES, images
     not_loaded = [i for i in images if not i["complete"] or i["natural"] <= 0]
     assert not_loaded == [], not_loaded
-    # the figures are drawn at most as wide as the page shows them: legends stay readable
+    # the figures are drawn at most as wide as the page shows them: legends stay readable;
+    # Fig. 5.2's trees two by two, at least 80 % of their size (their text: 13 px at 100 %)
+    grid_widths = {t["natural"] for t in trees}
     shrunk = [i for i in images if i["shown"] < 0.97 * i["natural"]]
-    assert shrunk == [], shrunk
+    assert [i for i in shrunk if i["natural"] not in grid_widths] == [], shrunk
+    assert len(trees) == 4 and all(t["shown"] >= 0.8 * t["natural"] for t in trees), trees
+    assert (
+        trees[0]["top"] == trees[1]["top"] and trees[2]["top"] == trees[3]["top"] > trees[0]["top"]
+    )
+    # each figure opens at full size: a link to its PNG, which is in figures/ (Chapter 5's too)
+    on_disk = {f"figures/{p.name}" for p in (demo_report.parent / "figures").glob("*.png")}
+    assert None not in figure_links and set(figure_links) <= on_disk, figure_links
+    assert {"figures/fig5_2_tree_pe_seed0.png", "figures/fig5_4_region_errors.png"} <= on_disk
+
+    assert [h for h in headers if "_" in h] == [], headers  # headers for people
+    # the verdict cards count every claim of both chapters, each chapter's share below
+    for kind, verdict in (("ok", "reproduced"), ("bad", "differs"), ("ind", "indicative")):
+        assert cards.get(kind, {"n": 0})["n"] == badges.get(verdict, 0), (kind, cards, badges)
+    assert "Ch. 5:" in cards["ok"]["text"] and "Ch. 8:" in cards["ok"]["text"]
+    assert "miss" not in cards  # the demo-sized folders hold every grid
 
     assert len(tables) >= 10, tables
     empty = [t for t in tables if t["head"] == 0 or t["rows"] == 0 or t["text"] == 0]
     assert empty == [], empty
 
-    assert title == "LatentIM — Chapter 8, rerun"
+    assert title == "LatentIM — Chapters 5 and 8, rerun"
     assert warning_visible and "N = 3 per method: not thesis scale" in warning_text
 
     assert widths["scroll"] <= widths["client"], (widths, overflowing)

@@ -45,6 +45,13 @@ def _tree_layout(regions: list[dict[str, Any]]) -> dict[int, tuple[float, float]
     return pos
 
 
+# Text sizes in points: at DEFAULT_DPI (110) a point is 1.53 px, so 8.5 pt is 13 px, still
+# 11 px when the report shows two trees side by side (Fig. 5.2 as a 2 x 2 grid) at 1280 px,
+# and the 7.5 pt legend of Fig. 5.4 is 11.5 px (it was 5 pt: 7.6 px).
+TREE_TEXT = 8.5
+LEGEND_TEXT = 7.5
+
+
 def plot_region_tree(result: RunResult, path: Path, title: str | None = None) -> Path:
     """Fig. 5.2: the region tree; each node shows its ID, cut dimension and cut value."""
     regions = result.regions
@@ -75,7 +82,7 @@ def plot_region_tree(result: RunResult, path: Path, title: str | None = None) ->
             label,
             ha="center",
             va="center",
-            fontsize=7,
+            fontsize=TREE_TEXT,
             bbox={"boxstyle": "round,pad=0.3", "fc": face, "ec": "0.3", "lw": 0.6},
         )
     ax.set_xlim(-0.7, n_leaves - 0.3)
@@ -85,7 +92,8 @@ def plot_region_tree(result: RunResult, path: Path, title: str | None = None) ->
         title
         or f"{METHOD_LABEL.get(result.method, result.method)} region tree, seed {result.seed}"
         " (green: cut on f; orange leaf: mostly A3)",
-        fontsize=8,
+        fontsize=TREE_TEXT,
+        wrap=True,
     )
     fig.tight_layout()
     fig.savefig(path, dpi=DEFAULT_DPI)
@@ -172,7 +180,8 @@ def plot_region_errors(results: list[RunResult], window: int, path: Path) -> Pat
             f"while it was a leaf (trailing mean of {window})",
             fontsize=8,
         )
-        ax.legend(fontsize=5, ncol=2, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
+        ax.legend(fontsize=LEGEND_TEXT, ncol=2 if len(r.regions) <= 24 else 3,
+                  loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)  # fmt: skip
     axes[-1].set_xlabel("exemplars collected")
     fig.tight_layout()
     fig.savefig(path, dpi=DEFAULT_DPI)

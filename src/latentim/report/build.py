@@ -21,7 +21,7 @@ from latentim.outputs import (
 )
 from latentim.report.claims import claims_frame
 from latentim.report.compute import Chapter8Report, compute_report
-from latentim.report.html import figure_png
+from latentim.report.html import FigurePNG, figure_png
 from latentim.report.page import render_html
 from latentim.report.records import load_experiments
 
@@ -31,12 +31,14 @@ if TYPE_CHECKING:
 
 def render_files(report: Chapter8Report, sources: Sequence[str], dpi: int) -> dict[str, bytes]:
     """Every file of the report folder (relative path -> bytes), rendered from ``report``:
-    ``index.html``, ``tables/*.csv`` (with ``claims.csv``), ``figures/*.png`` and
-    ``provenance.json``."""
+    ``index.html``, ``tables/*.csv`` (with ``claims.csv``), ``figures/*.png`` (every
+    figure of the page, Chapter 5's too) and ``provenance.json``."""
     # table and figure names become file names: the last check before they are written
-    for name in [*report.tables, *report.figures]:
+    for name in [*report.tables, *report.figures, *report.images]:
         check_stored_name(name, "the report", "table or figure name")
-    png = {name: figure_png(fig, dpi) for name, fig in report.figures.items()}
+    png = {name: FigurePNG(figure_png(fig, dpi), name) for name, fig in report.figures.items()}
+    # Chapter 5's figures, drawn by iac-compare: copied, so that every figure is in figures/
+    png.update({name: FigurePNG(data, name) for name, data in report.images.items()})
     files = {
         f"tables/{name}.csv": df.to_csv(index=False).encode() for name, df in report.tables.items()
     }

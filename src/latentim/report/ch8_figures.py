@@ -7,7 +7,7 @@ they can be drawn in worker processes and never open a window; the report saves 
 from __future__ import annotations
 
 import zlib
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 
 import numpy as np
 import pandas as pd
@@ -112,9 +112,13 @@ def error_over_steps(
     Section 8.4.3 figure with ``by="strategy"``. ``summary`` is ``summary_over_steps``'s.
     ``thesis_end`` (level -> value) marks the thesis's number for a curve's last step.
     """
-    colours = METHOD_COLOURS if by == "method" else STRATEGY_COLOURS
-    names = METHOD_NAMES if by == "method" else STRATEGY_NAMES
     levels = list(order) if order else sorted(summary[by].unique())
+    colours: Mapping[str, str] = METHOD_COLOURS if by == "method" else STRATEGY_COLOURS
+    names: Mapping[str, str] = METHOD_NAMES if by == "method" else STRATEGY_NAMES
+    if by not in ("method", "strategy"):  # conditions (method, strategy): their own lines
+        names = {level: str(level) for level in levels}
+        cycle = [f"C{i % 10}" for i in range(len(levels))]
+        colours = dict(zip(levels, cycle, strict=True))
     fig = Figure(figsize=(7.5, 4.2), layout="constrained")
     ax = fig.add_subplot()
     for level in levels:
@@ -146,7 +150,7 @@ def error_over_steps(
     if marked:
         handles.append(Line2D([], [], ls="none", marker="D", ms=7, mfc="white", mec="black",
                               mew=1.5, label=thesis_end_label))  # fmt: skip
-    ax.legend(handles=handles, frameon=False, fontsize=9)
+    ax.legend(handles=handles, frameon=False, fontsize=9, ncol=2 if len(handles) > 6 else 1)
     return fig
 
 

@@ -448,8 +448,9 @@ def _readings_frame(readings: dict[str, Any]) -> pd.DataFrame:
 class Chapter5Content(SectionContent):
     """Chapter 5's section: its claims, tables and figures, computed from one folder.
 
-    Its claims are shown in the section (``ch5_claims.csv``), not counted in the summary
-    of the report it is part of.
+    Its claims are shown in the section (``ch5_claims.csv``), not in the summary's claims
+    table (``claims.csv``); the summary's verdict cards count them (``counted_claims``).
+    Its figures, drawn by ``iac-compare``, are ``images``: copied into ``figures/``.
     """
 
     folder: Chapter5
@@ -457,6 +458,9 @@ class Chapter5Content(SectionContent):
     reading_claims: dict[str, list[Claim]]  # reading of PE-IAC's split rule -> its claims
     test_error: pd.DataFrame
     readings: pd.DataFrame | None  # one row per reading (a readings folder only)
+
+    def counted_claims(self) -> list[Claim]:
+        return self.claims
 
 
 def compute_chapter5(ch5: Chapter5) -> Chapter5Content:
@@ -476,6 +480,7 @@ def compute_chapter5(ch5: Chapter5) -> Chapter5Content:
     return Chapter5Content(
         tables=tables,
         figures=figures,
+        images=dict(ch5.figures),
         folder=ch5,
         claims=claims,
         reading_claims={r: chapter5_claims(x) for r, x in ch5.reading_summaries.items()},

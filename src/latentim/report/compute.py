@@ -88,8 +88,11 @@ def compute_report(
     for section in SECTIONS if sections is None else sections:
         if section.applies(context):
             report.add(section, section.compute(context))
+    # Grids missing from a rerun of the thesis; a report of other grids only (a plug-in's)
+    # is no rerun, and misses none.
+    rerun = any(grid in exp.grids for grid in GRID_CONTENT)
     for grid, content in GRID_CONTENT.items():
-        if grid not in exp.grids:
+        if rerun and grid not in exp.grids:
             report.missing.append(grid)
             report.claims.append(Claim(content, f"grid {grid} was not run", "—", "—", MISSING))
     return report

@@ -33,10 +33,16 @@ class SectionContent:
 
     tables: dict[str, pd.DataFrame] = field(default_factory=dict)
     figures: dict[str, Figure] = field(default_factory=dict)
+    images: dict[str, bytes] = field(default_factory=dict)  # PNGs drawn already (Chapter 5's)
 
     def summary_claims(self) -> list[Claim]:
         """The claims this section adds to the page's summary (``tables/claims.csv``)."""
         return []
+
+    def counted_claims(self) -> list[Claim]:
+        """The claims the summary's verdict cards count: the summary's, and those a section
+        judges in its own table (Chapter 5's), which ``claims.csv`` does not hold."""
+        return self.summary_claims()
 
 
 @dataclass(frozen=True)
@@ -66,11 +72,13 @@ class Report:
     claims: list[Claim] = field(default_factory=list)
     tables: dict[str, pd.DataFrame] = field(default_factory=dict)
     figures: dict[str, Figure] = field(default_factory=dict)
+    images: dict[str, bytes] = field(default_factory=dict)  # figures/NAME.png, drawn already
     sections: list[ComputedSection] = field(default_factory=list)
 
     def add(self, section: AnySection, content: SectionContent) -> None:
         """Add a section, its tables, figures and summary claims, after those added before."""
         self.tables.update(content.tables)
         self.figures.update(content.figures)
+        self.images.update(content.images)
         self.claims += content.summary_claims()
         self.sections.append(ComputedSection(section, content))

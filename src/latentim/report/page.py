@@ -6,7 +6,16 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from datetime import UTC, datetime
 
-from latentim.report.claims import DIFFERS, MISSING, REPRODUCED, UNTESTABLE, count_verdicts
+from latentim.report.chapter5 import ANCHOR as CH5
+from latentim.report.claims import (
+    DIFFERS,
+    INDICATIVE,
+    MISSING,
+    REPRODUCED,
+    UNTESTABLE,
+    Claim,
+    count_verdicts,
+)
 from latentim.report.compute import GRID_CONTENT, Chapter8Report
 from latentim.report.content import ComputedSection
 from latentim.report.header import provenance_html
@@ -18,21 +27,50 @@ def section_body(part: ComputedSection, png: Mapping[str, bytes]) -> str:
     return part.section.render(part.content, png)
 
 
+CARDS = (  # verdict, card class, text; a card with nothing to count is left out
+    (REPRODUCED, "ok", "claims reproduced"),
+    (DIFFERS, "bad", "claims differ"),
+    (INDICATIVE, "ind", "indicative: too few runs for the thesis's p"),
+    (UNTESTABLE, "", "claims untestable"),
+    (MISSING, "miss", "grids missing"),
+)
+
+
+def chapter_claims(report: Chapter8Report) -> dict[str, list[Claim]]:
+    """The claims the verdict cards count, per chapter: Chapter 5's (judged in its own
+    section) and Chapter 8's (the summary's claims, the missing grids among them)."""
+    ch5 = [
+        c for part in report.sections if part.anchor == CH5 for c in part.content.counted_claims()
+    ]
+    return {"Chapter 5": ch5, "Chapter 8": report.claims} if ch5 else {"Chapter 8": report.claims}
+
+
+def verdict_cards(report: Chapter8Report) -> str:
+    """One card per verdict, counting the claims of both chapters (each chapter's share
+    below the number when the page has both)."""
+    per_chapter = {ch: count_verdicts(claims) for ch, claims in chapter_claims(report).items()}
+    cards = []
+    for verdict, kind, text in CARDS:
+        total = sum(counts[verdict] for counts in per_chapter.values())
+        if not total and verdict not in (REPRODUCED, DIFFERS):
+            continue
+        split = ""
+        if len(per_chapter) > 1:
+            split = (
+                "<small>"
+                + " · ".join(
+                    f"{esc(ch.replace('Chapter ', 'Ch. '))}: {counts[verdict]}"
+                    for ch, counts in per_chapter.items()
+                )
+                + "</small>"
+            )
+        cards.append(f"<div class='card {kind}'><b>{total}</b>{esc(text)}{split}</div>")
+    return "<div class='cards'>" + "".join(cards) + "</div>"
+
+
 def summary_html(report: Chapter8Report) -> str:
     """Verdict cards, the claims table, the missing grids and what was run."""
-    counts = count_verdicts(report.claims)
-    cards = (
-        "<div class='cards'>"
-        f"<div class='card ok'><b>{counts[REPRODUCED]}</b>claims reproduced</div>"
-        f"<div class='card bad'><b>{counts[DIFFERS]}</b>claims differ</div>"
-        f"<div class='card miss'><b>{counts[MISSING]}</b>grids missing</div>"
-        + (
-            f"<div class='card'><b>{counts[UNTESTABLE]}</b>claims untestable</div>"
-            if counts[UNTESTABLE]
-            else ""
-        )
-        + "</div>"
-    )
+    cards = verdict_cards(report)
     missing = ""
     if report.missing:
         items = "".join(
@@ -52,7 +90,12 @@ def summary_html(report: Chapter8Report) -> str:
         + table_html(report.overview, left=["grid", "content", "folders"])
         + "<p class='note'>Absolute MSE values depend on the simulator, data and scaling, so the "
         "verdicts judge the thesis's claims (orderings, significance); its numbers stand beside "
-        "ours for comparison. With fewer runs than the thesis, p-values are larger.</p>"
+        "ours for comparison. With fewer runs than the thesis, p-values are larger: a claim "
+        "is <b>indicative</b>, not counted as differing, when its test at our number of runs "
+        "cannot reach the thesis's p whatever the data (the smallest p it can give, that of "
+        "complete separation, is not below it). Every ± sd, std and sd in the report, "
+        "Chapter 5's and Chapter 8's, is the sample standard deviation over runs or seeds "
+        "(ddof = 1).</p>"
     )
 
 
@@ -76,9 +119,11 @@ def render_html(report: Chapter8Report, png: Mapping[str, bytes], sources: Seque
         "provenance in <code>provenance.json</code>."
     )
     # The title says what the page is; whether the claims hold is the verdict cards' to say.
+    chapters = " and ".join(ch.removeprefix("Chapter ") for ch in chapter_claims(report))
+    which = f"Chapter{'s' if ' and ' in chapters else ''} {chapters}"
     return page(
-        "LatentIM — Chapter 8, rerun",
-        "Sener's thesis, Chapter 8: its figures, tables and statistical tests recomputed from "
+        f"LatentIM — {which}, rerun",
+        f"Sener's thesis, {which}: its figures, tables and statistical tests recomputed from "
         "our runs, each claim set beside our measurement",
         nav,
         "".join(body),

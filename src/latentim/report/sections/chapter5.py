@@ -25,6 +25,7 @@ from latentim.report.html import (
     badge,
     claims_table,
     esc,
+    figure_grid,
     figure_html,
     figure_png,
     fmt_p,
@@ -75,6 +76,9 @@ def _parameters_table(cfg: dict[str, Any], n_seeds: dict[str, int]) -> str:
     return table_html(pd.DataFrame(rows), left=["parameter", "thesis", "ours"])
 
 
+TREES_CAPTION = FIGURE_CAPTIONS["fig5_2_tree"]
+
+
 def _verdict_matrix(per_reading: dict[str, list[Claim]]) -> str:
     names = list(per_reading)
     first = per_reading[names[0]]
@@ -86,7 +90,7 @@ def _verdict_matrix(per_reading: dict[str, list[Claim]]) -> str:
             row[name] = badge(other[i].verdict) if i < len(other) else "—"
         rows.append(row)
     df = pd.DataFrame(rows)
-    return table_html(df, left=["where", "claim"], raw=list(df.columns))
+    return table_html(df, left=["where", "claim"], raw=list(df.columns), stacked=True)
 
 
 def _body(content: Chapter5Content, png: Mapping[str, bytes]) -> str:
@@ -116,12 +120,19 @@ def _body(content: Chapter5Content, png: Mapping[str, bytes]) -> str:
             formats={c: fmt_p for c in ("p (two-sided)", "p (PE < V)")},
         ),
     ]
+    trees: list[str] = []
     for stem, data in ch5.figures.items():
-        key = "fig5_2_tree" if stem.startswith("fig5_2_tree") else stem
-        caption = FIGURE_CAPTIONS.get(key, stem)
-        if key == "fig5_2_tree":
-            caption += f" Ours: {stem.removeprefix('fig5_2_tree_').replace('_', ', ')}."
-        out.append(figure_html(data, caption))
+        shown = png.get(stem, data)  # the report's copy (figures/STEM.png) links to its file
+        if stem.startswith("fig5_2_tree"):
+            ours = stem.removeprefix("fig5_2_tree_").replace("_", ", ")
+            trees.append(figure_html(shown, f"Figure 5.2, ours: {ours}."))
+            continue
+        if trees:  # the trees two by two, under the caption they share
+            out.append(figure_grid(trees) + f"<p class='note'>{esc(TREES_CAPTION)}</p>")
+            trees = []
+        out.append(figure_html(shown, FIGURE_CAPTIONS.get(stem, stem)))
+    if trees:
+        out.append(figure_grid(trees) + f"<p class='note'>{esc(TREES_CAPTION)}</p>")
     missing = [k for k in FIGURE_CAPTIONS if not any(f.startswith(k) for f in ch5.figures)]
     if missing:
         out.append(

@@ -3,7 +3,7 @@ weighted MSE over the steps and a last-step table per condition."""
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
 import pandas as pd
@@ -31,16 +31,51 @@ def title(grid: str) -> str:
     return f"Grid {grid}"
 
 
+CONDITION_PARTS = ("method", "strategy", "epsilon", "n_regions")
+
+
+def conditions(runs_wmse: pd.DataFrame) -> pd.Series:
+    """Each row's condition, named by what varies in the grid: ``LatentIM``, or
+    ``LatentIM, greedy_lp`` when the grid runs several strategies (a plug-in's among
+    them), ``..., ε = 0.5`` and ``..., 4 regions`` likewise; one line each in the figure.
+
+    >>> df = pd.DataFrame({"method": ["latent", "halves"], "strategy": ["ime", "greedy_lp"],
+    ...                    "epsilon": [0.5, 0.5], "n_regions": [5, 5]})
+    >>> list(conditions(df))
+    ['LatentIM, ime', 'halves, greedy_lp']
+    """
+    varying = [c for c in CONDITION_PARTS if runs_wmse[c].nunique() > 1] or ["method"]
+    if "method" not in varying:
+        varying.insert(0, "method")
+    text: dict[str, Callable[[object], str]] = {
+        "method": lambda v: ch8_figures.METHOD_NAMES[str(v)],
+        "strategy": str,
+        "epsilon": lambda v: f"ε = {v:g}",
+        "n_regions": lambda v: f"{v} regions",
+    }
+    rows = runs_wmse[varying].itertuples(index=False)
+    return pd.Series(
+        [", ".join(text[c](v) for c, v in zip(varying, row, strict=True)) for row in rows],
+        index=runs_wmse.index,
+        dtype=object,
+    )
+
+
 def compute(wmse: pd.DataFrame, grid: str) -> CustomGrid:
     """The section of ``grid`` from the weighted MSE of its runs."""
     runs_wmse = wmse[wmse["grid"] == grid]
-    over_steps = ch8_tables.summary_over_steps(runs_wmse, by="method")
+    runs_wmse = runs_wmse.assign(condition=conditions(runs_wmse))
+    over_steps = ch8_tables.summary_over_steps(runs_wmse, by="condition")
     final = ch8_tables.last_step(runs_wmse)
     by_condition = final.groupby(["method", "strategy", "epsilon", "n_regions"])["wmse"]
     last = by_condition.agg(mean="mean", std="std", n="count").reset_index()
     return CustomGrid(
         tables={f"{grid}_wmse_over_steps": over_steps, f"{grid}_last_step": last},
-        figures={grid: ch8_figures.error_over_steps(over_steps, "method", title=title(grid))},
+        figures={
+            grid: ch8_figures.error_over_steps(
+                over_steps, "condition", sorted(over_steps["condition"].unique()), title=title(grid)
+            )
+        },
         grid=grid,
         last_step=last,
     )
@@ -50,7 +85,10 @@ def render(section: CustomGrid, png: Mapping[str, bytes]) -> str:
     """One grid's HTML; ``png`` holds the report's rendered figures."""
     return (
         f"<h3>{esc(title(section.grid))}</h3>"
-        + figure_html(png[section.grid], f"Weighted MSE of the runs of grid {section.grid}.")
+        + figure_html(
+            png[section.grid],
+            f"Weighted MSE of the runs of grid {section.grid}, one line per condition.",
+        )
         + table_html(
             section.last_step,
             left=["method", "strategy"],

@@ -200,11 +200,16 @@ def render(section: OverallPerformance, png: Mapping[str, bytes]) -> str:
             )
         )
         first = section.first_significant
-        tested = "from step " + str(first) if first is not None else "at no step to the end"
+        alpha = f"p &lt; {section.fig8_2b_alpha:g}"
+        ours = (
+            f"LatentIM is significantly better than EffectIM ({alpha}) from step {first} to the end"
+            if first is not None
+            else "There is no step from which LatentIM is significantly better than "
+            f"EffectIM ({alpha}) at every probe to the end"
+        )
         out.append(
-            f"<p>LatentIM stays significantly better than EffectIM "
-            f"(p &lt; {section.fig8_2b_alpha:g}) {tested}; thesis: after "
-            f"t = {thesis_values.FIG8_2B_STEP}, p &lt; {thesis_values.FIG8_2B_ALPHA:g}.</p>"
+            f"<p>{ours}; thesis: after t = {thesis_values.FIG8_2B_STEP}, "
+            f"p &lt; {thesis_values.FIG8_2B_ALPHA:g}.</p>"
         )
         out.append(
             "<details><summary>p-values at every probe step</summary>"
