@@ -42,8 +42,8 @@ def test_demo_report_header_stamps_its_provenance(demo_report):
     assert "Sec. 8.4.3: N = 2 per strategy: not thesis scale (thesis config: 30)" in header
     assert "100 exploration steps (thesis: 400)" in header
     # the title says what the page is, not what it found
-    assert "<title>LatentIM — Chapter 8, rerun</title>" in text
-    assert "reproduced</title>" not in text and "Chapter 8 reproduced" not in text
+    assert "<title>LatentIM — Chapters 5 and 8, rerun</title>" in text  # with --iac
+    assert "reproduced</title>" not in text and "reproduced" not in text.split("<h1>")[1][:60]
     footer = text[text.index("<footer") :]
     assert f"<code>latentim report</code> {__version__}" in footer
 
