@@ -68,4 +68,4 @@ def test_a_chapter8_page_is_titled_chapter8_and_its_cards_count_chapter8(make_ex
     assert "<title>LatentIM — Chapter 8, rerun</title>" in html
     assert "Ch. 5" not in verdict_cards(rep)
     indicative = sum(c.verdict == "indicative" for c in rep.claims)
-    assert indicative == 6 and f"<b>{indicative}</b>indicative" in verdict_cards(rep)
+    assert indicative == 6 and f"<b>{indicative}</b>claims indicative" in verdict_cards(rep)

@@ -30,7 +30,7 @@ def section_body(part: ComputedSection, png: Mapping[str, bytes]) -> str:
 CARDS = (  # verdict, card class, text; a card with nothing to count is left out
     (REPRODUCED, "ok", "claims reproduced"),
     (DIFFERS, "bad", "claims differ"),
-    (INDICATIVE, "ind", "indicative: too few runs for the thesis's p"),
+    (INDICATIVE, "ind", "claims indicative (too few runs to reach its p)"),
     (UNTESTABLE, "", "claims untestable"),
     (MISSING, "miss", "grids missing"),
 )
