@@ -89,5 +89,6 @@ def test_the_report_shows_shares_purity_and_both_verdicts(tmp_path):
     assert len(table) == len(report.tables["region_purity"])
     part = next(p for p in report.sections if p.anchor == "regions")
     html = render(part.content, {})
-    assert "purity_kind_min" in html and "objects_uniform" in html
+    # headed for people on the page (the CSV keeps purity_kind_min, objects_uniform)
+    assert "kind purity (at least)" in html and "objects uniform" in html
     assert "80%" in html and "R3 l_pinch: cup 80%" in html

@@ -149,6 +149,10 @@ DISPLAY_NAMES = {
     "run_id": "run",
     "lowest_significant": "lowest (significant)",
     "epsilon": "ε",
+    "purity_aperture": "aperture purity",
+    "purity_lift": "lift purity",
+    "purity_kind_min": "kind purity (at least)",
+    "objects_uniform": "objects uniform",
 }
 _PAIR_NAMES = {"L": "LatentIM", "E": "EffectIM", "R": "RandomIM"}
 _METHOD_NAMES = {"latent": "LatentIM", "effect": "EffectIM", "random": "RandomIM"}
