@@ -50,10 +50,16 @@ def _arrays(path: Path) -> dict[str, str]:
 def models_fingerprint(models: Path) -> dict[str, str]:
     """``{result: sha256}`` of a models folder: every array of its npz files, its tables."""
     out: dict[str, str] = {}
-    for name in ("exploration_inputs.npz", "gmms.npz", "scaling.npz", "state_codes.npz"):
+    for name in (
+        "exploration_inputs.npz",
+        "gmms.npz",
+        "scaling.npz",
+        "state_codes.npz",
+        "routing.npz",
+    ):
         for key, digest in _arrays(Path(models) / name).items():
             out[f"{name}:{key}"] = digest
-    for name in ("regions.parquet", "elbow.csv"):
+    for name in ("regions.parquet", "elbow.csv", "routing.csv", "predictability.csv"):
         out[name] = _table(Path(models) / name)
     return out
 

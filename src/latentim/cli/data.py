@@ -341,10 +341,67 @@ def predictability_cmd(
         result(str(out))
 
 
+def poses_cmd(
+    config: ConfigOpt = "thesis",
+    set_: SetOpt = None,
+    seed: SeedOpt = None,
+    per_cell: Annotated[
+        int, typer.Option("--per-cell", min=1, help="interactions per object x aperture")
+    ] = 20,
+    out: Annotated[Path | None, out_option("CSV file of every interaction's row")] = None,
+    force: ForceOpt = False,
+    quiet: QuietOpt = False,
+    verbose: VerboseOpt = 0,
+    log_file: LogFileOpt = None,
+) -> None:
+    """Re-simulate the first interactions of each object x aperture and read their two poses:
+    how far each object tipped, and dphi_z under every rotation reading (issue 22)."""
+    from latentim.outputs import check_new_file, record_new_files
+
+    if out is not None:
+        check_new_file(out, "data poses", "--out", force)
+    start_logging(verbose, quiet, log_file)
+    from rich.console import Console
+    from rich.table import Table
+
+    from latentim.data.pose_study import pose_study, summarise
+
+    cfg = load_config(config, set_, seed)
+    tt = cfg.tabletop
+    cells = [(o, a) for o in tt.objects for a in tt.apertures]
+    study = pose_study(tt, cfg.seed, cells, per_cell)
+    if out is not None:
+        study.to_csv(out, index=False)
+        record_new_files([out], "data poses")
+    summary = summarise(study)
+    readings = [c for c in summary.columns if c.startswith("median_abs_")]
+    table = Table(title=f"poses of {len(study)} valid interactions ({config}, seed {cfg.seed})")
+    for col in ("object", "aperture", "tipped", "n", "tilt", "dxy [cm]"):
+        table.add_column(col, justify="left" if col in ("object", "aperture") else "right")
+    for col in readings:
+        table.add_column("|" + col.removeprefix("median_abs_").removesuffix("_deg") + "|")
+    for r in summary.itertuples(index=False):
+        d = r._asdict()
+        table.add_row(
+            d["object"],
+            d["aperture"],
+            "yes" if d["tipped"] else "no",
+            str(d["n"]),
+            f"{d['median_tilt_deg']:.0f}°",
+            f"{d['median_dxy_cm']:.1f}",
+            *(f"{d[c]:.1f}°" for c in readings),
+        )
+    Console().print(table)
+    Console().print("medians; tipped: the body's z axis turned more than 45°")
+    if out is not None:
+        result(str(out))
+
+
 def register(app: typer.Typer) -> None:
     """Add collect, data check, data predictability and show."""
     app.command("collect")(collect_cmd)
     data_app.command("check")(check_cmd)
     data_app.command("predictability")(predictability_cmd)
+    data_app.command("poses")(poses_cmd)
     app.add_typer(data_app, name="data")
     app.command("show")(show_cmd)

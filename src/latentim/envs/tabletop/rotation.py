@@ -44,7 +44,7 @@ def _gamma_xyz(quat: np.ndarray) -> float:
     return float(np.arctan2(2 * (w * z - x * y), 1 - 2 * (y * y + z * z)))
 
 
-def _relative(q_first: np.ndarray, q_last: np.ndarray) -> np.ndarray:
+def relative_rotation(q_first: np.ndarray, q_last: np.ndarray) -> np.ndarray:
     """q_last * conj(q_first): the rotation R_last R_first^T, in the world frame."""
     w1, x1, y1, z1 = q_last
     w0, x0, y0, z0 = q_first[0], -q_first[1], -q_first[2], -q_first[3]
@@ -68,7 +68,7 @@ def twist_z(q_first: np.ndarray, q_last: np.ndarray, obj: str = "") -> float:
     """Section 7.1.3 read as the twist about the world z axis of the relative rotation
     q_last * conj(q_first) (swing-twist decomposition): 0 for a pure tip or roll about a
     horizontal axis, well defined for every pose."""
-    r = _relative(q_first, q_last)
+    r = relative_rotation(q_first, q_last)
     # the twist quaternion is (w, 0, 0, z) normalised; its angle is 2 atan2(z, w)
     return wrap_angle(2 * float(np.arctan2(r[3], r[0])))
 
@@ -103,6 +103,7 @@ __all__ = [
     "Reading",
     "euler_xyz_gamma",
     "euler_zyx_yaw",
+    "relative_rotation",
     "twist_z",
     "wrap_angle",
     "yaw_of",
