@@ -129,8 +129,8 @@ def test_a_former_the_registry_lacks_is_refused_when_the_config_is_resolved(
         resolve_config("demo", overrides)
     assert str(err.value) == (
         "demo + --set: representation.regions.methods ['halves'] unknown; choose from latent,"
-        " effect, state, action, random (or load the plug-in that registers yours: --plugin"
-        " MODULE, docs/plugins.md)"
+        " effect, state, action, random, effect_position, effect_rotation (or load the plug-in"
+        " that registers yours: --plugin MODULE, docs/plugins.md)"
     )
     monkeypatch.setitem(REGION_FORMERS, "halves", lambda n, ctx: RandomFormer(n, ctx.seed))
     assert resolve_config("demo", overrides).representation.regions.methods == ["latent", "halves"]

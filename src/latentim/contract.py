@@ -60,6 +60,15 @@ VAE_SEEDS_DIR = "vae_seeds"
 # The region formers that come with latentim (Section 8): LatentIM and its four baselines.
 # A user's own former, registered with ``register_former``, is named like these.
 BUILTIN_METHODS: tuple[str, ...] = ("latent", "effect", "state", "action", "random")
+# EffectIM's effect-space variants (docs/preregistration.md §4), analysis formers that come
+# with latentim too: the same GMM on the effect's position (dx, dy, dz) or its rotation
+# (sin, cos of dphi_z) alone. Fitted only when ``representation.regions.effect_space_variants``
+# asks; Fig. 8.2's EffectIM stays ``effect``, the full effect.
+EFFECT_POSITION = "effect_position"
+EFFECT_ROTATION = "effect_rotation"
+EFFECT_SPACE_VARIANTS: tuple[str, ...] = (EFFECT_POSITION, EFFECT_ROTATION)
+# Every region former that comes with latentim, in the order the report lists them.
+SHIPPED_METHODS: tuple[str, ...] = (*BUILTIN_METHODS, *EFFECT_SPACE_VARIANTS)
 
 
 def region_key(method: str, n_regions: int) -> str:
@@ -112,6 +121,13 @@ TABLE8_1 = "table8_1"  # Table 8.1, Fig. 8.5: epsilon
 TABLE8_2 = "table8_2"  # Table 8.2: the number of regions
 STRATEGIES = "strategies"  # Section 8.4.3: IME, FC, SGS
 THESIS_GRIDS: tuple[str, ...] = (FIG8_2, TABLE8_1, TABLE8_2, STRATEGIES)
+# An analysis grid, none of the thesis's (docs/preregistration.md §4): EffectIM on the full
+# effect, on its position and on its rotation, IME, N = 20 each, 400 steps.
+EFFECT_SPACES = "effect_spaces"
+EFFECT_SPACES_METHODS: tuple[str, ...] = ("effect", *EFFECT_SPACE_VARIANTS)
+EFFECT_SPACES_RUNS = 20
+# The named grids that are none of the thesis's, in the order the report shows them.
+ANALYSIS_GRIDS: tuple[str, ...] = (EFFECT_SPACES,)
 CUSTOM_GRID = "custom"
 # Runs per condition in the thesis (Section 8.2: N = 40; Tables 8.1, 8.2: N = 30; Section
 # 8.4.3 does not say, and the default config takes 30 there).

@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING
 from latentim.atomic import atomic_write
 from latentim.config import LatentIMConfig
 from latentim.config.base import ConfigError
-from latentim.contract import THESIS_GRIDS
+from latentim.contract import EFFECT_SPACE_VARIANTS, THESIS_GRIDS
 from latentim.errors import DataError
 from latentim.parallel import check_backend, check_scheduler
 from latentim.stages import (
@@ -88,6 +88,8 @@ def run_pipeline(config: LatentIMConfig, plan: PipelinePlan) -> dict[str, Path]:
 
         for name in plan.grids:
             named_grid(config, name).validate()
+        if "fit" in plan.stages:
+            _check_variants_fitted(config, plan.grids)
     if plan.backend == "dask":  # one line and nothing written if it cannot be reached
         assert plan.scheduler is not None
         check_scheduler(plan.scheduler)
@@ -102,6 +104,24 @@ def run_pipeline(config: LatentIMConfig, plan: PipelinePlan) -> dict[str, Path]:
             )
     with writer_lock(out, f"--out {out}"):  # one pipeline per folder; each stage locks its own
         return _run_stages(config, plan, out)
+
+
+def _check_variants_fitted(config: LatentIMConfig, grids: Sequence[str]) -> None:
+    """ConfigError (one line) for a grid that explores an effect-space variant this
+    pipeline's fit would not fit: found now, not after the fit's hours."""
+    fitted = config.representation.regions.fitted_methods()
+    for name in grids:
+        missing = [
+            m
+            for m in config.exploration.grids[name].methods
+            if m in EFFECT_SPACE_VARIANTS and m not in fitted
+        ]
+        if missing:
+            raise ConfigError(
+                f"grid {name!r} explores {', '.join(missing)}, which the fit fits only when"
+                " asked: add --set 'representation.regions.effect_space_variants="
+                f"[{','.join(EFFECT_SPACE_VARIANTS)}]'"
+            )
 
 
 def _owned_config(out: Path) -> OwnedFiles:

@@ -24,7 +24,13 @@ from latentim.versions import PROVENANCE_KEY, library_versions
 def test_thesis_grids_have_the_thesis_sizes() -> None:
     cfg = LatentIMConfig()
     sizes = {name: len(Grid.named(cfg, name).expand(cfg)) for name in cfg.exploration.grids}
-    assert sizes == {"fig8_2": 200, "table8_1": 360, "table8_2": 540, "strategies": 90}
+    assert sizes == {
+        "fig8_2": 200,
+        "table8_1": 360,
+        "table8_2": 540,
+        "strategies": 90,
+        "effect_spaces": 60,  # not the thesis's: docs/preregistration.md §4
+    }
     fig = Grid.named(cfg, "fig8_2").expand(cfg)
     assert {s.epsilon for s in fig} == {0.3} and {s.n_regions for s in fig} == {5}
     assert len({s.seed for s in fig}) == 200  # independent runs
@@ -184,7 +190,8 @@ def test_a_grid_takes_the_registered_formers_and_strategies(
         grid.expand(cfg)
     assert str(err.value) == (
         "grid 'custom': methods ['halves'] unknown; choose from latent, effect, state, action,"
-        " random (or load the plug-in that registers yours: --plugin MODULE, docs/plugins.md)"
+        " random, effect_position, effect_rotation (or load the plug-in that registers yours:"
+        " --plugin MODULE, docs/plugins.md)"
     )
     monkeypatch.setitem(REGION_FORMERS, "halves", lambda n, ctx: RandomFormer(n, ctx.seed))
     with pytest.raises(ConfigError, match=r"strategies \['last'\] unknown; choose from ime, fc"):

@@ -22,13 +22,13 @@ from latentim.cli.options import (
     VerboseOpt,
     out_option,
 )
-from latentim.contract import BUILTIN_METHODS, FIG8_2, THESIS_GRIDS
+from latentim.contract import ANALYSIS_GRIDS, FIG8_2, SHIPPED_METHODS, THESIS_GRIDS
 from latentim.stages import load_config
 from latentim.stages.explore import build_grid, explore_summary, run_explore
 
 # Listed in --help; others pass to the grid, which knows the registered ones.
-GRID = Choice("--grid", THESIS_GRIDS, open_=True)
-METHODS = Choice("--methods", BUILTIN_METHODS, many=True, open_=True)
+GRID = Choice("--grid", (*THESIS_GRIDS, *ANALYSIS_GRIDS), open_=True)
+METHODS = Choice("--methods", SHIPPED_METHODS, many=True, open_=True)
 STRATEGIES = Choice("--strategies", ("ime", "fc", "sgs", "random"), many=True, open_=True)
 
 

@@ -23,11 +23,11 @@ from latentim.cli.options import (
     VerboseOpt,
     out_option,
 )
-from latentim.contract import THESIS_GRIDS
+from latentim.contract import ANALYSIS_GRIDS, THESIS_GRIDS
 from latentim.pipeline import STAGES, PipelinePlan, run_pipeline
 from latentim.stages import load_config
 
-GRIDS_CHOICE = Choice("--grids", THESIS_GRIDS, many=True, open_=True)
+GRIDS_CHOICE = Choice("--grids", (*THESIS_GRIDS, *ANALYSIS_GRIDS), many=True, open_=True)
 
 
 def reproduce(

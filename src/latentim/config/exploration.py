@@ -15,6 +15,9 @@ from latentim.config.base import ConfigError, StrictModel
 from latentim.config.representation import check_registry_names
 from latentim.contract import (
     BUILTIN_METHODS,
+    EFFECT_SPACES,
+    EFFECT_SPACES_METHODS,
+    EFFECT_SPACES_RUNS,
     FIG8_2,
     STRATEGIES,
     TABLE8_1,
@@ -81,6 +84,11 @@ def _thesis_grids() -> dict[str, GridSpec]:
         # Section 8.4.3: exploration strategies in the latent space (the thesis gives no N;
         # GridSpec's default).
         STRATEGIES: GridSpec(methods=["latent"], strategies=["ime", "fc", "sgs"]),
+        # Not the thesis's: EffectIM on the full effect, its position and its rotation
+        # (docs/preregistration.md §4), at Fig. 8.2's region count (exploration.n_regions).
+        # Its variants' labels exist once the fit asks for them
+        # (representation.regions.effect_space_variants).
+        EFFECT_SPACES: GridSpec(methods=list(EFFECT_SPACES_METHODS), runs=EFFECT_SPACES_RUNS),
     }
 
 

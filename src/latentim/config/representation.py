@@ -13,10 +13,16 @@ from typing import Literal
 from pydantic import Field, field_validator, model_validator
 
 from latentim.config.base import StrictModel
-from latentim.contract import BUILTIN_METHODS
+from latentim.contract import BUILTIN_METHODS, EFFECT_SPACE_VARIANTS
 from latentim.names import MAX_NAME_CHARS, name_problem
 
 VAEVariant = Literal["keras", "torch_default"]
+EffectSpaceVariant = Literal["effect_position", "effect_rotation"]  # contract.EFFECT_SPACE_VARIANTS
+# The spaces the elbow scan can score: the GMM formers' (Section 6.4), random has none.
+_SCANNED_SPACES: tuple[str, ...] = (
+    *(m for m in BUILTIN_METHODS if m != "random"),
+    *EFFECT_SPACE_VARIANTS,
+)
 
 # What a region former or a strategy may be called: it becomes part of file keys
 # (labels_<method>_k<K>) and of table cells, so letters, digits and '_' only.
@@ -178,7 +184,19 @@ class RegionsConfig(StrictModel):
     )
     elbow_methods: list[str] = Field(
         default_factory=lambda: [m for m in BUILTIN_METHODS if m != "random"],
-        description="spaces whose log-likelihood curve is scanned for the elbow (built-in)",
+        description=(
+            "spaces whose log-likelihood curve is scanned for the elbow (built-in; the"
+            " effect-space variants are scanned whenever they are fitted)"
+        ),
+    )
+    effect_space_variants: list[EffectSpaceVariant] = Field(
+        default_factory=list,
+        description=(
+            "EffectIM's effect-space variants to fit beside `methods`, with their elbow scans"
+            " (docs/preregistration.md §4): effect_position clusters (dx, dy, dz),"
+            " effect_rotation (sin, cos of dphi_z); grid effect_spaces explores them."
+            " None by default: the thesis has them not, and Fig. 8.2's EffectIM is `effect`"
+        ),
     )
     random_balanced: bool = Field(
         True, description="random regions of equal size (a shuffled round robin) vs iid labels"
@@ -205,13 +223,18 @@ class RegionsConfig(StrictModel):
     @field_validator("elbow_methods")
     @classmethod
     def _builtin_spaces(cls, v: list[str]) -> list[str]:
-        unknown = [m for m in v if m not in BUILTIN_METHODS]
+        unknown = [m for m in v if m not in (*BUILTIN_METHODS, *EFFECT_SPACE_VARIANTS)]
         if unknown:
             raise ValueError(
                 f"{', '.join(map(repr, unknown))}: the elbow scans the spaces of the built-in"
                 f" formers only ({', '.join(BUILTIN_METHODS)})"
             )
         return v
+
+    @field_validator("effect_space_variants")
+    @classmethod
+    def _variants_once(cls, v: list[str]) -> list[str]:
+        return check_registry_names(v)
 
     @model_validator(mode="after")
     def _elbow_range(self) -> RegionsConfig:
@@ -224,6 +247,20 @@ class RegionsConfig(StrictModel):
     def all_counts(self) -> list[int]:
         """Every region count to fit: ``region_counts`` plus ``n_regions``, sorted."""
         return sorted({*self.region_counts, self.n_regions})
+
+    def fitted_methods(self) -> list[str]:
+        """Every region former to fit: ``methods``, then the effect-space variants asked for.
+
+        >>> RegionsConfig(effect_space_variants=["effect_rotation"]).fitted_methods()[-2:]
+        ['random', 'effect_rotation']
+        """
+        return [*self.methods, *(m for m in self.effect_space_variants if m not in self.methods)]
+
+    def scanned_spaces(self) -> list[str]:
+        """The spaces of the elbow scan: ``elbow_methods`` and every fitted variant's."""
+        variants = [m for m in self.fitted_methods() if m in EFFECT_SPACE_VARIANTS]
+        spaces = [*self.elbow_methods, *(m for m in variants if m not in self.elbow_methods)]
+        return [m for m in spaces if m in _SCANNED_SPACES]
 
 
 class RepresentationConfig(StrictModel):

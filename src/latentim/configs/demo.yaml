@@ -40,3 +40,6 @@ exploration:
     # 288 interactions are too few for 6-7 effect regions (the GMM leaves some empty)
     table8_2: {methods: [latent, effect, random], region_counts: [2, 3, 4, 5], runs: 2}
     strategies: {methods: [latent], strategies: [ime, fc, sgs], runs: 2}
+    # not the thesis's, and not run by `latentim demo` (docs/preregistration.md §4): its
+    # variants are fitted with --set 'representation.regions.effect_space_variants=[effect_position,effect_rotation]'
+    effect_spaces: {methods: [effect, effect_position, effect_rotation], runs: 3}

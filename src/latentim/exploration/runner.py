@@ -39,6 +39,7 @@ from latentim.config.exploration import GridSpec
 from latentim.config.yaml_io import safe_load
 from latentim.contract import (
     CUSTOM_GRID,
+    EFFECT_SPACE_VARIANTS,
     EXPERIMENT_FILE,
     MANIFEST_FILE,
     REGIONS_FILE,
@@ -234,7 +235,16 @@ def empty_label_arrays(
     DataError naming the file for any other unusable label array."""
     data = load_inputs(inputs) if data is None else data
     out = {}
+    variants = {
+        labels_key(s.method, s.n_regions) for s in specs if s.method in EFFECT_SPACE_VARIANTS
+    }
     for key, k in sorted({(s.labels_key, s.n_regions) for s in specs}):
+        if key in variants and key not in data.labels:  # analysis formers: fitted when asked
+            raise DataError(
+                f"{inputs}: no label array {key!r}: EffectIM's effect-space variants are fitted"
+                " only when asked; refit with --set 'representation.regions."
+                f"effect_space_variants=[{','.join(EFFECT_SPACE_VARIANTS)}]'"
+            )
         try:
             empty = data.empty_regions(key, k)
         except DataError as err:

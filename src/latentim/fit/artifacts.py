@@ -83,8 +83,9 @@ def check_out_dir(out_dir: Path) -> None:
 
 
 def methods_in_order(config: LatentIMConfig) -> list[str]:
-    """The config's region methods in its order; ``latent`` last when the seed study adds it."""
-    methods: list[str] = list(config.representation.regions.methods)
+    """The config's region methods in its order (the effect-space variants after them);
+    ``latent`` last when the seed study adds it."""
+    methods: list[str] = config.representation.regions.fitted_methods()
     return methods + [m for m in ("latent",) if m not in methods]
 
 

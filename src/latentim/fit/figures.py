@@ -16,7 +16,7 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
-from latentim.contract import BUILTIN_METHODS
+from latentim.contract import BUILTIN_METHODS, EFFECT_POSITION, EFFECT_ROTATION
 from latentim.regions.elbow import chord_distances
 
 METHOD_TITLES = dict(
@@ -30,7 +30,11 @@ METHOD_TITLES = dict(
             "RandomIM",
         ),
         strict=True,
-    )
+    ),
+    **{
+        EFFECT_POSITION: "EffectIM-position (dx, dy, dz)",
+        EFFECT_ROTATION: "EffectIM-rotation (sin, cos Δφz)",
+    },
 )
 
 

@@ -149,7 +149,7 @@ def fit_all(
         timings["elbow"] = time.perf_counter() - t0
 
         t0 = time.perf_counter()
-        regions = form_regions(config, spaces, vae, list(rcfg.methods), counts, valid, bar, jobs)
+        regions = form_regions(config, spaces, vae, rcfg.fitted_methods(), counts, valid, bar, jobs)
         timings["region_formers"] = time.perf_counter() - t0
 
         def write(

@@ -15,7 +15,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any, cast
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -27,7 +27,7 @@ from latentim.envs.tabletop.names import APERTURE_NAMES, OBJECT_NAMES
 from latentim.fit.progress import Progress
 from latentim.fit.seeding import derive_seed, vae_streams
 from latentim.fit.threads import FitJobs
-from latentim.regions.base import RegionFormer, RegionSpaces, SpaceName
+from latentim.regions.base import RegionFormer, RegionSpaces
 from latentim.regions.characterise import characterise_regions
 from latentim.regions.elbow import find_elbow
 from latentim.regions.formers import (
@@ -36,6 +36,7 @@ from latentim.regions.formers import (
     empty_regions,
     former_labels,
     make_former,
+    space_features,
 )
 from latentim.regions.gmm import GMMParams, fit_gmm
 from latentim.representation.autoencoder import DepthAutoencoder
@@ -246,10 +247,10 @@ def elbow_scan(
     One job per (space, count) on ``jobs``."""
     params = replace(GMMParams.from_config(rcfg), n_init=rcfg.elbow_n_init)
     counts = [k for k in range(rcfg.elbow_min, rcfg.elbow_max + 1) if k <= len(latent)]
-    methods = [m for m in rcfg.elbow_methods if m != "random"]
+    methods = rcfg.scanned_spaces()
     task = bar.task("elbow scan (GMM fits)", len(methods) * len(counts))
     xs = {
-        m: latent.astype(np.float64) if m == "latent" else spaces.space(cast(SpaceName, m))
+        m: latent.astype(np.float64) if m == "latent" else space_features(m, spaces)
         for m in methods
     }
     items = [

@@ -3,8 +3,10 @@
 ``latent`` clusters the VAE's latent space mu(z) of (S, A, E), given as an encoder
 callable (:data:`LatentEncoding`); ``effect``, ``state`` and ``action`` cluster that space
 alone with the same GMM and the same parameters;
-``random`` assigns regions at random. :func:`make_former` builds one by name and
-:func:`register_former` adds a user's own.
+``random`` assigns regions at random. Two analysis variants of EffectIM
+(docs/preregistration.md §4) cluster some columns of the effect alone, with the same GMM:
+``effect_position`` (dx, dy, dz) and ``effect_rotation`` (sin, cos of dphi_z).
+:func:`make_former` builds one by name and :func:`register_former` adds a user's own.
 
 >>> import numpy as np
 >>> rng = np.random.default_rng(0)
@@ -25,6 +27,8 @@ import numpy as np
 from sklearn.mixture import GaussianMixture
 
 from latentim.config.representation import RegionsConfig
+from latentim.contract import EFFECT_POSITION, EFFECT_ROTATION
+from latentim.envs.tabletop.names import EFFECT_NAMES
 from latentim.errors import DataError
 from latentim.plugins import checked_labels, plugin_raised
 from latentim.regions.base import RegionFormer, RegionSpaces, SpaceName
@@ -84,16 +88,57 @@ class GMMFormer(RegionFormer):
         return self.gmm.predict(self.features(spaces)).astype(np.int64)
 
 
-class SpaceGMMFormer(GMMFormer):
-    """GMM regions of one space alone (EffectIM, StateIM, ActionIM)."""
+# What each space former clusters: a space, and the columns of it (None: all of them).
+# EffectIM's effect-space variants (docs/preregistration.md §4) take some columns of
+# E = (dx, dy, dz, sin dphi_z, cos dphi_z) (Section 7.1.3); the GMM is the same.
+GMM_SPACES: dict[str, tuple[SpaceName, tuple[int, ...] | None]] = {
+    "effect": ("effect", None),
+    "state": ("state", None),
+    "action": ("action", None),
+    EFFECT_POSITION: ("effect", tuple(EFFECT_NAMES.index(c) for c in ("dx", "dy", "dz"))),
+    EFFECT_ROTATION: ("effect", tuple(EFFECT_NAMES.index(c) for c in ("sin_dphi_z", "cos_dphi_z"))),
+}
 
-    def __init__(self, space: SpaceName, n_regions: int, params: GMMParams, seed: int) -> None:
+
+def _columns(spaces: RegionSpaces, space: SpaceName, columns: tuple[int, ...] | None) -> np.ndarray:
+    x = spaces.space(space)
+    return x if columns is None else x[:, list(columns)]
+
+
+def space_features(method: str, spaces: RegionSpaces) -> np.ndarray:
+    """The points the space former ``method`` (a name of :data:`GMM_SPACES`) clusters:
+    the elbow scan (Section 6.4) scores the same points.
+
+    >>> s = RegionSpaces(np.zeros((2, 8)), np.zeros((2, 5)), np.arange(10.0).reshape(2, 5))
+    >>> space_features("effect_rotation", s).tolist()
+    [[3.0, 4.0], [8.0, 9.0]]
+    """
+    if method not in GMM_SPACES:
+        raise DataError(f"{method!r} is no space former; choose from {', '.join(GMM_SPACES)}")
+    return _columns(spaces, *GMM_SPACES[method])
+
+
+class SpaceGMMFormer(GMMFormer):
+    """GMM regions of one space alone (EffectIM, StateIM, ActionIM), or of some of its
+    columns (``columns``: EffectIM's effect-space variants); ``name`` names it."""
+
+    def __init__(
+        self,
+        space: SpaceName,
+        n_regions: int,
+        params: GMMParams,
+        seed: int,
+        columns: tuple[int, ...] | None = None,
+        name: str | None = None,
+    ) -> None:
         super().__init__(n_regions, params, seed)
-        self.space = space
-        self.name = space
+        if columns is not None and (not columns or min(columns) < 0):
+            raise DataError(f"{name or space} region former: columns {columns} of {space}")
+        self.space, self.columns = space, columns
+        self.name = name or space
 
     def features(self, spaces: RegionSpaces) -> np.ndarray:
-        return spaces.space(self.space)
+        return _columns(spaces, self.space, self.columns)
 
 
 class LatentGMMFormer(GMMFormer):
@@ -185,9 +230,12 @@ def _latent(n_regions: int, ctx: FormerContext) -> RegionFormer:
     return LatentGMMFormer(ctx.latent_encoder, n_regions, ctx.gmm, ctx.seed)
 
 
-def _space(space: SpaceName) -> FormerFactory:
+def _space(method: str) -> FormerFactory:
+    space, columns = GMM_SPACES[method]
+    name = None if columns is None else method  # a whole space's former is named after it
+
     def factory(n_regions: int, ctx: FormerContext) -> RegionFormer:
-        return SpaceGMMFormer(space, n_regions, ctx.gmm, ctx.seed)
+        return SpaceGMMFormer(space, n_regions, ctx.gmm, ctx.seed, columns, name)
 
     return factory
 
@@ -198,6 +246,8 @@ REGION_FORMERS: dict[str, FormerFactory] = {
     "state": _space("state"),
     "action": _space("action"),
     "random": lambda n, ctx: RandomFormer(n, ctx.seed, ctx.random_balanced),
+    EFFECT_POSITION: _space(EFFECT_POSITION),
+    EFFECT_ROTATION: _space(EFFECT_ROTATION),
 }
 
 
