@@ -64,6 +64,24 @@ def _constant(x: np.ndarray, scale: float | None = None) -> bool:
     return bool(np.ptp(x) <= 1e-10 * size)
 
 
+def t_interval(
+    mean: np.ndarray | float, std: np.ndarray | float, n: np.ndarray | float, level: float = 0.95
+) -> tuple[np.ndarray, np.ndarray]:
+    """Student's t interval of a mean from ``n`` values of sample std ``std`` (ddof = 1):
+    mean ± t_{(1+level)/2, n-1} · std / sqrt(n); NaN where n < 2.
+
+    >>> low, high = t_interval(1.0, 0.5, 4)
+    >>> round(float(low), 4), round(float(high), 4)
+    (0.2044, 1.7956)
+    """
+    m, sd = np.asarray(mean, dtype=float), np.asarray(std, dtype=float)
+    count = np.asarray(n, dtype=float)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        half = stats.t.ppf(0.5 + level / 2, count - 1) * sd / np.sqrt(count)
+    half = np.where(count >= 2, half, np.nan)
+    return m - half, m + half
+
+
 @dataclass(frozen=True)
 class AnovaResult:
     """One-way ANOVA: F(df_between, df_within), p."""

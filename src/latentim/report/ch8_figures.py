@@ -15,7 +15,7 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
-from latentim.contract import BUILTIN_METHODS
+from latentim.contract import EFFECT_POSITION, EFFECT_ROTATION, SHIPPED_METHODS
 from latentim.report.ch8_development import LPCube
 from latentim.report.ch8_tables import SHORT
 from latentim.report.thesis.chapter8 import N_REGIONS
@@ -45,6 +45,9 @@ METHOD_COLOURS = _ForAnyName(
         "state": "#2a9d4b",
         "action": "#8e44ad",
         "random": "#7f7f7f",
+        # EffectIM's effect-space variants: EffectIM's orange, darker and lighter
+        EFFECT_POSITION: "#9c4f00",
+        EFFECT_ROTATION: "#f2b544",
     },
     lambda m: _EXTRA_COLOURS[zlib.crc32(m.encode()) % len(_EXTRA_COLOURS)],
 )
@@ -59,20 +62,23 @@ METHOD_NAMES = _ForAnyName(
         "state": "StateIM",
         "action": "ActionIM",
         "random": "RandomIM",
+        EFFECT_POSITION: "EffectIM-position",
+        EFFECT_ROTATION: "EffectIM-rotation",
     },
     lambda m: m,
 )
 
 
 def method_order(methods: Iterable[str]) -> list[str]:
-    """The methods present, the thesis's five in its order, then any others by name.
+    """The methods present: the thesis's five in its order, EffectIM's effect-space
+    variants, then any others by name.
 
-    >>> method_order(["random", "halves", "latent"])
-    ['latent', 'random', 'halves']
+    >>> method_order(["random", "halves", "effect_rotation", "latent"])
+    ['latent', 'random', 'effect_rotation', 'halves']
     """
     present = set(methods)
-    builtin = [m for m in BUILTIN_METHODS if m in present]
-    return builtin + sorted(present - set(BUILTIN_METHODS))
+    shipped = [m for m in SHIPPED_METHODS if m in present]
+    return shipped + sorted(present - set(SHIPPED_METHODS))
 
 
 STRATEGY_NAMES = _ForAnyName(

@@ -23,6 +23,8 @@ from latentim.statistics import (
 
 TRIO: tuple[str, ...] = ("latent", "effect", "random")
 SHORT = {"latent": "L", "effect": "E", "state": "S", "action": "A", "random": "R"}
+# EffectIM's effect-space variants (no "_": a pair's key is "<A>_<B>")
+SHORT |= {"effect_position": "Ep", "effect_rotation": "Er"}
 # Our level where the thesis says "significant" or "not significant" without one (Table 8.2's
 # italics, Sections 8.4.1 and 8.4.3's first step).
 SIGNIFICANCE_LEVEL = 0.05

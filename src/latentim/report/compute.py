@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING
 import pandas as pd
 
 from latentim.config.report import ReportConfig
-from latentim.contract import FIG8_2, STRATEGIES, TABLE8_1, TABLE8_2, THESIS_RUNS
+from latentim.contract import EFFECT_SPACES, FIG8_2, STRATEGIES, TABLE8_1, TABLE8_2, THESIS_RUNS
 from latentim.errors import DataError
 from latentim.report.claims import MISSING, Claim
 from latentim.report.content import Report
@@ -34,6 +34,8 @@ GRID_CONTENT = {
     TABLE8_2: "Table 8.2",
     STRATEGIES: "Section 8.4.3 (IME / FC / SGS)",
 }
+# The named grids that are none of the thesis's: in the overview, never "missing".
+ANALYSIS_CONTENT = {EFFECT_SPACES: "EffectIM's effect spaces (docs/preregistration.md §4)"}
 
 
 @dataclass
@@ -54,7 +56,9 @@ def grid_overview(exp: Experiment) -> pd.DataFrame:
         rows.append(
             dict(
                 grid=grid,
-                content=GRID_CONTENT.get(grid, "weighted MSE per condition"),
+                content={**GRID_CONTENT, **ANALYSIS_CONTENT}.get(
+                    grid, "weighted MSE per condition"
+                ),
                 runs=len(runs),
                 conditions=len(per_cond),
                 runs_per_condition=f"{per_cond.min()}-{per_cond.max()}"

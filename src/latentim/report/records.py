@@ -21,7 +21,7 @@ import yaml
 from latentim.config.base import ConfigError
 from latentim.config.yaml_io import safe_load, yaml_problem
 from latentim.contract import (
-    BUILTIN_METHODS,
+    ANALYSIS_GRIDS,
     CUSTOM_GRID,
     EXPERIMENT_FILE,
     FIG8_2,
@@ -33,6 +33,7 @@ from latentim.contract import (
     REGIONS_FILE,
     RUN_COLUMNS_REQUIRED,
     RUNS_FILE,
+    SHIPPED_METHODS,
     STEP_COLUMNS_REQUIRED,
     STEPS_FILE,
     STRATEGIES,
@@ -43,7 +44,7 @@ from latentim.contract import (
 from latentim.errors import DataError
 from latentim.names import check_stored_name
 
-GRIDS: tuple[str, ...] = (*THESIS_GRIDS, CUSTOM_GRID)
+GRIDS: tuple[str, ...] = (*THESIS_GRIDS, *ANALYSIS_GRIDS, CUSTOM_GRID)
 
 # Probe columns that must be finite: a NaN there means a broken probe, not "not recorded".
 _FINITE_PROBE_COLUMNS: tuple[str, ...] = ("n_points", "mse")
@@ -199,17 +200,17 @@ def load_experiment(path: str | Path) -> Experiment:
 
 
 def _known_methods(config: dict[str, Any]) -> tuple[str, ...]:
-    """The region formers a folder's runs may name: the built-in ones and those its
-    ``experiment.yaml`` grid lists (a user's registered former, which a reader without
-    the plugin does not know).
+    """The region formers a folder's runs may name: those that come with latentim and
+    those its ``experiment.yaml`` grid lists (a user's registered former, which a reader
+    without the plugin does not know).
 
-    >>> _known_methods({"grid": {"methods": ["latent", "mine"]}})
-    ('latent', 'effect', 'state', 'action', 'random', 'mine')
+    >>> _known_methods({"grid": {"methods": ["latent", "mine"]}})[-3:]
+    ('effect_position', 'effect_rotation', 'mine')
     """
     grid = config.get("grid")
     listed = grid.get("methods") if isinstance(grid, dict) else None
     extra = [m for m in listed if isinstance(m, str)] if isinstance(listed, list) else []
-    return (*BUILTIN_METHODS, *(m for m in extra if m not in BUILTIN_METHODS))
+    return (*SHIPPED_METHODS, *(m for m in extra if m not in SHIPPED_METHODS))
 
 
 def _refuse_lost_files(root: Path) -> None:

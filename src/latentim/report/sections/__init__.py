@@ -2,7 +2,8 @@
 
 Each module holds one section (:class:`latentim.report.section.Section`): Chapter 5,
 Section 8.1 (``region_contents``), 8.2 (``fig8_2``), 8.3 (``developmental_order``),
-Table 8.1, Table 8.2, 8.4.3 (``strategy_comparison``), the grids none of the thesis's
+Table 8.1, Table 8.2, 8.4.3 (``strategy_comparison``), EffectIM's effect spaces
+(``effect_spaces``, docs/preregistration.md §4), the grids none of the thesis's
 (``custom_grids``) and the claims across variants (``sensitivity``). A section is on the
 page when it ``applies`` to the runs; adding one is a module and a line below, or, from a
 plug-in, :func:`register_section`.
@@ -17,6 +18,7 @@ from latentim.report.section import AnySection
 from latentim.report.sections.chapter5 import Chapter5Section
 from latentim.report.sections.custom_grids import CustomGridsSection
 from latentim.report.sections.developmental_order import DevelopmentalOrderSection
+from latentim.report.sections.effect_spaces import EffectSpacesSection
 from latentim.report.sections.fig8_2 import OverallPerformanceSection
 from latentim.report.sections.region_contents import RegionContentsSection
 from latentim.report.sections.sensitivity import SensitivitySection
@@ -32,6 +34,7 @@ SECTIONS: list[AnySection] = [
     EpsilonEffectSection(),
     ClusterCountSection(),
     StrategyComparisonSection(),
+    EffectSpacesSection(),
     CustomGridsSection(),
     SensitivitySection(),
 ]

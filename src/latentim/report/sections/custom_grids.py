@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 import pandas as pd
 
-from latentim.contract import THESIS_GRIDS
+from latentim.contract import ANALYSIS_GRIDS, THESIS_GRIDS
 from latentim.report import ch8_figures, ch8_tables
 from latentim.report.cells import mse_text
 from latentim.report.content import SectionContent
@@ -67,8 +67,10 @@ class CustomGrids(SectionContent):
 
 
 def custom_grids(context: ReportContext) -> list[str]:
-    """The grids of the runs that are none of the thesis's."""
-    return [grid for grid in context.experiment.grids if grid not in THESIS_GRIDS]
+    """The grids of the runs that are none of the thesis's (an analysis grid has its own
+    section)."""
+    own = {*THESIS_GRIDS, *ANALYSIS_GRIDS}
+    return [grid for grid in context.experiment.grids if grid not in own]
 
 
 class CustomGridsSection:
