@@ -377,9 +377,12 @@ def poses_cmd(
     readings = [c for c in summary.columns if c.startswith("median_abs_")]
     table = Table(title=f"poses of {len(study)} valid interactions ({config}, seed {cfg.seed})")
     for col in ("object", "aperture", "tipped", "n", "tilt", "dxy [cm]"):
-        table.add_column(col, justify="left" if col in ("object", "aperture") else "right")
+        left = col in ("object", "aperture")
+        table.add_column(col, justify="left" if left else "right", no_wrap=True)
+    short = {"euler_zyx_yaw": "zyx", "twist_z": "twist", "euler_xyz_gamma": "xyz-γ"}
     for col in readings:
-        table.add_column("|" + col.removeprefix("median_abs_").removesuffix("_deg") + "|")
+        name = col.removeprefix("median_abs_").removesuffix("_deg")
+        table.add_column(f"|{short.get(name, name)}|", justify="right", no_wrap=True)
     for r in summary.itertuples(index=False):
         d = r._asdict()
         table.add_row(
