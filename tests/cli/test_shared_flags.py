@@ -46,6 +46,7 @@ EXPECTED = {
     ("config", "show"): {*CONFIG, "--plugin", *LOGGING},
     ("data", "check"): LOGGING,
     ("data", "predictability"): {"--seed", *STAGE},
+    ("data", "poses"): {*CONFIG, *STAGE},
 }
 
 

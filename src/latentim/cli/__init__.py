@@ -118,6 +118,7 @@ NUMERIC_OPTIONS: dict[str, tuple[float | None, float | None]] = {
     "--vae-seeds": (0, 1000),
     "--index": (0, 2**63 - 1),
     "--folds": (2, None),  # at most the interactions: checked by data predictability
+    "--per-cell": (1, 100_000),  # data poses: interactions re-simulated per cell
     "--dpi": field_range(ReportConfig, "dpi"),
     "--smoothing-window": field_range(ReportConfig, "smoothing_window"),
     "--kruskal-from": field_range(ReportConfig, "kruskal_from"),
@@ -200,6 +201,7 @@ OUTPUT_OPTIONS: dict[tuple[str, str], tuple[str, tuple[str, ...]]] = {
     ("latentim show", "--out"): ("file", (".png",)),
     ("latentim show", "--gif"): ("file", (".gif",)),
     ("latentim data predictability", "--out"): ("file", (".csv",)),
+    ("latentim data poses", "--out"): ("file", (".csv",)),
 }
 
 

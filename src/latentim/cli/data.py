@@ -346,7 +346,7 @@ def poses_cmd(
     set_: SetOpt = None,
     seed: SeedOpt = None,
     per_cell: Annotated[
-        int, typer.Option("--per-cell", min=1, help="interactions per object x aperture")
+        int, typer.Option("--per-cell", help="interactions per object x aperture")
     ] = 20,
     out: Annotated[Path | None, out_option("CSV file of every interaction's row")] = None,
     force: ForceOpt = False,

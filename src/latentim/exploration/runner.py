@@ -410,19 +410,20 @@ def _run_grid(
             f" region ({', '.join(f'{k}: {v}' for k, v in empty.items())}); refit with fewer"
             " regions or another region former"
         )
-    unrouted = sorted({s.labels_key for s in specs} - set(data.routed))
-    if config.exploration.decomposed_probes and unrouted:
-        logging.getLogger("latentim").warning(
-            f"{inputs.parent}: no (S, A) routing of {', '.join(unrouted)} (models fitted"
-            " before routing.npz existed): the routed probe columns are NaN; refit the"
-            " models (`latentim fit`) to get them"
-        )
     header = _experiment_header(config, inputs, grid, len(all_specs))
     if empty:
         header["skipped_cells"] = skipped_cells(inputs, all_specs, empty)
     shards = shards_of(specs, config.exploration.shard_runs)
     # Connected (or refused) before anything is written.
     with open_pool(backend, n_jobs, scheduler) as pool:
+        # warned once the backend is known good: a refusal stays one line
+        unrouted = sorted({s.labels_key for s in specs} - set(data.routed))
+        if config.exploration.decomposed_probes and unrouted:
+            logging.getLogger("latentim").warning(
+                f"{inputs.parent}: no (S, A) routing of {', '.join(unrouted)} (models fitted"
+                " before routing.npz existed): the routed probe columns are NaN; refit the"
+                " models (`latentim fit`) to get them"
+            )
         _check_or_write_header(out_dir, header)
         folders = [out_dir / SHARDS_DIR / f"shard_{i:04d}" for i in range(len(shards))]
         decomposed = config.exploration.decomposed_probes
