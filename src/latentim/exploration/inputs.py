@@ -51,18 +51,23 @@ def check_regions_file(file: Path) -> None:
         raise DataError(f"{regions}: column(s) {', '.join(sorted(missing))} missing")
 
 
-def load_inputs(path: Path) -> ExplorationData:
-    """Load and check the arrays; labels stay keyed ``labels_<method>_k<K>``."""
-    file = inputs_file(path)
-    check_regions_file(file)
+def _read_npz(file: Path) -> dict[str, np.ndarray]:
+    """Every array of a models-folder npz; DataError naming the file if it cannot be read."""
     try:
         with np.load(file, allow_pickle=False) as npz:
-            arrays = {k: npz[k] for k in npz.files}
+            return {k: npz[k] for k in npz.files}
     except (OSError, ValueError, zipfile.BadZipFile, EOFError) as err:
         raise DataError(
             f"{file}: cannot be read ({err.__class__.__name__}: {err}); "
             "refit the models to rewrite it"
         ) from None
+
+
+def load_inputs(path: Path) -> ExplorationData:
+    """Load and check the arrays; labels stay keyed ``labels_<method>_k<K>``."""
+    file = inputs_file(path)
+    check_regions_file(file)
+    arrays = _read_npz(file)
     missing = [k for k in REQUIRED if k not in arrays]
     if missing:
         raise DataError(f"{file}: missing array(s) {', '.join(missing)}")
@@ -95,14 +100,7 @@ def load_routing(folder: Path, labels: dict[str, np.ndarray], n: int) -> dict[st
     file = folder / ROUTING_FILE
     if not file.is_file():
         return {}
-    try:
-        with np.load(file, allow_pickle=False) as npz:
-            arrays = {k: npz[k] for k in npz.files}
-    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as err:
-        raise DataError(
-            f"{file}: cannot be read ({err.__class__.__name__}: {err}); "
-            "refit the models to rewrite it"
-        ) from None
+    arrays = _read_npz(file)
     routed = {}
     for key in labels:
         name = "routed_" + key.removeprefix("labels_")
