@@ -61,6 +61,22 @@ _INTERNAL = {RECORD_NAME, ".latentim-files.json", "latentim.log"}  # .json: FILE
 # ----------------------------------------------------------------------------- checks
 
 
+# The owner a record names is the command that wrote it, but for the pipeline's:
+# `latentim demo` and `latentim reproduce` share that folder ("pipeline" is no command).
+_PIPELINE = "pipeline"
+
+
+def command_of(owner: str) -> str:
+    """The command a user would type for the writer ``owner`` of an output record.
+
+    >>> command_of("fit"), command_of("pipeline")
+    ('`latentim fit`', '`latentim demo` or `latentim reproduce`')
+    """
+    return (
+        "`latentim demo` or `latentim reproduce`" if owner == _PIPELINE else f"`latentim {owner}`"
+    )
+
+
 def _nearest_existing(path: Path) -> Path:
     for candidate in (path, *path.parents):
         if candidate.exists() or candidate.is_symlink():
@@ -219,8 +235,8 @@ class OwnedFiles:
         self.inputs = dict(inputs) if isinstance(inputs, dict) else {}
         if data.get("owner") != self.owner:
             raise DataError(
-                f"{self.root}: holds the output of `latentim {data.get('owner')}`, not of "
-                f"`latentim {self.owner}`; choose another --out"
+                f"{self.root}: holds the output of {command_of(str(data.get('owner')))}, not of "
+                f"{command_of(self.owner)}; choose another --out"
             )
         return dict(files)
 
@@ -254,9 +270,9 @@ class OwnedFiles:
         if bad:
             more = f" and {len(bad) - 3} more" if len(bad) > 3 else ""
             raise DataError(
-                f"{self.root}: {', '.join(bad[:3])}{more} not written by `latentim "
-                f"{self.owner}` (or changed since) would be {why}; move them or choose "
-                "another --out"
+                f"{self.root}: {', '.join(bad[:3])}{more} not written by "
+                f"{command_of(self.owner)} (or changed since) would be {why}; move them or "
+                "choose another --out"
             )
 
     def write(self, rels: Iterable[str]) -> None:
@@ -318,7 +334,7 @@ def check_new_file(path: str | Path, owner: str, flag: str, force: bool = False)
         return
     if not OwnedFiles(path.parent, owner, FILES_RECORD).is_ours(path.name):
         raise ConfigError(
-            f"{flag} {str(path)!r}: exists and was not written by `latentim {owner}` (or was "
+            f"{flag} {str(path)!r}: exists and was not written by {command_of(owner)} (or was "
             "changed since); choose another file, or give --force to replace it"
         )
 
@@ -370,7 +386,7 @@ def guard_folder(
         # record, not these files, is what is at fault
         more = f" and {len(entries) - 3} more" if len(entries) > 3 else ""
         raise DataError(
-            f"{owned.path}: missing, so `latentim {owner}` cannot tell whether "
+            f"{owned.path}: missing, so {command_of(owner)} cannot tell whether "
             f"{', '.join(entries[:3])}{more} in {root} "
             f"{'is' if len(entries) == 1 else 'are'} its own; move "
             f"{'it' if len(entries) == 1 else 'them'} or choose another --out"
@@ -485,7 +501,7 @@ def refuse_other_outputs(root: str | Path, owner: str, flag: str = "--out") -> N
     for name, other in OUTPUT_MARKERS.items():
         if other != owner and (root / name).is_file():
             raise ConfigError(
-                f"{flag} {str(root)!r} holds the output of `latentim {other}` ({name}); "
+                f"{flag} {str(root)!r} holds the output of {command_of(other)} ({name}); "
                 "choose another folder"
             )
 

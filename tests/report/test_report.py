@@ -94,7 +94,8 @@ def test_cli_exit_codes(make_experiment, tmp_path, capsys):
         main(["report", str(folder), "--out", str(tmp_path / "r3"), "--smoothing-mode", "ahead"])
     assert bad.value.code == 2
     err = capsys.readouterr().err
-    assert "smoothing_mode = 'ahead'" in err and len(err.strip().splitlines()) == 1
+    assert "--smoothing-mode = 'ahead': choose centred or trailing" in err
+    assert len(err.strip().splitlines()) == 1
 
 
 def test_one_run_per_method_is_untestable_not_differs(make_experiment):

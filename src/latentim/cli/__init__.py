@@ -250,6 +250,16 @@ def _loading_plugins(callback: Callable[..., Any]) -> Callable[..., Any]:
     return run
 
 
+def _plain_many_argument(param: Any) -> None:
+    """An argument that takes several values reads ``EXP <path>...`` in --help (as typer
+    shows an option's), not ``EXP <list[Path]>``, a Python annotation."""
+    if getattr(param, "param_type_name", "") != "argument" or param.nargs == 1:
+        return
+    (element,) = get_args(param.type_descriptor.annotation) or (str,)
+    kind = "path" if isinstance(element, type) and issubclass(element, os.PathLike) else "value"
+    param.display_type_rich = lambda ctx: f"<{kind}>..."
+
+
 @functools.cache
 def build_command() -> Any:
     """The command tree of ``app``; every numeric option is checked (finite, in range) and
@@ -260,6 +270,8 @@ def build_command() -> Any:
     options = numeric_options(command)
     outputs = output_options(command)
     for path, cmd in _commands(command, "latentim"):
+        for param in getattr(cmd, "params", []):
+            _plain_many_argument(param)
         if takes_plugins(cmd):
             cmd.params.append(plugin_option())
             cmd.callback = _loading_plugins(cmd.callback)

@@ -11,6 +11,7 @@ from latentim.cli.log import result, start_logging
 from latentim.cli.options import (
     DEFAULT_JOBS,
     BackendOpt,
+    Choice,
     ConfigOpt,
     ForceOpt,
     JobsOpt,
@@ -23,8 +24,12 @@ from latentim.cli.options import (
     out_option,
 )
 from latentim.config import ConfigError
+from latentim.config.tabletop import APERTURES, OBJECTS
 from latentim.errors import DataError
 from latentim.stages import load_config, run_collect
+
+OBJECT = Choice("--object", OBJECTS)
+APERTURE = Choice("--aperture", APERTURES)
 
 
 def _store_log(store: Path) -> Path:
@@ -149,10 +154,10 @@ def show_cmd(
         Path | None, typer.Option("--gif", help="also write the whole motion as an animated GIF")
     ] = None,
     object_: Annotated[
-        str | None, typer.Option("--object", help="override: cup, cylinder or sphere")
+        str | None, OBJECT.option("--object", help="override: cup, cylinder or sphere")
     ] = None,
     aperture: Annotated[
-        str | None, typer.Option("--aperture", help="override: closed, half_open or open")
+        str | None, APERTURE.option("--aperture", help="override: closed, half_open or open")
     ] = None,
     r_path: Annotated[
         float | None, typer.Option("--r-path", help="override the path radius [m]")

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated, cast
+from typing import TYPE_CHECKING, Annotated, Any, cast
 
 import typer
 
@@ -27,6 +27,7 @@ if TYPE_CHECKING:
     from latentim.iac.agent import Method
 
 METHOD = Choice("--method", ("pe", "v"))
+READINGS = Choice("--readings", PE_AGGREGATES, many=True)
 OutOpt = Annotated[Path, out_option("output folder (runs, figures, summary.md; resumed)")]
 SeedsOpt = Annotated[
     int | None, typer.Option("--seeds", help="runs per method (default: iac.n_seeds)")
@@ -74,10 +75,8 @@ def iac_compare(
 def iac_readings(
     out: OutOpt,
     readings: Annotated[
-        str,
-        typer.Option(
-            "--readings", help="comma-separated pe_aggregate readings (default: all three)"
-        ),
+        Any,
+        READINGS.option("--readings", help="pe_aggregate readings, comma-separated"),
     ] = ",".join(PE_AGGREGATES),
     seeds: SeedsOpt = None,
     config: ConfigOpt = "thesis",
@@ -95,7 +94,7 @@ def iac_readings(
     path = run_iac_readings(
         cfg,
         out,
-        [r.strip() for r in readings.split(",") if r.strip()],
+        list(readings),
         seeds=seeds,
         n_jobs=n_jobs,
         progress=not quiet,

@@ -3,13 +3,22 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any, get_args
 
 import typer
 
 from latentim.cli.log import LOG_NAME, result, start_logging
-from latentim.cli.options import ConfigOpt, LogFileOpt, QuietOpt, SetOpt, VerboseOpt, out_option
+from latentim.cli.options import (
+    Choice,
+    ConfigOpt,
+    LogFileOpt,
+    QuietOpt,
+    SetOpt,
+    VerboseOpt,
+    out_option,
+)
 from latentim.config.overrides import with_values
+from latentim.config.report import SmoothingMode
 from latentim.stages import load_config, run_report
 
 if TYPE_CHECKING:
@@ -22,11 +31,13 @@ SmoothingWindowOpt = Annotated[
         help="alpha of the LP moving average [default: the config's report.smoothing_window]"
     ),
 ]
+SMOOTHING_MODE = Choice("--smoothing-mode", get_args(SmoothingMode))
 SmoothingModeOpt = Annotated[
     str | None,
-    typer.Option(
+    SMOOTHING_MODE.option(
+        "--smoothing-mode",
         help="centred (peaks stay in place) or trailing (causal) "
-        "[default: the config's report.smoothing_mode]"
+        "[default: the config's report.smoothing_mode]",
     ),
 ]
 KruskalFromOpt = Annotated[
@@ -49,7 +60,8 @@ DpiOpt = Annotated[
 
 def report(
     experiments: Annotated[
-        list[Path], typer.Argument(help="experiment folders written by `latentim explore`")
+        list[Path],
+        typer.Argument(metavar="EXP", help="experiment folders written by `latentim explore`"),
     ],
     out: Annotated[Path, out_option("report folder (index.html, tables/, figures/)")],
     config: ConfigOpt = "thesis",

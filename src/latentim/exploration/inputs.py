@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from latentim.contract import INPUTS_FILE, REGIONS_FILE
+from latentim.contract import EXPERIMENT_FILE, INPUTS_FILE, REGIONS_FILE
 from latentim.errors import DataError
 from latentim.exploration.data_model import ExplorationData
 
@@ -19,10 +19,25 @@ def inputs_file(path: Path) -> Path:
     path = Path(path)
     file = path / INPUTS_FILE if path.is_dir() else path
     if not file.is_file():
-        raise DataError(
-            f"{file}: exploration inputs not found; run `latentim fit --out {path}` first"
-        )
+        raise DataError(f"{file}: exploration inputs not found; {_where_inputs_are(path)}")
     return file
+
+
+def _where_inputs_are(path: Path) -> str:
+    """The hint for a ``--inputs`` that is no models folder: what it is, what to give."""
+    if (path / "zarr.json").is_file():  # a data set: fit it, never into it
+        return (
+            f"{path} is a data set (`latentim collect`); fit it first, `latentim fit --data "
+            f"{path} --out MODELS`, and explore with --inputs MODELS"
+        )
+    if (path / "models").is_dir() and (path / "config.yaml").is_file():
+        return f"{path} is a `latentim demo`/`reproduce` folder: give --inputs {path / 'models'}"
+    if (path / EXPERIMENT_FILE).is_file():
+        return (
+            f"{path} is an experiment folder (`latentim explore`); --inputs takes the models "
+            f"folder it was explored from (its {EXPERIMENT_FILE} names it)"
+        )
+    return f"`latentim fit --data DATA --out {path}` writes them"
 
 
 def check_regions_file(file: Path) -> None:

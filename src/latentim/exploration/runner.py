@@ -299,6 +299,23 @@ def small_regions(config: LatentIMConfig, inputs: Path, specs: Sequence[RunSpec]
     return notes
 
 
+def small_regions_note(notes: Sequence[str], k: int) -> str:
+    """The notes of :func:`small_regions` as one line: how many, and the first of them.
+
+    >>> note = small_regions_note(["labels_latent_k5 region 0: 22 points < K = 128",
+    ...                            "labels_state_k5 region 3: 20 points < K = 128"], 128)
+    >>> note.split(";")[0]
+    'note: 2 regions hold fewer points than K = 128 (labels_latent_k5 region 0: 22 points, ...)'
+    """
+    if len(notes) == 1:
+        return f"note: {notes[0]}; its FM takes every point, then starts a new pass"
+    first = notes[0].split(" < ")[0]
+    return (
+        f"note: {len(notes)} regions hold fewer points than K = {k} ({first}, ...); their FMs "
+        "take every point, then start a new pass (-v lists them)"
+    )
+
+
 class _NoBar:
     def __enter__(self) -> _NoBar:
         return self

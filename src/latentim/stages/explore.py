@@ -78,25 +78,33 @@ def run_explore(
     """Run (or resume) ``grid`` on the models folder ``inputs`` into ``out``; returns it."""
     check_backend(backend, scheduler)
     from latentim.exploration.inputs import inputs_file
-    from latentim.exploration.runner import run_grid, small_regions
-    from latentim.outputs import EXPLORE, writing_folder
+    from latentim.exploration.runner import run_grid, small_regions, small_regions_note
+    from latentim.outputs import EXPLORE, check_output_path, refuse_other_outputs, writing_folder
 
     specs = grid.expand(config)
-    kernel_line = None  # on Dask each worker builds it or falls back: run_grid says which
-    if backend != "dask":
-        # Built here, once, before the workers start: they find it in the cache, and
-        # engine_kernel=native fails before any run does.
-        from latentim.exploration.engine import kernel_label, select_kernel
-
-        kernel = select_kernel(config.exploration.engine_kernel, config.exploration.hidden_units)
-        kernel_line = f"training kernel: {kernel_label(kernel)}"
-    for note in small_regions(config, inputs_file(inputs), specs):
-        LOG.info(f"note: {note}; its FM takes every point, then starts a new pass")
-    if kernel_line is not None:
-        # the torch fallback of `auto` is 2.5x slower: worth a line even with -q
-        fell_back = kernel is None and config.exploration.engine_kernel != "torch"
-        LOG.log(logging.WARNING if fell_back else logging.INFO, kernel_line)
+    # Every refusal (the output folder, the inputs) comes before the native kernel's build
+    # (seconds) and before any note; nothing is written before the folder's lock.
+    refuse_other_outputs(check_output_path(out), EXPLORE.owner)
+    small = small_regions(config, inputs_file(inputs), specs)
     with writing_folder(out, EXPLORE):  # lock, never overwrite a file explore did not write
+        if backend != "dask":  # on Dask each worker builds it or falls back: run_grid says
+            # Built here, once, before the workers start: they find it in the cache, and
+            # engine_kernel=native fails before any run does.
+            from latentim.exploration.engine import kernel_label, select_kernel
+
+            kernel = select_kernel(
+                config.exploration.engine_kernel, config.exploration.hidden_units
+            )
+            # the torch fallback of `auto` is 2.5x slower: worth a line even with -q
+            fell_back = kernel is None and config.exploration.engine_kernel != "torch"
+            LOG.log(
+                logging.WARNING if fell_back else logging.INFO,
+                f"training kernel: {kernel_label(kernel)}",
+            )
+        if small:
+            LOG.info(small_regions_note(small, config.exploration.K))
+            for note in small:
+                LOG.debug(f"note: {note}")
         return run_grid(
             config,
             inputs,
