@@ -7,7 +7,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 OUT    ?= runs/demo
 
-.PHONY: demo test test-slow lint typecheck bench venv clean lock
+.PHONY: demo test test-slow lint typecheck bench venv clean lock dist
 
 venv: $(STAMP)
 
@@ -48,5 +48,12 @@ typecheck: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/python -m benchmarks $(BENCH)
 
+# The sdist and the wheel in dist/, checked by twine (metadata, README rendering). Built
+# without isolation, with the lock's setuptools: nothing is downloaded.
+dist: $(STAMP)
+	rm -rf dist build
+	$(BIN)/python -m build --no-isolation --outdir dist .
+	$(BIN)/twine check --strict dist/*
+
 clean:
-	rm -rf $(VENV) .pytest_cache .mypy_cache .ruff_cache
+	rm -rf $(VENV) dist build .pytest_cache .mypy_cache .ruff_cache

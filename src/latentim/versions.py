@@ -42,11 +42,11 @@ def library_versions() -> dict[str, str]:
     return out
 
 
-def code_version() -> str:
-    """latentim's version, plus the git commit when run from a checkout."""
+def _git(*args: str) -> str:
+    """``git ARGS`` in the package's folder: its stdout, or "" (no git, no checkout)."""
     try:
-        sha = subprocess.run(
-            ["git", "rev-parse", "--short", "HEAD"],
+        return subprocess.run(
+            ["git", *args],
             cwd=Path(__file__).parent,
             capture_output=True,
             text=True,
@@ -54,8 +54,57 @@ def code_version() -> str:
             check=False,
         ).stdout.strip()
     except (OSError, subprocess.SubprocessError):
-        sha = ""
-    return f"{__version__}+{sha}" if sha else __version__
+        return ""
+
+
+FROM_A_WHEEL = "installed from a wheel"
+
+
+def code_commit() -> str:
+    """The git commit latentim runs from (``+modified`` if its files differ from it), or
+    :data:`FROM_A_WHEEL` when it is not a checkout's ``src/latentim``.
+
+    An installed package may lie inside some other repository (a virtualenv in a clone):
+    only a folder that git tracks as ``src/latentim`` is a checkout of this code.
+    """
+    if _git("ls-files", "--full-name", "__init__.py") != "src/latentim/__init__.py":
+        return FROM_A_WHEEL
+    sha = _git("rev-parse", "--short", "HEAD")
+    if not sha:
+        return FROM_A_WHEEL
+    return f"{sha}+modified" if _git("status", "--porcelain", "--", ".") else sha
+
+
+def code_provenance() -> dict[str, str]:
+    """``{"version": ..., "commit": ...}``: what ``experiment.yaml`` records of latentim."""
+    return {"version": __version__, "commit": code_commit()}
+
+
+def code_version() -> str:
+    """latentim's version, plus the git commit when run from a checkout."""
+    commit = code_commit()
+    return __version__ if commit == FROM_A_WHEEL else f"{__version__}+{commit}"
+
+
+# The MuJoCo of every documented number (requirements.lock's pin; a test keeps them equal).
+DOCUMENTED_MUJOCO = "4.0.1"
+
+
+def other_mujoco_note() -> str | None:
+    """One line when the installed MuJoCo is not :data:`DOCUMENTED_MUJOCO`, else None.
+
+    The effects differ between MuJoCo versions (186 of the demo's 288 interactions under
+    4.1.0), and with them every number after the collection.
+    """
+    ours = library_versions()["mujoco"]
+    if ours == DOCUMENTED_MUJOCO:
+        return None
+    return (
+        f"MuJoCo {ours} is installed; the documented numbers were made with MuJoCo "
+        f"{DOCUMENTED_MUJOCO}, and the simulated effects differ between versions. For the "
+        f'same numbers: pip install "mujoco=={DOCUMENTED_MUJOCO}" (or "latentim[exact]" '
+        "for every library the lock pins)"
+    )
 
 
 def check_same_mujoco(recorded: dict[str, str] | None, what: str, *, allow: bool) -> None:

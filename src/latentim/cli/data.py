@@ -7,7 +7,7 @@ from typing import Annotated
 
 import typer
 
-from latentim.cli.log import result, start_logging
+from latentim.cli.log import note_other_mujoco, result, start_logging
 from latentim.cli.options import (
     DEFAULT_JOBS,
     BackendOpt,
@@ -64,6 +64,7 @@ def collect_cmd(
     """Collect the interaction data set (Section 7.2); rerun the same command to resume."""
     start_logging(verbose, quiet, log_file, _store_log(out), ready=lambda _: out.is_dir())
     cfg = load_config(config, set_, seed)
+    note_other_mujoco()
     path = run_collect(
         cfg,
         out,

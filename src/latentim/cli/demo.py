@@ -7,7 +7,7 @@ from typing import Annotated, Any
 
 import typer
 
-from latentim.cli.log import LOG, LOG_NAME, result, start_logging
+from latentim.cli.log import LOG, LOG_NAME, note_other_mujoco, result, start_logging
 from latentim.cli.options import (
     DEFAULT_JOBS,
     BackendOpt,
@@ -47,6 +47,7 @@ def demo(
     """Run every stage on the bundled demo config: IAC, collect, fit, explore, report."""
     start_logging(verbose, quiet, log_file, out / LOG_NAME)
     cfg = load_config(config, set_, seed)
+    note_other_mujoco()
     plan = PipelinePlan(
         out=out,
         stages=list(stages),

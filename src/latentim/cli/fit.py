@@ -7,7 +7,7 @@ from typing import Annotated
 
 import typer
 
-from latentim.cli.log import LOG_NAME, result, start_logging
+from latentim.cli.log import LOG_NAME, note_other_mujoco, result, start_logging
 from latentim.cli.options import (
     DEFAULT_JOBS,
     ConfigOpt,
@@ -67,6 +67,7 @@ def fit(
     """Fit the depth autoencoder, the VAE and every region former; write MODELS."""
     start_logging(verbose, quiet, log_file, out / LOG_NAME, ready=_models_folder)
     cfg = load_config(config, set_, seed)
+    note_other_mujoco()
     out_dir = run_fit(
         cfg,
         data,

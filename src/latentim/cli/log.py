@@ -161,6 +161,19 @@ def start_logging(
     LOG.info(f"latentim {__version__}, in {os.getcwd()}: {line}", extra={"file_only": True})
 
 
+_SAID: set[str] = set()
+
+
+def note_other_mujoco() -> None:
+    """Say once per process, even with -q, when MuJoCo is not the documented numbers'."""
+    from latentim.versions import other_mujoco_note
+
+    note = other_mujoco_note()
+    if note is not None and note not in _SAID:
+        _SAID.add(note)
+        LOG.warning(note)
+
+
 def stop_logging() -> None:
     """Write what waits, detach the handlers (main() calls it after every command)."""
     root = logging.getLogger()

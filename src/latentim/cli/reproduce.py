@@ -8,7 +8,7 @@ from typing import Annotated, Any
 import typer
 
 from latentim.cli.demo import StagesOpt
-from latentim.cli.log import LOG, LOG_NAME, result, start_logging
+from latentim.cli.log import LOG, LOG_NAME, note_other_mujoco, result, start_logging
 from latentim.cli.options import (
     DEFAULT_JOBS,
     BackendOpt,
@@ -57,6 +57,7 @@ def reproduce(
     """Run the thesis's experiments; rerun the same command to resume after an interruption."""
     start_logging(verbose, quiet, log_file, out / LOG_NAME)
     cfg = load_config(config, set_, seed)
+    note_other_mujoco()
     plan = PipelinePlan(
         out=out,
         stages=list(stages),

@@ -63,7 +63,7 @@ from latentim.outputs import file_sha256, reader_lock
 from latentim.parallel import DaskPool, Pool, open_pool
 from latentim.plugins import check_registered, loaded_plugins
 from latentim.regions.formers import former_names
-from latentim.versions import PROVENANCE_KEY, library_versions
+from latentim.versions import PROVENANCE_KEY, code_provenance, library_versions
 
 
 @dataclass(frozen=True)
@@ -190,6 +190,7 @@ def _experiment_header(
         "config": config.model_dump(mode="json"),
         # the install that ran the grid; each run's training kernel build is in runs.parquet
         PROVENANCE_KEY: library_versions(),
+        "latentim": code_provenance(),  # version, and commit or "installed from a wheel"
     }
     if loaded_plugins():  # whose formers and strategies the names may be
         header["plugins"] = list(loaded_plugins())
