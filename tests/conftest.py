@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import os
+import subprocess
+import sys
 from collections.abc import Iterator
+from pathlib import Path
 
 import pytest
 
@@ -25,3 +28,25 @@ def one_thread() -> Iterator[None]:
     torch.set_num_threads(1)
     yield
     torch.set_num_threads(threads)
+
+
+@pytest.fixture(scope="session")
+def demo_folder(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """``latentim demo`` run once per session, single-threaded, as the stored fingerprint
+    was taken (tests/reference). Tests only read it: the docs examples work on copies.
+
+    ``LATENTIM_TEST_DEMO=FOLDER`` reuses a demo folder made by that command (to iterate on
+    the docs examples without the demo's minutes); the fingerprint test then checks it.
+    """
+    given = os.environ.get("LATENTIM_TEST_DEMO")
+    if given:
+        return Path(given)
+    out = tmp_path_factory.mktemp("demo") / "demo"
+    run = subprocess.run(
+        [sys.executable, "-m", "latentim", "demo", "--out", str(out), "-j", "2", "-q"],
+        capture_output=True,
+        text=True,
+        env={**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"},
+    )
+    assert run.returncode == 0, run.stderr[-2000:]
+    return out

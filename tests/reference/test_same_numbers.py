@@ -15,9 +15,6 @@ not. Since then the kernels are pinned; a machine that still differs is a findin
 from __future__ import annotations
 
 import json
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 from tests.reference.fingerprint import fingerprint
@@ -25,17 +22,11 @@ from tests.reference.fingerprint import fingerprint
 REFERENCE = Path(__file__).with_name("demo_fingerprint.json")
 
 
-def test_demo_reproduces_the_stored_fingerprint(tmp_path: Path) -> None:
-    out = tmp_path / "demo"
-    run = subprocess.run(
-        [sys.executable, "-m", "latentim", "demo", "--out", str(out), "-j", "2", "-q"],
-        capture_output=True,
-        text=True,
-        env={**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"},
-    )
-    assert run.returncode == 0, run.stderr[-2000:]
+def test_demo_reproduces_the_stored_fingerprint(demo_folder: Path) -> None:
+    # demo_folder (tests/conftest.py): `latentim demo --out OUT -j 2 -q`, single-threaded,
+    # once per session; the docs examples read the same folder
     expected = json.loads(REFERENCE.read_text())
-    got = fingerprint(out)
+    got = fingerprint(demo_folder)
     assert sorted(got) == sorted(expected), "the demo's results are not the same set of files"
     changed = [name for name in expected if got[name] != expected[name]]
     assert not changed, f"{len(changed)} result(s) changed: {', '.join(changed[:10])}"
