@@ -37,6 +37,10 @@ def docs_workspace(demo_folder: Path, tmp_path_factory: pytest.TempPathFactory) 
     for name, args in (("latentim", "-m latentim "), ("python", "")):
         (shims / name).write_text(f'#!/bin/sh\n{path} exec "{sys.executable}" {args}"$@"\n')
         (shims / name).chmod(0o755)
+    for block in all_blocks():  # the files the blocks use, whichever blocks are selected
+        if block.kind == "file":
+            (root / block.argument).parent.mkdir(parents=True, exist_ok=True)
+            (root / block.argument).write_text(block.code)
     return root
 
 
@@ -49,17 +53,16 @@ class Counts:
         self.run.add(block.id)
 
     def line(self) -> str:
-        by_kind: dict[str, list[Block]] = {}
-        for b in self.blocks:
-            by_kind.setdefault(b.kind, []).append(b)
-        slow = by_kind.get("slow", [])
-        slow_ran = sum(b.id in self.run for b in slow)
-        ran = len(self.run)
+        """``docs examples: N blocks run (F of them files), S skipped, W slow (R run), T text``."""
+        kinds = {b.id: b.kind for b in self.blocks}
+        count = {k: sum(v == k for v in kinds.values()) for k in ("skip", "slow", "text")}
+        files = sum(kinds.get(i) == "file" for i in self.run)
+        slow_run = sum(kinds.get(i) == "slow" for i in self.run)
         return (
-            f"docs examples: {ran} blocks run ({len(by_kind.get('file', []))} of them files), "
-            f"{len(by_kind.get('skip', []))} skipped (doctest: skip), {len(slow)} slow "
-            f"({slow_ran} of them run here; `pytest -m slow tests/docs` runs them), "
-            f"{len(by_kind.get('text', []))} text blocks not run"
+            f"docs examples: {len(self.run)} blocks run ({files} of them files), "
+            f"{count['skip']} skipped (doctest: skip), {count['slow']} slow ({slow_run} of them "
+            f"run here; `pytest -m slow tests/docs` runs them), {count['text']} text blocks "
+            "not run"
         )
 
 

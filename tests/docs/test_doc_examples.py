@@ -7,7 +7,6 @@ The summary at the end of the run counts the blocks run, skipped and slow.
 from __future__ import annotations
 
 import os
-import py_compile
 import shlex
 import subprocess
 from pathlib import Path
@@ -101,12 +100,11 @@ def test_doc_block_runs(
     block: Block, docs_workspace: Path, monkeypatch: pytest.MonkeyPatch, doc_counts: Any
 ) -> None:
     doc_counts.ran(block)
-    if block.kind == "file":
+    if block.kind == "file":  # written by docs_workspace, for every block after it
         target = docs_workspace / block.argument
-        target.parent.mkdir(parents=True, exist_ok=True)
-        target.write_text(block.code)
+        assert target.read_text() == block.code
         if target.suffix == ".py":
-            py_compile.compile(str(target), doraise=True)
+            compile(block.code, str(target), "exec")  # a SyntaxError fails here
         return
     if block.language == "python":
         monkeypatch.chdir(docs_workspace)
