@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import os
 import shlex
+import signal
 import subprocess
 from pathlib import Path
 from typing import Any
@@ -49,15 +50,25 @@ def _env(workspace: Path) -> dict[str, str]:
     return env
 
 
-def _bash(script: str, workspace: Path) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(
+def _bash(script: str, workspace: Path, timeout: float = 900) -> subprocess.CompletedProcess[str]:
+    """Run ``script``; past ``timeout`` its whole process group is killed (a block's
+    commands start worker processes of their own)."""
+    proc = subprocess.Popen(
         ["bash", "-c", script],
         cwd=workspace,
         env=_env(workspace),
-        capture_output=True,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
         text=True,
-        timeout=900,
+        start_new_session=True,
     )
+    try:
+        out, err = proc.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        out, err = proc.communicate()
+        pytest.fail(f"the block ran past {timeout:.0f} s:\n{out[-2000:]}\n{err[-2000:]}")
+    return subprocess.CompletedProcess(proc.args, proc.returncode, out, err)
 
 
 def _run_console(block: Block, workspace: Path) -> None:
@@ -115,7 +126,9 @@ def test_doc_block_runs(
         finally:
             restore()
     elif block.language == "bash":
-        run = _bash("set -euo pipefail\n" + block.code, docs_workspace)
+        # a slow block may be paper scale: hours on 2 cores
+        timeout = 6 * 3600 if block.kind == "slow" else 900
+        run = _bash("set -euo pipefail\n" + block.code, docs_workspace, timeout)
         assert run.returncode == 0, f"{block.id}:\n{run.stdout[-3000:]}\n{run.stderr[-3000:]}"
     else:
         _run_console(block, docs_workspace)
