@@ -64,7 +64,7 @@ from latentim.outputs import file_sha256, reader_lock
 from latentim.parallel import DaskPool, Pool, open_pool
 from latentim.plugins import check_registered, loaded_plugins
 from latentim.regions.formers import former_names
-from latentim.versions import PROVENANCE_KEY, library_versions
+from latentim.versions import PROVENANCE_KEY, code_provenance, library_versions
 
 
 @dataclass(frozen=True)
@@ -191,6 +191,7 @@ def _experiment_header(
         "config": config.model_dump(mode="json"),
         # the install that ran the grid; each run's training kernel build is in runs.parquet
         PROVENANCE_KEY: library_versions(),
+        "latentim": code_provenance(),  # version, and commit or "installed from a wheel"
     }
     if loaded_plugins():  # whose formers and strategies the names may be
         header["plugins"] = list(loaded_plugins())
@@ -307,6 +308,23 @@ def small_regions(config: LatentIMConfig, inputs: Path, specs: Sequence[RunSpec]
             if len(pts) < config.exploration.K:
                 notes.append(f"{key} region {m}: {len(pts)} points < K = {config.exploration.K}")
     return notes
+
+
+def small_regions_note(notes: Sequence[str], k: int) -> str:
+    """The notes of :func:`small_regions` as one line: how many, and the first of them.
+
+    >>> note = small_regions_note(["labels_latent_k5 region 0: 22 points < K = 128",
+    ...                            "labels_state_k5 region 3: 20 points < K = 128"], 128)
+    >>> note.split(";")[0]
+    'note: 2 regions hold fewer points than K = 128 (labels_latent_k5 region 0: 22 points, ...)'
+    """
+    if len(notes) == 1:
+        return f"note: {notes[0]}; its FM takes every point, then starts a new pass"
+    first = notes[0].split(" < ")[0]
+    return (
+        f"note: {len(notes)} regions hold fewer points than K = {k} ({first}, ...); their FMs "
+        "take every point, then start a new pass (-v lists them)"
+    )
 
 
 class _NoBar:
