@@ -364,6 +364,51 @@ def test_a_collection_on_the_cluster_has_the_local_content_hash(
         assert not list(folder.rglob("*.zarr")) and not list(folder.rglob("zarr.json"))
 
 
+IAC_TINY = [
+    "iac.n_iterations=240",
+    "iac.split_threshold=80",
+    "iac.training_sizes=[80,160,240]",
+    "iac.n_test_sets=2",
+    "iac.test_set_size=100",
+]
+
+
+def test_chapter5_on_the_cluster_is_the_same_bytes_as_a_local_run(
+    cluster: Cluster, tmp_path: Path, capsys: pytest.CaptureFixture
+) -> None:
+    """`iac-compare` and `iac-readings` on two workers: every file a local run writes
+    (runs, tables, summaries, figures), byte for byte; the workers write nothing."""
+    sets = [f"--set={s}" for s in IAC_TINY]
+    readings = ["--readings", "min_child_mean,sum_children"]
+    dask = ["--backend", "dask", "--scheduler", cluster.address]
+    for command, extra in (("iac-compare", []), ("iac-readings", readings)):
+        outs = {}
+        for where, backend in (("local", ["-j", "1"]), ("dask", dask)):
+            out = tmp_path / command / where
+            with pytest.raises(SystemExit) as exit_info:
+                main([command, "--out", str(out), "--seeds", "2", *sets, *extra, "-q", *backend])
+            assert exit_info.value.code in (0, None), capsys.readouterr().err
+            outs[where] = out
+        local, there = outs["local"], outs["dask"]
+        assert f"Dask at {cluster.address}" in (there / "latentim.log").read_text()
+        names = sorted(
+            p.relative_to(local) for p in local.rglob("*")
+            if p.is_file() and p.suffix in (".json", ".csv", ".md", ".png")
+        )  # fmt: skip
+        assert names == sorted(
+            p.relative_to(there) for p in there.rglob("*")
+            if p.is_file() and p.suffix in (".json", ".csv", ".md", ".png")
+        )  # fmt: skip
+        assert sum(n.parent.name == "runs" for n in names) >= 4
+        for name in names:
+            a, b = (local / name).read_bytes(), (there / name).read_bytes()
+            if name.name.startswith("readings."):  # they quote the command, its --out
+                a, b = a.replace(bytes(local), b"OUT"), b.replace(bytes(there), b"OUT")
+            assert a == b, name
+    for folder in cluster.folders.values():
+        assert not list(folder.rglob("*-seed*.json"))  # the run files are written here
+
+
 def test_demo_runs_its_grids_on_the_cluster(
     cluster: Cluster, tmp_path: Path, capsys: pytest.CaptureFixture
 ) -> None:

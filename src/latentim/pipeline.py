@@ -158,7 +158,13 @@ def _run_stages(config: LatentIMConfig, plan: PipelinePlan, out: Path) -> dict[s
     if "iac" in plan.stages:
         plan.log("[1/5] Chapter 5: V-IAC vs PE-IAC in the 2D playground")
         products["iac"] = run_iac(
-            config, out / "iac", seeds=plan.iac_seeds, n_jobs=plan.n_jobs, progress=plan.progress
+            config,
+            out / "iac",
+            seeds=plan.iac_seeds,
+            n_jobs=plan.n_jobs,
+            progress=plan.progress,
+            backend=plan.backend,
+            scheduler=plan.scheduler,
         )
     if "collect" in plan.stages and plan.data is None:
         plan.log("[2/5] Chapter 7: collecting table-top interactions")

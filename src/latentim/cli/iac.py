@@ -10,11 +10,13 @@ import typer
 from latentim.cli.log import LOG_NAME, result, start_logging
 from latentim.cli.options import (
     DEFAULT_JOBS,
+    BackendOpt,
     Choice,
     ConfigOpt,
     JobsOpt,
     LogFileOpt,
     QuietOpt,
+    SchedulerOpt,
     SeedOpt,
     SetOpt,
     VerboseOpt,
@@ -42,6 +44,8 @@ def iac(
     set_: SetOpt = None,
     seed: SeedOpt = None,
     n_jobs: JobsOpt = DEFAULT_JOBS,
+    backend: BackendOpt = "loky",
+    scheduler: SchedulerOpt = None,
     quiet: QuietOpt = False,
     verbose: VerboseOpt = 0,
     log_file: LogFileOpt = None,
@@ -50,7 +54,14 @@ def iac(
     start_logging(verbose, quiet, log_file, out / LOG_NAME)
     cfg = load_config(config, set_, seed)
     path = run_iac(
-        cfg, out, methods=[cast("Method", method)], seeds=seeds, n_jobs=n_jobs, progress=not quiet
+        cfg,
+        out,
+        methods=[cast("Method", method)],
+        seeds=seeds,
+        n_jobs=n_jobs,
+        progress=not quiet,
+        backend=backend,
+        scheduler=scheduler,
     )
     result(str(path))
 
@@ -62,6 +73,8 @@ def iac_compare(
     set_: SetOpt = None,
     seed: SeedOpt = None,
     n_jobs: JobsOpt = DEFAULT_JOBS,
+    backend: BackendOpt = "loky",
+    scheduler: SchedulerOpt = None,
     quiet: QuietOpt = False,
     verbose: VerboseOpt = 0,
     log_file: LogFileOpt = None,
@@ -69,7 +82,16 @@ def iac_compare(
     """Run PE-IAC and V-IAC over seeds; write Figures 5.2-5.5 and the Mann-Whitney summary."""
     start_logging(verbose, quiet, log_file, out / LOG_NAME)
     cfg = load_config(config, set_, seed)
-    result(str(run_iac(cfg, out, seeds=seeds, n_jobs=n_jobs, progress=not quiet)))
+    path = run_iac(
+        cfg,
+        out,
+        seeds=seeds,
+        n_jobs=n_jobs,
+        progress=not quiet,
+        backend=backend,
+        scheduler=scheduler,
+    )
+    result(str(path))
 
 
 def iac_readings(
@@ -83,6 +105,8 @@ def iac_readings(
     set_: SetOpt = None,
     seed: SeedOpt = None,
     n_jobs: JobsOpt = DEFAULT_JOBS,
+    backend: BackendOpt = "loky",
+    scheduler: SchedulerOpt = None,
     quiet: QuietOpt = False,
     verbose: VerboseOpt = 0,
     log_file: LogFileOpt = None,
@@ -99,6 +123,8 @@ def iac_readings(
         n_jobs=n_jobs,
         progress=not quiet,
         command=f"latentim iac-readings --seeds {n} --config {config} --out {out}",
+        backend=backend,
+        scheduler=scheduler,
     )
     result(str(path))
 

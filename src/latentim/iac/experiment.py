@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import logging
 from collections.abc import Iterable, Sequence
 from dataclasses import asdict
 from pathlib import Path
@@ -22,7 +23,7 @@ from latentim.config import ConfigError, LatentIMConfig
 from latentim.errors import DataError
 from latentim.iac.agent import Method
 from latentim.iac.evaluation import RunResult, run_with_evaluation
-from latentim.parallel import parallel_imap
+from latentim.parallel import Backend, DaskPool, open_pool
 
 RUN_FORMAT = "latentim.iac.run/1"
 
@@ -137,17 +138,18 @@ def load_run(path: Path, fingerprint: str | None = None) -> RunResult | None:
         ) from None
 
 
-def _job(args: tuple[LatentIMConfig, Method, int, str]) -> tuple[str, int, str]:
-    config, method, seed, out = args
+def _job(args: tuple[LatentIMConfig, Method, int]) -> tuple[str, int, dict[str, Any]]:
+    """One run, anywhere: a local process or a Dask worker. It returns the run file's
+    payload rather than writing it, so that a cluster's workers need no shared disk and
+    every run file is written by this process, the same bytes as a local run's."""
+    config, method, seed = args
     result = run_with_evaluation(config.iac, method, seed, root_seed=config.seed)
-    path = _run_path(Path(out), method, seed)
     payload = {
         "format": RUN_FORMAT,
         "config": config_fingerprint(config),
         "run": _clean_nans(run_to_dict(result)),
     }
-    _write_json(path, payload)
-    return method, seed, str(path)
+    return method, seed, payload
 
 
 def run_methods(
@@ -157,8 +159,14 @@ def run_methods(
     out_dir: Path,
     n_jobs: int = 1,
     progress: bool = True,
+    backend: Backend = "loky",
+    scheduler: str | None = None,
 ) -> dict[str, list[RunResult]]:
-    """Run every method for seeds 0..n_seeds-1 (stored runs of the same config are reused)."""
+    """Run every method for seeds 0..n_seeds-1 (stored runs of the same config are reused).
+
+    ``backend``/``scheduler`` as in :func:`latentim.parallel.open_pool`: ``dask`` sends
+    the runs to a cluster; each finished run is written here as soon as it arrives.
+    """
     out_dir = Path(out_dir)
     if out_dir.exists() and not out_dir.is_dir():
         raise DataError(f"--out {out_dir}: exists and is not a folder")
@@ -169,7 +177,7 @@ def run_methods(
         for seed in range(n_seeds):
             path = _run_path(out_dir, method, seed)
             if not path.is_file():
-                todo.append((config, method, seed, str(out_dir)))
+                todo.append((config, method, seed))
                 continue
             stored = load_run(path, fp)
             if stored is None:
@@ -180,17 +188,20 @@ def run_methods(
                 )
             results[method][seed] = stored
     if todo:
-        stream: Iterable[tuple[str, int, str]] = parallel_imap(
-            _job, todo, n_jobs=n_jobs, ordered=False
-        )
-        if progress:
-            from latentim.progress import track
+        with open_pool(backend, n_jobs, scheduler) as pool:
+            if isinstance(pool, DaskPool):
+                logging.getLogger("latentim").info(pool.describe())
+            stream: Iterable[tuple[str, int, dict[str, Any]]] = pool.imap(_job, todo, ordered=False)
+            if progress:
+                from latentim.progress import track
 
-            stream = track(stream, total=len(todo), description="IAC runs")
-        for done_method, done_seed, done_path in stream:
-            loaded = load_run(Path(done_path), fp)
-            assert loaded is not None
-            results[done_method][done_seed] = loaded
+                stream = track(stream, total=len(todo), description="IAC runs")
+            for done_method, done_seed, payload in stream:
+                path = _run_path(out_dir, done_method, done_seed)
+                _write_json(path, payload)
+                loaded = load_run(path, fp)  # read back: the stored floats are what is used
+                assert loaded is not None
+                results[done_method][done_seed] = loaded
     return {m: [results[m][s] for s in range(n_seeds)] for m in methods}
 
 
@@ -210,13 +221,17 @@ def compare_methods(
     out_dir: Path,
     n_jobs: int = 1,
     progress: bool = True,
+    backend: Backend = "loky",
+    scheduler: str | None = None,
 ) -> Path:
     """PE-IAC and V-IAC over ``n_seeds`` seeds; writes every figure and the summary.
 
     Returns the path of ``out_dir/summary.md``.
     """
     methods: list[Method] = ["pe", "v"]
-    runs = run_methods(config, methods, n_seeds, out_dir, n_jobs=n_jobs, progress=progress)
+    runs = run_methods(
+        config, methods, n_seeds, out_dir, n_jobs, progress, backend=backend, scheduler=scheduler
+    )
     return write_outputs(config, runs, out_dir)
 
 
@@ -231,6 +246,8 @@ def compare_readings(
     n_jobs: int = 1,
     progress: bool = True,
     command: str = "latentim iac-readings",
+    backend: Backend = "loky",
+    scheduler: str | None = None,
 ) -> Path:
     """The comparison once per reading of PE-IAC's pe_{j,i} (docs/iac.md), side by side.
 
@@ -253,7 +270,9 @@ def compare_readings(
         cfg = config.model_copy(
             update={"iac": config.iac.model_copy(update={"pe_aggregate": reading})}
         )
-        compare_methods(cfg, n_seeds, out_dir / reading, n_jobs=n_jobs, progress=progress)
+        compare_methods(
+            cfg, n_seeds, out_dir / reading, n_jobs, progress, backend=backend, scheduler=scheduler
+        )
         summaries[reading] = json.loads((out_dir / reading / "summary.json").read_text())
     table = readings_table(summaries)
     payload = {
