@@ -1,8 +1,16 @@
-"""Table-top world speed: ms per interaction (arm, floating), physics steps/s, ms per depth
-image, and a 2-worker collection of 1,000 interactions.
+"""Table-top world speed: ms per interaction (arm, floating) beside its physics floor,
+physics steps/s, ms per depth image, and a 2-worker collection of 1,000 interactions.
+
+The physics floor is measured in the same run: the same interactions are run again with
+every ``mj_step`` call's controls (``ctrl``, the mocap pose) recorded, then replayed from
+the same initial state by ``mujoco.rollout`` (every step in C, no Python between steps,
+no compile, IK or depth image). The replay's final object pose is compared with the
+interaction's (the largest difference is printed; it should be 0 to 1e-9), and the ratio
+interaction / floor is printed beside its reference target.
 
     python -m benchmarks tabletop                       # everything
     python -m benchmarks tabletop --n=45 --collect=0    # quick: no collection
+    python -m benchmarks tabletop --n=9 --collect=0     # a few seconds: a check that it runs
 
 Options: ``--n=N`` interactions per carrier (default 90, all nine (object, aperture)
 combinations equally), ``--collect=N`` interactions of the collection (default 1000,
@@ -23,6 +31,8 @@ import mujoco
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 TARGETS = {"arm": 60.0, "floating": 35.0}  # ms per interaction on one core
+TARGET_FLOOR_RATIO = 1.5  # interaction CPU time against its replayed physics (a reference)
+POSE_TOLERANCE = 1e-9  # replayed final object pose against the interaction's [m, quat]
 FULL_N = 46656
 
 
@@ -51,6 +61,26 @@ def per_interaction(carrier: str, n: int) -> tuple[float, float, float]:
         failed += bool(sim.run(sample_interaction(cfg, 0, i)).flags & FLAG_IK_FAILED)
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     return wall / n * 1000, cpu / n * 1000, failed / n
+
+
+def physics_floor(carrier: str, n: int) -> tuple[float, float, float, int]:
+    """(CPU ms, wall ms per interaction, largest final-pose mismatch, physics steps per
+    interaction) of the same n interactions as :func:`per_interaction`, their recorded
+    controls replayed by ``mujoco.rollout``."""
+    from benchmarks.floors import pose_mismatch, record_interactions, replay
+    from latentim.config.tabletop import TableTopConfig
+    from latentim.envs.tabletop import sample_interaction
+
+    cfg = TableTopConfig(carrier=carrier)
+    recs, _ = record_interactions(cfg, [sample_interaction(cfg, 0, i) for i in range(n)])
+    replay(recs[0])  # warm-up
+    wall = cpu = mismatch = 0.0
+    for rec in recs:
+        w, c, qpos = replay(rec)
+        wall, cpu = wall + w, cpu + c
+        mismatch = max(mismatch, pose_mismatch(rec, qpos))
+    steps = round(sum(r.n_steps for r in recs) / n)
+    return cpu / n * 1000, wall / n * 1000, mismatch, steps
 
 
 def physics_and_depth(n_steps: int = 3000, n_images: int = 50) -> tuple[float, float]:
@@ -106,8 +136,20 @@ def main(argv: list[str]) -> None:
         label = f"ms per interaction, {carrier}, CPU (n={n}{extra})"
         print(f"{label:<44}{cpu:>12.1f}   <= {TARGETS[carrier]:.0f}")
         print(f"{f'ms per interaction, {carrier}, wall':<44}{wall:>12.1f}")
+        f_cpu, f_wall, mismatch, steps = physics_floor(carrier, n)
+        label = f"  floor: replayed physics, CPU ({steps} steps)"
+        print(f"{label:<44}{f_cpu:>12.1f}")
+        print(f"{'  floor: replayed physics, wall':<44}{f_wall:>12.1f}")
+        print(f"{'  floor: physics steps per CPU second':<44}{steps / f_cpu * 1000:>12.0f}")
+        print(
+            f"{'  -> interaction / floor, CPU':<44}{cpu / f_cpu:>11.2f}x   <= {TARGET_FLOOR_RATIO}x"
+        )
+        ok = "ok" if mismatch <= POSE_TOLERANCE else "MISMATCH"
+        label = "  replay's final object pose, max |diff|"
+        print(f"{label:<44}{mismatch:>12.1e}   <= {POSE_TOLERANCE:.0e} ({ok})")
     steps, depth_ms = physics_and_depth()
-    print(f"{'physics steps per CPU second (2 ms step)':<44}{steps:>12.0f}   ~36000")
+    label = "physics steps per CPU second (resting, no contact)"
+    print(f"{label:<44}{steps:>12.0f}   ~36000")
     print(f"{'CPU ms per 128x128 depth image (mj_multiRay)':<44}{depth_ms:>12.2f}   ~3")
     if n_collect > 0:
         n_real = -(-n_collect // 9) * 9
