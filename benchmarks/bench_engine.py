@@ -2,7 +2,7 @@
 
 ``python -m benchmarks engine [--ref-runs=2] [--steps=400] [--runs=40] [--n-jobs=2]
 [--threads=1] [--kernel=auto|native|torch] [--skip-ref] [--skip-fig]
-[--decomposed=on|off]`` (options with `=`:
+[--decomposed=on|off] [--floor-seconds=1] [--floor-units=64]`` (options with `=`:
 the runner takes bare words for benchmark names)
 
 1. The reference loop (one ``nn.Module`` per region) on ``--ref-runs`` runs, and the engine
@@ -15,6 +15,15 @@ the runner takes bare words for benchmark names)
 Wall and CPU seconds are both printed: on a machine that others load, CPU time is the
 stabler measure of the engine's own cost. The FLOP floor is computed from the samples the
 runs actually passed through their models.
+
+The floors are measured first, in this process (``benchmarks/floors.py``; about
+``--floor-seconds`` each): the machine's sgemm peak (1024 x 1024 float32 ``torch.mm``)
+on 1 and 2 threads, and the engine's own GEMMs (``--floor-units`` models x minibatch x
+13 -> 512 -> 5, forward and backward) back to back in ``torch.bmm`` on 1 and 2 threads.
+With ``--n-jobs`` > 1 processes of 1 thread, both floors are also measured as [2] runs:
+that many processes at once, one thread each. [1], [2] and [3] print the time each
+floor allows for the FLOPs the runs did and the ratio wall / floor, beside a reference
+target for the engine-shape floor (never asserted).
 """
 
 from __future__ import annotations
@@ -29,8 +38,26 @@ from typing import Any
 import numpy as np
 
 FLOPS_PER_SAMPLE = 2 * (13 * 512 + 512 * 5) + 2 * (512 * 5 + 512 * 5 + 14 * 512)  # fwd+bwd
+ENGINE_N_IN = 13
 PROBE_FLOPS_PER_POINT = 2 * (13 * 512 + 512 * 5)
 TARGET_RATIO, TARGET_FIG_S, TARGET_GRID_S = 10.0, 360.0, 45 * 60.0
+TARGET_SHAPE_FLOOR_RATIO = 1.3  # wall against the engine's GEMMs in torch.bmm (a reference)
+
+
+def _at(rates: dict[int, float], parallel: int) -> tuple[float, str]:
+    """The floor rate for ``parallel`` cores and how it was had: measured on 1 or 2
+    threads, or the 2-thread rate scaled linearly beyond 2."""
+    if parallel in rates:
+        return rates[parallel], f"{parallel} thread(s), measured"
+    return rates[2] * parallel / 2, f"{parallel} cores, the 2-thread rate scaled"
+
+
+def _floor_line(name: str, flops: float, rate: float, how: str, wall: float, target: str) -> str:
+    floor = flops / (rate * 1e9)
+    return (
+        f"  {name:<24}{rate:7.1f} GFLOP/s ({how}): floor {floor:8.1f} s, "
+        f"wall / floor {wall / floor:6.2f}x{target}"
+    )
 
 
 def _cpu_self() -> float:
@@ -90,6 +117,10 @@ def main(argv: list[str]) -> None:
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--kernel", choices=["auto", "native", "torch"], default="auto")
     parser.add_argument("--skip-ref", action="store_true")
+    parser.add_argument("--floor-seconds", type=float, default=1.0, help="per floor measured")
+    parser.add_argument(
+        "--floor-units", type=int, default=64, help="models per bmm in the engine-shape floor"
+    )
     parser.add_argument("--skip-fig", action="store_true")
     parser.add_argument(
         "--decomposed",
@@ -131,6 +162,37 @@ def main(argv: list[str]) -> None:
     print(f"synthetic inputs: {len(data.x)} interactions, 5 regions; steps = {args.steps}")
     print(f"engine training kernel: {kernel_label(kernel)}; decomposed probes {args.decomposed}")
 
+    from benchmarks.floors import engine_gemm_rate, in_processes, sgemm_peak
+
+    shape_kw = {
+        "units": args.floor_units,
+        "batch": ex.batch_size,
+        "hidden": ex.hidden_units,
+        "seconds": args.floor_seconds,
+    }
+    peak = {t: sgemm_peak(t, seconds=args.floor_seconds) for t in (1, 2)}
+    shape = {t: engine_gemm_rate(t, **shape_kw) for t in (1, 2)}
+    jobs = max(1, args.n_jobs)
+    by_process = jobs > 1 and args.threads == 1  # the floors as [2] runs: processes
+    if by_process:
+        peak_jobs = in_processes("sgemm", jobs, seconds=args.floor_seconds)
+        shape_jobs = in_processes("engine", jobs, **shape_kw)
+    print("\n[0] floors, measured now in this run (best of repeats)")
+    procs = f"; {peak_jobs:7.1f} in {jobs} processes x 1 thread" if by_process else ""
+    print(
+        f"  sgemm peak (1024^3 torch.mm)   : {peak[1]:7.1f} GFLOP/s on 1 thread, "
+        f"{peak[2]:7.1f} on 2{procs}"
+    )
+    procs = f"; {shape_jobs:7.1f} in {jobs} processes x 1 thread" if by_process else ""
+    print(
+        f"  engine GEMMs in torch.bmm      : {shape[1]:7.1f} GFLOP/s on 1 thread, "
+        f"{shape[2]:7.1f} on 2{procs}"
+    )
+    print(
+        f"  (engine GEMMs: {args.floor_units} models x {ex.batch_size} rows x "
+        f"{ENGINE_N_IN} -> {ex.hidden_units} -> 5, forward + backward without input gradient)"
+    )
+
     if not args.skip_ref:
         torch.set_num_threads(1)
         specs = _specs(1, args.steps, config)[: args.ref_runs]
@@ -152,6 +214,22 @@ def main(argv: list[str]) -> None:
         )
         samples = np.mean([_training_samples(r, ex.epochs) for r in results])
         print(f"  training samples per run: {samples:,.0f}")
+        flops_1 = sum(
+            _training_samples(r, ex.epochs) * FLOPS_PER_SAMPLE
+            + int(r.probes.shape[0] * r.n_points.sum()) * PROBE_FLOPS_PER_POINT
+            for r in results
+        )
+        print(_floor_line("sgemm peak", flops_1, peak[1], "1 thread", eng_wall, ""))
+        print(
+            _floor_line(
+                "engine GEMMs, torch.bmm",
+                flops_1,
+                shape[1],
+                "1 thread",
+                eng_wall,
+                f"  (reference <= {TARGET_SHAPE_FLOOR_RATIO}x)",
+            )
+        )
 
     if args.skip_fig:
         return
@@ -188,6 +266,23 @@ def main(argv: list[str]) -> None:
         f"  FLOPs {flops:.3g} ({flops / n_runs:.3g} per run): "
         f"{flops / wall / 1e9:.1f} GFLOP/s wall, {flops / cpu / 1e9:.1f} GFLOP/s per CPU-second"
     )
+    parallel = max(1, args.n_jobs) * args.threads
+    if by_process:
+        how = f"{jobs} processes x 1 thread, measured"
+        (peak_p, peak_how), (shape_p, shape_how) = (peak_jobs, how), (shape_jobs, how)
+    else:
+        (peak_p, peak_how), (shape_p, shape_how) = _at(peak, parallel), _at(shape, parallel)
+    print(_floor_line("sgemm peak", flops, peak_p, peak_how, wall, ""))
+    print(
+        _floor_line(
+            "engine GEMMs, torch.bmm",
+            flops,
+            shape_p,
+            shape_how,
+            wall,
+            f"  (reference <= {TARGET_SHAPE_FLOOR_RATIO}x)",
+        )
+    )
     if not args.skip_ref:
         print(
             f"  engine at scale vs reference per run: {ref_per_run / (wall / n_runs):.1f}x wall "
@@ -206,15 +301,19 @@ def main(argv: list[str]) -> None:
     sgs_flops_run = sgs_samples * FLOPS_PER_SAMPLE + probe_flops_run / 5  # probes cached
     grid_flops = (1190 - 30) * ime_flops_run + 30 * sgs_flops_run
     grid_cpu = grid_flops * per_sample
-    parallel = max(1, args.n_jobs) * args.threads
     print("\n[3] whole grid (1,190 runs, 30 of them SGS), extrapolated by FLOPs from [2]")
     print(
         f"  FLOPs {grid_flops:.3g}; CPU {grid_cpu / 60:.1f} min; wall at the same "
         f"parallelism and efficiency {grid_cpu / 60 / (cpu / wall):.1f} min "
         f"(target < {TARGET_GRID_S / 60:.0f} min)"
     )
-    floor = {1: 165e9, 2: 327e9}.get(parallel, 165e9 * parallel)
-    print(
-        f"  floor at large-GEMM speed ({floor / 1e9:.0f} GFLOP/s on {parallel} core(s)): "
-        f"Fig. 8.2 {flops / floor:.0f} s, grid {grid_flops / floor / 60:.1f} min"
-    )
+    grid_wall = grid_cpu / (cpu / wall)
+    for name, rate, how in (
+        ("sgemm peak", peak_p, peak_how),
+        ("engine GEMMs, torch.bmm", shape_p, shape_how),
+    ):
+        floor = grid_flops / (rate * 1e9)
+        print(
+            f"  floor at {name} ({rate:.1f} GFLOP/s, {how}): grid {floor / 60:.1f} min, "
+            f"wall / floor {grid_wall / floor:.2f}x"
+        )

@@ -148,7 +148,7 @@ def main(argv: list[str]) -> None:
         label = "  replay's final object pose, max |diff|"
         print(f"{label:<44}{mismatch:>12.1e}   <= {POSE_TOLERANCE:.0e} ({ok})")
     steps, depth_ms = physics_and_depth()
-    label = "physics steps per CPU second (resting, no contact)"
+    label = "steps per CPU s, hand resting, no contact"
     print(f"{label:<44}{steps:>12.0f}   ~36000")
     print(f"{'CPU ms per 128x128 depth image (mj_multiRay)':<44}{depth_ms:>12.2f}   ~3")
     if n_collect > 0:

@@ -121,6 +121,36 @@ def engine_gemm_rate(
         return _best_rate(work, flops, seconds) / 1e9
 
 
+def _rate_worker(barrier: Any, queue: Any, name: str, kwargs: dict[str, Any]) -> None:
+    barrier.wait()  # all processes start their measurement together
+    queue.put(RATES[name](1, **kwargs))
+
+
+def in_processes(name: str, processes: int, **kwargs: Any) -> float:
+    """Sum of ``processes`` concurrent single-thread measurements of ``RATES[name]``
+    (GFLOP/s), as the engine's ``--n-jobs`` processes of one thread each run. A barrier
+    starts them together, so that each contends with the others for the whole time."""
+    import multiprocessing as mp
+
+    if processes <= 1:
+        return RATES[name](1, **kwargs)
+    ctx = mp.get_context("fork")
+    barrier, queue = ctx.Barrier(processes), ctx.Queue()
+    procs = [
+        ctx.Process(target=_rate_worker, args=(barrier, queue, name, kwargs))
+        for _ in range(processes)
+    ]
+    for proc in procs:
+        proc.start()
+    total = sum(queue.get(timeout=600) for _ in procs)
+    for proc in procs:
+        proc.join()
+    return float(total)
+
+
+RATES: dict[str, Callable[..., float]] = {"sgemm": sgemm_peak, "engine": engine_gemm_rate}
+
+
 # --- the autoencoder ------------------------------------------------------------------
 
 
