@@ -4,10 +4,19 @@
 config into a temporary folder and prints the time of every stage beside its target.
 Options: ``--data=PATH``, ``--config=NAME_OR_PATH``, ``--allow-partial``, ``--threads=N``,
 ``--out=MODELS`` (keep the fitted models there instead of a temporary folder);
-``--ae-speed`` only measures the autoencoder's training throughput for a few layer choices;
+``--ae-speed`` only measures the autoencoder's training throughput for a few layer choices
+(on ``--images=N`` synthetic images, default 768);
 ``--ae-compare`` trains the autoencoder variants (MSE / BCE loss, batch norm) on the first
 ``--images=N`` (default 8192) images of ``--data`` for ``--epochs=E`` (default 4) epochs and
 prints the held-out reconstruction error on the object (pixels above the table).
+
+The autoencoder is held to a floor measured in the same run (``benchmarks/floors.py``):
+its conv, transposed-conv and linear layers' shapes at the training batch, forward and
+backward, run back to back in torch on the same threads. The fit prints the stage's
+FLOPs (epochs x training images x training FLOPs per image, plus one forward pass of every
+valid image to encode it), the measured rate, the floor time and time / floor;
+``--ae-speed`` prints each variant's training rate beside its floor.
+``--floor-seconds=S`` (default 2) is about how long each floor is measured.
 """
 
 from __future__ import annotations
@@ -15,10 +24,12 @@ from __future__ import annotations
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 import torch
 
 TARGET_TOTAL_S = 20 * 60  # issue 4: keep the full fit under ~20 minutes on this machine
+TARGET_AE_FLOOR_RATIO = 1.5  # autoencoder stage against its measured conv floor (a reference)
 
 
 def _option(argv: list[str], name: str, default: str) -> str:
@@ -28,16 +39,19 @@ def _option(argv: list[str], name: str, default: str) -> str:
     return default
 
 
-def ae_speed(threads: int) -> None:
-    """Training images per second of the conv autoencoder, for a few layer choices."""
+def ae_speed(threads: int, n_images: int = 768, floor_seconds: float = 2.0) -> None:
+    """Training images per second of the conv autoencoder, for a few layer choices, beside
+    the floor: the same layers' shapes at the same batch in torch, measured now."""
     import numpy as np
 
+    from benchmarks.floors import conv_rate
     from latentim.representation.autoencoder import DepthAutoencoder
 
     torch.set_num_threads(threads)
-    images = np.random.default_rng(0).uniform(0.6, 0.85, (768, 128, 128)).astype(np.float16)
+    images = np.random.default_rng(0).uniform(0.6, 0.85, (n_images, 128, 128)).astype(np.float16)
     print(
         f"{'channels':<18}{'strides':<14}{'batch norm':<12}{'train img/s':>12}{'encode img/s':>14}"
+        f"{'MFLOP/img':>11}{'floor GFLOP/s':>15}{'floor img/s':>13}{'of floor':>10}"
     )
     for channels, strides, bn in (
         ([8, 16, 32, 32], [4, 2, 2, 2], True),
@@ -54,7 +68,12 @@ def ae_speed(threads: int) -> None:
         t0 = time.perf_counter()
         ae.encode_with_error(images)
         encode = len(images) / (time.perf_counter() - t0)
-        print(f"{channels!s:<18}{strides!s:<14}{bn!s:<12}{train:>12.0f}{encode:>14.0f}")
+        cost, rate = conv_rate(ae.net, 128, 128, threads, seconds=floor_seconds)
+        floor = rate * 1e9 / cost.train
+        print(
+            f"{channels!s:<18}{strides!s:<14}{bn!s:<12}{train:>12.0f}{encode:>14.0f}"
+            f"{cost.train / 1e6:>11.1f}{rate:>15.1f}{floor:>13.0f}{train / floor:>10.0%}"
+        )
     print("(a shared machine: other jobs compete for the cores)")
 
 
@@ -101,8 +120,11 @@ def main(argv: list[str]) -> None:
             "--allow-partial" in argv,
         )
         return
+    floor_seconds = float(_option(argv, "floor-seconds", "2"))
     if "--ae-speed" in argv:
-        ae_speed(int(_option(argv, "threads", "1")))
+        ae_speed(
+            int(_option(argv, "threads", "1")), int(_option(argv, "images", "768")), floor_seconds
+        )
         return
     from latentim.fit import fit_all, read_interactions, read_manifest
 
@@ -131,3 +153,34 @@ def main(argv: list[str]) -> None:
         f" reconstruction RMSE {100 * ae['recon_rmse_m_all']:.2f} cm"
     )
     print(f"elbow found: {manifest['elbow']['found']}")
+    autoencoder_floor(cfg, manifest, int(data.depth.shape[1]), threads, floor_seconds)
+
+
+def autoencoder_floor(
+    cfg: Any, manifest: dict[str, Any], image_size: int, threads: int, floor_seconds: float
+) -> tuple[float, float]:
+    """Print and return (floor seconds, stage seconds / floor) of the fit's autoencoder
+    stage: its FLOPs against the same layers' shapes measured now in torch."""
+    from benchmarks.floors import conv_rate
+    from latentim.representation.autoencoder import DepthAutoencoder
+
+    acfg = cfg.representation.autoencoder
+    net = DepthAutoencoder.create(
+        image_size, acfg.latent_dim, acfg.channels, 0, acfg.strides, acfg.batch_norm
+    ).net
+    cost, rate = conv_rate(net, image_size, acfg.batch_size, threads, seconds=floor_seconds)
+    ae = manifest["autoencoder"]
+    per_epoch = ae["train_images"] * cost.train
+    flops = ae["epochs"] * per_epoch + manifest["n_valid"] * cost.forward
+    floor = flops / (rate * 1e9)
+    stage = manifest["timings_s"]["autoencoder"]
+    print(
+        f"autoencoder floor: {per_epoch:.3g} FLOPs per epoch ({cost.train / 1e6:.1f} M per "
+        f"image), {flops:.3g} for the stage (train + encode); the same conv shapes in torch, "
+        f"measured now on {threads} thread(s): {rate:.1f} GFLOP/s"
+    )
+    print(
+        f"  stage {stage:.1f} s, floor {floor:.1f} s: time / floor {stage / floor:.2f}x "
+        f"({floor / stage:.0%} of the floor's speed; reference <= {TARGET_AE_FLOOR_RATIO}x)"
+    )
+    return floor, stage / floor
