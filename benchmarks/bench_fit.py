@@ -29,7 +29,6 @@ from typing import Any
 import torch
 
 TARGET_TOTAL_S = 20 * 60  # issue 4: keep the full fit under ~20 minutes on this machine
-TARGET_AE_FLOOR_RATIO = 1.5  # autoencoder stage against its measured conv floor (a reference)
 
 
 def _option(argv: list[str], name: str, default: str) -> str:
@@ -181,6 +180,6 @@ def autoencoder_floor(
     )
     print(
         f"  stage {stage:.1f} s, floor {floor:.1f} s: time / floor {stage / floor:.2f}x "
-        f"({floor / stage:.0%} of the floor's speed; reference <= {TARGET_AE_FLOOR_RATIO}x)"
+        f"({floor / stage:.0%} of the floor's speed)"
     )
     return floor, stage / floor
