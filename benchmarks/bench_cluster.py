@@ -1,19 +1,28 @@
 """One grid on a real Dask cluster of 1 and 2 single-thread workers against the local backend.
 
-``python -m benchmarks cluster [--runs=4] [--steps=100] [--hidden=128] [--shard-runs=2]
-[--interactions=8000]`` (options with `=`: the runner takes bare words for benchmark names)
+``python -m benchmarks cluster [--shard-seconds=10] [--shards=4] [--steps=400]
+[--hidden=512] [--interactions=40000] [--quick]`` (options with `=`: the runner takes
+bare words for benchmark names)
+
+Shards are sized to measure the engine, not the overhead: a calibration shard of
+``--calibration-runs`` runs (default 5) is timed in this process and the shard size is
+scaled so that a shard takes at least ``--shard-seconds`` (10 s by default); the grid is
+then ``--shards`` such shards (4 by default: 2 per worker). ``--shard-seconds=0`` keeps
+``--runs`` runs per method in shards of ``--shard-runs`` instead. ``--quick`` is a check
+that it runs, in under a minute: the old sizes (20 runs of 100 steps, 128 hidden units,
+8,000 interactions, shards of 2 runs, about 0.2 s each), which measure the overhead.
 
 A ``dask scheduler`` and ``dask worker --nthreads 1`` processes are started on 127.0.0.1,
-each worker in a fresh folder (its own HOME and kernel cache). Every configuration runs
-the same grid (5 methods x ``--runs`` runs, shards of ``--shard-runs``) once to warm up
-(imports, the kernel build) and is then timed:
+each worker in a fresh folder (its own HOME and kernel cache). Every configuration is
+warmed up (imports, the kernel build) on a short grid of the same model width and is
+then timed on the grid:
 
 * local, one process (``--backend sequential``): the baseline, T1;
 * local, 2 loky processes (``-j 2``);
 * Dask, 1 worker: efficiency T1 / T, and Dask's overhead per shard (T - T1) / shards,
   also on a grid of 20 near-empty shards (1 run, 1 step each), where it is not hidden
   by the noise of the work;
-* Dask, 2 workers: parallel efficiency T1 / (2 T).
+* Dask, 2 workers: parallel efficiency T1 / (2 T), and the speed-up of 2 workers over 1.
 
 The records of every configuration are compared byte for byte with the baseline's.
 On a machine that others load, the wall times (and so the efficiencies) are pessimistic.
@@ -34,6 +43,8 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 
 class _Cluster:
@@ -91,14 +102,55 @@ def _same_records(a: Path, b: Path) -> bool:
     )
 
 
+QUICK = {"runs": 4, "steps": 100, "hidden": 128, "shard_runs": 2, "interactions": 8000}
+
+
+def _config(hidden: int, steps: int, shard_runs: int) -> Any:
+    from latentim.config import load_config_dict
+
+    return load_config_dict(
+        {"exploration": {"hidden_units": hidden, "steps": steps, "shard_runs": shard_runs}}
+    )
+
+
+def calibrate(
+    models: Path, out: Path, hidden: int, steps: int, runs: int, seconds: float
+) -> tuple[int, float]:
+    """(runs per method per shard, seconds of the calibration shard): one shard of ``runs``
+    runs of each method timed in this process, then scaled so a shard takes ``seconds``."""
+    from latentim.exploration.runner import Grid, run_grid
+
+    methods = ("latent", "effect", "state", "action", "random")
+    per_method = max(1, -(-runs // len(methods)))
+    config = _config(hidden, steps, per_method * len(methods))
+    grid = Grid.of(name="calibrate", methods=methods, runs=per_method)
+    warm = Grid.of(name="calibrate_warm", methods=("latent",), runs=1)
+    quiet: dict[str, Any] = {"progress": False, "log": lambda _: None, "backend": "sequential"}
+    run_grid(_config(hidden, 1, 1), models, out / "warm", warm, **quiet)
+    t0 = time.perf_counter()
+    run_grid(config, models, out / "shard", grid, **quiet)
+    took = time.perf_counter() - t0
+    # a lockstep batch's cost grows a little less than its size: aim 10 % above
+    scale = max(1.0, 1.1 * seconds / max(took, 1e-3))
+    return max(per_method, int(np.ceil(per_method * scale))), took
+
+
 def main(argv: list[str]) -> None:
     parser = argparse.ArgumentParser(prog="python -m benchmarks cluster")
-    parser.add_argument("--runs", type=int, default=4, help="runs per method (5 methods)")
-    parser.add_argument("--steps", type=int, default=100)
-    parser.add_argument("--hidden", type=int, default=128)
-    parser.add_argument("--shard-runs", type=int, default=2)
-    parser.add_argument("--interactions", type=int, default=8000)
+    parser.add_argument("--shard-seconds", type=float, default=10.0, help="0: no calibration")
+    parser.add_argument("--shards", type=int, default=4, help="shards of the calibrated grid")
+    parser.add_argument("--calibration-runs", type=int, default=5)
+    parser.add_argument("--runs", type=int, default=4, help="runs per method (no calibration)")
+    parser.add_argument("--steps", type=int, default=400)
+    parser.add_argument("--hidden", type=int, default=512)
+    parser.add_argument("--shard-runs", type=int, default=2, help="(no calibration)")
+    parser.add_argument("--interactions", type=int, default=40_000)
+    parser.add_argument("--quick", action="store_true", help="a short check: the old sizes")
     args = parser.parse_args(argv)
+    if args.quick:
+        args.shard_seconds = 0.0
+        for key, value in QUICK.items():
+            setattr(args, key, value)
 
     from latentim.config import load_config_dict
     from latentim.exploration.runner import Grid, run_grid
@@ -109,24 +161,34 @@ def main(argv: list[str]) -> None:
     write_synthetic_inputs(
         models / "exploration_inputs.npz", n=args.interactions, region_counts=[5], seed=0
     )
-    config = load_config_dict(
-        {
-            "exploration": {
-                "hidden_units": args.hidden,
-                "steps": args.steps,
-                "shard_runs": args.shard_runs,
-            }
-        }
-    )
     methods = ("latent", "effect", "state", "action", "random")
-    grid = Grid.of(name="bench", methods=methods, runs=args.runs)
-    warm_grid = Grid.of(name="warm", methods=("latent", "random"), runs=args.shard_runs)
-    n_runs = len(grid.expand(config))
-    n_shards = -(-n_runs // args.shard_runs)
     print(
         f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} at start "
         "(others' load makes wall times pessimistic)"
     )
+    if args.shard_seconds > 0:
+        per_method, took = calibrate(
+            models,
+            root / "calibration",
+            args.hidden,
+            args.steps,
+            args.calibration_runs,
+            args.shard_seconds,
+        )
+        args.shard_runs = per_method * len(methods)
+        args.runs = per_method * max(1, args.shards)
+        print(
+            f"calibration: a shard of {-(-args.calibration_runs // 5) * 5} runs took "
+            f"{took:.1f} s in this process; shards of {args.shard_runs} runs for "
+            f">= {args.shard_seconds:.0f} s"
+        )
+    config = _config(args.hidden, args.steps, args.shard_runs)
+    grid = Grid.of(name="bench", methods=methods, runs=args.runs)
+    # warm-up (imports, the kernel of this width): 2 one-run shards, one per worker
+    warm_config = _config(args.hidden, min(args.steps, 5), 1)
+    warm_grid = Grid.of(name="warm", methods=("latent", "random"), runs=1)
+    n_runs = len(grid.expand(config))
+    n_shards = -(-n_runs // args.shard_runs)
     print(
         f"grid: {n_runs} runs ({len(methods)} methods x {args.runs}) in {n_shards} shards of "
         f"{args.shard_runs}; {args.steps} steps, {args.hidden} hidden units, "
@@ -144,7 +206,7 @@ def main(argv: list[str]) -> None:
         lines: list[str] = []
         run: Callable[..., Path] = run_grid
         if warm:
-            run(config, models, root / f"warm-{name}", warm_grid, progress=False,
+            run(warm_config, models, root / f"warm-{name}", warm_grid, progress=False,
                 log=lines.append, **where)  # fmt: skip
         cfg, what = (tiny_config, tiny_grid) if tiny else (config, grid)
         t0 = time.perf_counter()
@@ -188,6 +250,10 @@ def main(argv: list[str]) -> None:
         f"({t_tiny_seq:.1f} s vs {t_tiny_d1:.1f} s); "
         f"{(t_d1 - t_seq) / n_shards * 1000:+.0f} ms on the grid's {n_shards} shards of "
         f"{t_seq / n_shards:.2f} s"
+    )
+    print(
+        f"Dask, 2 workers over 1 worker: {t_d1 / t_d2:.2f}x speed-up "
+        f"({t_d1:.1f} s against {t_d2:.1f} s; shards of {t_seq / n_shards:.1f} s in one process)"
     )
     print(f"records of every backend identical to the sequential run: {'yes' if same else 'NO'}")
     shutil.rmtree(root, ignore_errors=True)
