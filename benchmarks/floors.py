@@ -134,7 +134,7 @@ def in_processes(name: str, processes: int, **kwargs: Any) -> float:
 
     if processes <= 1:
         return RATES[name](1, **kwargs)
-    ctx = mp.get_context("fork")
+    ctx = mp.get_context("fork")  # the children run 1 thread: no OpenMP pool after fork
     barrier, queue = ctx.Barrier(processes), ctx.Queue()
     procs = [
         ctx.Process(target=_rate_worker, args=(barrier, queue, name, kwargs))
