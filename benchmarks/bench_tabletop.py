@@ -145,7 +145,7 @@ def main(argv: list[str]) -> None:
             f"{'  -> interaction / floor, CPU':<44}{cpu / f_cpu:>11.2f}x   <= {TARGET_FLOOR_RATIO}x"
         )
         ok = "ok" if mismatch <= POSE_TOLERANCE else "MISMATCH"
-        label = "  replay's final object pose, max |diff|"
+        label = "  replay's final object pose, max abs diff"
         print(f"{label:<44}{mismatch:>12.1e}   <= {POSE_TOLERANCE:.0e} ({ok})")
     steps, depth_ms = physics_and_depth()
     label = "steps per CPU s, hand resting, no contact"
