@@ -24,6 +24,10 @@ then timed on the grid:
   by the noise of the work;
 * Dask, 2 workers: parallel efficiency T1 / (2 T), and the speed-up of 2 workers over 1.
 
+The floor of a configuration of n workers is T1 / n, measured in the same run: the same
+shards in this process, divided perfectly; the table prints it and wall / floor (the
+inverse of the efficiency).
+
 The records of every configuration are compared byte for byte with the baseline's.
 On a machine that others load, the wall times (and so the efficiencies) are pessimistic.
 """
@@ -235,7 +239,10 @@ def main(argv: list[str]) -> None:
         _same_records(root / "sequential", root / n) for n in ("loky-2", "dask-1", "dask-2")
     ) and _same_records(root / "tiny-sequential", root / "tiny-dask-1")
 
-    print(f"\n{'backend':<22}{'workers':>8}{'wall [s]':>10}{'speed-up':>10}{'efficiency':>12}")
+    print(
+        f"\n{'backend':<22}{'workers':>8}{'wall [s]':>10}{'floor [s]':>11}{'/ floor':>9}"
+        f"{'speed-up':>10}{'efficiency':>12}"
+    )
     for name, workers, t in (
         ("local, sequential", 1, t_seq),
         ("local, loky", 2, t_loky),
@@ -243,7 +250,11 @@ def main(argv: list[str]) -> None:
         ("dask", 2, t_d2),
     ):
         speedup = t_seq / t
-        print(f"{name:<22}{workers:>8}{t:>10.1f}{speedup:>10.2f}{speedup / workers:>12.0%}")
+        floor = t_seq / workers  # the same work in one process, perfectly divided
+        print(
+            f"{name:<22}{workers:>8}{t:>10.1f}{floor:>11.1f}{t / floor:>8.2f}x"
+            f"{speedup:>10.2f}{speedup / workers:>12.0%}"
+        )
     print(
         f"\nDask overhead per shard, 1 worker vs local sequential: "
         f"{(t_tiny_d1 - t_tiny_seq) / n_tiny * 1000:+.0f} ms on {n_tiny} near-empty shards "
