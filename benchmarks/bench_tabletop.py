@@ -136,11 +136,11 @@ def main(argv: list[str]) -> None:
         label = f"ms per interaction, {carrier}, CPU (n={n}{extra})"
         print(f"{label:<44}{cpu:>12.1f}   <= {TARGETS[carrier]:.0f}")
         print(f"{f'ms per interaction, {carrier}, wall':<44}{wall:>12.1f}")
-        f_cpu, f_wall, mismatch, steps = physics_floor(carrier, n)
-        label = f"  floor: replayed physics, CPU ({steps} steps)"
+        f_cpu, f_wall, mismatch, n_steps = physics_floor(carrier, n)
+        label = f"  floor: replayed physics, CPU ({n_steps} steps)"
         print(f"{label:<44}{f_cpu:>12.1f}")
         print(f"{'  floor: replayed physics, wall':<44}{f_wall:>12.1f}")
-        print(f"{'  floor: physics steps per CPU second':<44}{steps / f_cpu * 1000:>12.0f}")
+        print(f"{'  floor: physics steps per CPU second':<44}{n_steps / f_cpu * 1000:>12.0f}")
         print(
             f"{'  -> interaction / floor, CPU':<44}{cpu / f_cpu:>11.2f}x   <= {TARGET_FLOOR_RATIO}x"
         )

@@ -32,7 +32,9 @@ import numpy as np
 ENGINE_N_IN, ENGINE_N_OUT = 13, 5
 
 
-def _best_rate(work: Callable[[], None], flops: float, seconds: float, min_reps: int = 3) -> float:
+def _best_rate(
+    work: Callable[[], object], flops: float, seconds: float, min_reps: int = 3
+) -> float:
     """FLOP/s of ``work`` (``flops`` per call): the best of repeats over about ``seconds``."""
     work()  # warm-up: allocation, kernel selection
     best = 0.0

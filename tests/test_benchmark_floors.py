@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 import sys
 from pathlib import Path
+from typing import Any, Literal
 
 import mujoco
 import numpy as np
@@ -25,7 +26,7 @@ def _positive(x: float) -> bool:
 def test_gemm_floors_are_positive_rates() -> None:
     assert _positive(floors.sgemm_peak(1, n=128, seconds=0.05))
     assert _positive(floors.sgemm_peak(2, n=128, seconds=0.05))
-    kw = {"units": 4, "batch": 8, "hidden": 32, "steps": 2, "seconds": 0.05}
+    kw: dict[str, Any] = {"units": 4, "batch": 8, "hidden": 32, "steps": 2, "seconds": 0.05}
     assert _positive(floors.engine_gemm_rate(1, **kw))
     assert _positive(floors.in_processes("engine", 2, **kw))
     assert _positive(floors.in_processes("sgemm", 2, n=128, seconds=0.05))
@@ -37,7 +38,7 @@ def test_engine_flops_match_the_benchmarks_constant() -> None:
     assert floors.engine_flops_per_sample(512) == FLOPS_PER_SAMPLE
 
 
-def _small_net(batch_norm: bool = False):  # type: ignore[no-untyped-def]
+def _small_net(batch_norm: bool = False) -> Any:
     from latentim.representation.autoencoder import DepthAutoencoder
 
     return DepthAutoencoder.create(32, 4, [4, 8], 0, [2, 2], batch_norm).net
@@ -82,7 +83,7 @@ def test_autoencoder_floor_of_a_fit_manifest() -> None:
 
 
 @pytest.mark.parametrize("carrier", ["floating", "arm"])
-def test_replay_reproduces_the_final_pose(carrier: str) -> None:
+def test_replay_reproduces_the_final_pose(carrier: Literal["floating", "arm"]) -> None:
     from latentim.config.tabletop import TableTopConfig
     from latentim.envs.tabletop import TableTopSimulator, sample_interaction
 
