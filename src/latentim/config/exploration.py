@@ -13,6 +13,7 @@ from pydantic import Field, field_validator, model_validator
 
 from latentim.config.base import ConfigError, StrictModel
 from latentim.config.representation import check_registry_names
+from latentim.config.teachers import TeachersConfig
 from latentim.contract import (
     BUILTIN_METHODS,
     EFFECT_SPACES,
@@ -167,6 +168,9 @@ class ExplorationConfig(StrictModel):
         description="also record probe_decomposition.parquet: the thesis probe per channel,"
         " over unseen points, (S, A)-routed, and the region-mean floor (docs/exploration.md)",
     )
+
+    # Region choosers that are not the thesis's (docs/teachers.md): their parameters.
+    teachers: TeachersConfig = Field(default_factory=TeachersConfig)
 
     grids: dict[str, GridSpec] = Field(default_factory=_thesis_grids)
 

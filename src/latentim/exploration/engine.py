@@ -170,7 +170,7 @@ class LockstepEngine:
         self.model_seed = np.repeat([s.seed for s in self.specs], self.n_regions)
         self.model_region = np.concatenate([np.arange(k) for k in self.n_regions])
         self.strategies: list[SelectionStrategy] = [
-            make_strategy(s.strategy, s, config.tie_break) for s in self.specs
+            make_strategy(s.strategy, s, config.tie_break, config.teachers) for s in self.specs
         ]
         self.x = torch.from_numpy(data.x)
         self.x1 = torch.cat([self.x, torch.ones(len(data.x), 1)], dim=1)  # x and a bias column

@@ -79,7 +79,7 @@ def _run_reference(
         )
         for m in range(n_regions)
     ]
-    strategy = make_strategy(spec.strategy, spec, config.tie_break)
+    strategy = make_strategy(spec.strategy, spec, config.tie_break, config.teachers)
     history: list[list[float]] = [[] for _ in range(n_regions)]
 
     chosen = np.full(n_global, -1, dtype=np.int64)

@@ -24,6 +24,13 @@ from typing import Literal, Protocol, runtime_checkable
 import numpy as np
 
 from latentim.config.exploration import check_epsilon
+from latentim.config.teachers import TeachersConfig
+from latentim.exploration.teachers import (
+    AlpGreedy,
+    AlpProportional,
+    Exp3Params,
+    Exp3Teacher,
+)
 from latentim.plugins import checked_choice, plugin_raised
 
 
@@ -101,12 +108,35 @@ class _SpecLike(Protocol):
 
 
 StrategyFactory = Callable[[_SpecLike], SelectionStrategy]
+TeacherFactory = Callable[[TeachersConfig, TieBreak], SelectionStrategy]
+
+# The teachers that are not the thesis's (latentim.exploration.teachers, docs/teachers.md):
+# built from ``exploration.teachers`` rather than from the run spec.
+TEACHERS: dict[str, TeacherFactory] = {
+    "exp3": lambda cfg, tie_break: Exp3Teacher(Exp3Params.exp3(cfg)),
+    "exp3s": lambda cfg, tie_break: Exp3Teacher(Exp3Params.exp3s(cfg)),
+    "alp-greedy": lambda cfg, tie_break: AlpGreedy(cfg.alp_random_share, tie_break),
+    "alp-prop": lambda cfg, tie_break: AlpProportional(cfg.alp_random_share),
+}
+
+
+@dataclass(frozen=True)
+class _TeacherEntry:
+    """A teacher's entry in :data:`STRATEGIES`: called with a spec alone (as a plug-in's
+    factory is), it builds the teacher with the default ``exploration.teachers``."""
+
+    name: str
+
+    def __call__(self, spec: _SpecLike) -> SelectionStrategy:
+        return TEACHERS[self.name](TeachersConfig(), "random")
+
 
 STRATEGIES: dict[str, StrategyFactory] = {
     "ime": lambda spec: EpsilonGreedy(spec.epsilon),
     "fc": lambda spec: FixedCurriculum(),
     "sgs": lambda spec: SingleGoal(spec.sgs_region),
     "random": lambda spec: RandomSelection(),
+    **{name: _TeacherEntry(name) for name in TEACHERS},
 }
 
 
@@ -144,11 +174,22 @@ def select_region(
     return checked_choice(f"strategy {name!r}", strategy, value, len(lp))
 
 
-def make_strategy(name: str, spec: _SpecLike, tie_break: TieBreak = "random") -> SelectionStrategy:
-    """The strategy ``name`` for a run (``spec`` gives epsilon and sgs_region)."""
+def make_strategy(
+    name: str,
+    spec: _SpecLike,
+    tie_break: TieBreak = "random",
+    teachers: TeachersConfig | None = None,
+) -> SelectionStrategy:
+    """The strategy ``name`` for a run (``spec`` gives epsilon and sgs_region; ``teachers``
+    the parameters of the teachers of :data:`TEACHERS`, None: their defaults).
+
+    A new object for every call: a teacher with a history (EXP3) keeps one run's."""
     if name not in STRATEGIES:
         raise ValueError(f"strategy {name!r} is unknown; known: {', '.join(sorted(STRATEGIES))}")
-    strategy = STRATEGIES[name](spec)
+    factory = STRATEGIES[name]
+    if isinstance(factory, _TeacherEntry):
+        return TEACHERS[name](teachers or TeachersConfig(), tie_break)
+    strategy = factory(spec)
     if isinstance(strategy, EpsilonGreedy) and strategy.tie_break != tie_break:
         strategy = EpsilonGreedy(strategy.epsilon, tie_break)
     return strategy
