@@ -300,8 +300,9 @@ def test_names_the_registries_lack_are_one_line_naming_the_field(fitted: Folders
     args = ["explore", "-c", fitted.config, "--inputs", fitted.models, "--out", "unused"]
     result = cli([*args, "--methods", "halves", "--strategies", "greedy", *PLUGIN])
     assert result.code == 2
-    assert "strategies ['greedy'] unknown; choose from ime, fc, sgs, random, greedy_lp" in (
-        result.error_line()
+    assert (
+        "strategies ['greedy'] unknown; choose from ime, fc, sgs, random, exp3, exp3s, "
+        "alp_greedy, alp_prop, greedy_lp" in result.error_line()
     )
     assert not Path("unused").exists()
 

@@ -148,8 +148,21 @@ THESIS_GRIDS: tuple[str, ...] = (FIG8_2, TABLE8_1, TABLE8_2, STRATEGIES)
 EFFECT_SPACES = "effect_spaces"
 EFFECT_SPACES_METHODS: tuple[str, ...] = ("effect", *EFFECT_SPACE_VARIANTS)
 EFFECT_SPACES_RUNS = 20
+# An analysis grid, none of the thesis's (issue 20, docs/teachers.md): the thesis's
+# strategies beside teachers from the curriculum-learning literature, on LatentIM's regions.
+TEACHERS_GRID = "teachers"
+TEACHERS_STRATEGIES: tuple[str, ...] = (
+    "ime",
+    "fc",
+    "sgs",
+    "exp3",
+    "exp3s",
+    "alp_greedy",
+    "alp_prop",
+)
+TEACHERS_RUNS = 20
 # The named grids that are none of the thesis's, in the order the report shows them.
-ANALYSIS_GRIDS: tuple[str, ...] = (EFFECT_SPACES,)
+ANALYSIS_GRIDS: tuple[str, ...] = (EFFECT_SPACES, TEACHERS_GRID)
 CUSTOM_GRID = "custom"
 # Runs per condition in the thesis (Section 8.2: N = 40; Tables 8.1, 8.2: N = 30; Section
 # 8.4.3 does not say, and the default config takes 30 there).

@@ -103,7 +103,7 @@ def test_shared_flags_have_one_meaning(path: tuple[str, ...], capsys) -> None:
 def test_choices_are_listed(capsys) -> None:
     assert "--method [pe|v]" in _help(["iac", "-h"], capsys)
     assert "--backend [loky|dask|sequential]" in _help(["collect", "-h"], capsys)
-    assert "--grid [fig8_2|table8_1|table8_2|strategies|effect_spaces|NAME]" in _help(
+    assert "--grid [fig8_2|table8_1|table8_2|strategies|effect_spaces|teachers|NAME]" in _help(
         ["explore", "-h"], capsys
     )
     for command in ("demo", "reproduce"):

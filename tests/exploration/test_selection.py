@@ -84,7 +84,7 @@ def test_user_strategy_plugs_in() -> None:
     register_strategy("last", lambda spec: Last())
     try:
         assert strategy_names() == (
-            "ime", "fc", "sgs", "random", "exp3", "exp3s", "alp-greedy", "alp-prop", "last"
+            "ime", "fc", "sgs", "random", "exp3", "exp3s", "alp_greedy", "alp_prop", "last"
         )  # fmt: skip
         spec = RunSpec(0, "latent", "last", 0.3, 4, seed=0)
         assert make_strategy("last", spec).select(0, LP, rngs(1)[0]) == 3

@@ -35,7 +35,7 @@ from latentim.exploration.teachers import (
 from latentim.exploration.teachers.alp import proportional_probabilities
 from latentim.exploration.window_progress import learning_progress
 
-NEW_TEACHERS = ("exp3", "exp3s", "alp-greedy", "alp-prop")
+NEW_TEACHERS = ("exp3", "exp3s", "alp_greedy", "alp_prop")
 
 
 # ------------------------------------------------------------------ hand-computed cases
@@ -153,7 +153,7 @@ def two_region_world(name: str, steps: int, seed: int = 0) -> np.ndarray:
     return np.array(chosen)
 
 
-@pytest.mark.parametrize("name", ["ime", "alp-greedy", "alp-prop"])
+@pytest.mark.parametrize("name", ["ime", "alp_greedy", "alp_prop"])
 def test_lp_teachers_prefer_the_learnable_region(name: str) -> None:
     chosen = two_region_world(name, steps=400)
     assert np.mean(chosen[200:] == 0) > 0.75, np.bincount(chosen[200:])
@@ -194,7 +194,7 @@ def test_teacher_parameters_come_from_the_config() -> None:
     exp3 = make_strategy("exp3", spec, teachers=cfg)
     assert isinstance(exp3, Exp3Teacher)
     assert (exp3.params.epsilon, exp3.params.beta, exp3.params.alpha) == (0.0, 0.0, 0.0)
-    greedy = make_strategy("alp-greedy", spec, "lowest", cfg)
+    greedy = make_strategy("alp_greedy", spec, "lowest", cfg)
     assert greedy == AlpGreedy(0.4, "lowest")
 
 
@@ -228,8 +228,8 @@ def test_engine_equals_reference_with_teachers_choosing(
     specs = [
         RunSpec(i, method, name, 0.3, k, seed=40 + i, steps=16, K=32)
         for i, (name, method, k) in enumerate(
-            [("exp3", "latent", 3), ("exp3s", "effect", 2), ("alp-greedy", "random", 3),
-             ("alp-prop", "latent", 3), ("exp3s", "latent", 3)]
+            [("exp3", "latent", 3), ("exp3s", "effect", 2), ("alp_greedy", "random", 3),
+             ("alp_prop", "latent", 3), ("exp3s", "latent", 3)]
         )
     ]  # fmt: skip
     fast = LockstepEngine(small_data, specs, cfg).run()

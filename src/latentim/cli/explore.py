@@ -29,7 +29,12 @@ from latentim.stages.explore import build_grid, explore_summary, run_explore
 # Listed in --help; others pass to the grid, which knows the registered ones.
 GRID = Choice("--grid", (*THESIS_GRIDS, *ANALYSIS_GRIDS), open_=True)
 METHODS = Choice("--methods", SHIPPED_METHODS, many=True, open_=True)
-STRATEGIES = Choice("--strategies", ("ime", "fc", "sgs", "random"), many=True, open_=True)
+STRATEGIES = Choice(
+    "--strategies",
+    ("ime", "fc", "sgs", "random", "exp3", "exp3s", "alp_greedy", "alp_prop"),
+    many=True,
+    open_=True,
+)
 
 
 def explore(

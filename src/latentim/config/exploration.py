@@ -23,6 +23,9 @@ from latentim.contract import (
     STRATEGIES,
     TABLE8_1,
     TABLE8_2,
+    TEACHERS_GRID,
+    TEACHERS_RUNS,
+    TEACHERS_STRATEGIES,
     THESIS_RUNS,
 )
 from latentim.names import name_problem
@@ -90,6 +93,11 @@ def _thesis_grids() -> dict[str, GridSpec]:
         # Its variants' labels exist once the fit asks for them
         # (representation.regions.effect_space_variants).
         EFFECT_SPACES: GridSpec(methods=list(EFFECT_SPACES_METHODS), runs=EFFECT_SPACES_RUNS),
+        # Not the thesis's either (issue 20, docs/teachers.md): IME, FC, SGS and the
+        # teachers of latentim.exploration.teachers on LatentIM's regions.
+        TEACHERS_GRID: GridSpec(
+            methods=["latent"], strategies=list(TEACHERS_STRATEGIES), runs=TEACHERS_RUNS
+        ),
     }
 
 

@@ -43,3 +43,6 @@ exploration:
     # not the thesis's, and not run by `latentim demo` (docs/preregistration.md §4): its
     # variants are fitted with --set 'representation.regions.effect_space_variants=[effect_position,effect_rotation]'
     effect_spaces: {methods: [effect, effect_position, effect_rotation], runs: 3}
+    # not the thesis's, and not run by `latentim demo` either (docs/teachers.md):
+    # `latentim explore --grid teachers`
+    teachers: {methods: [latent], strategies: [ime, fc, sgs, exp3, exp3s, alp_greedy, alp_prop], runs: 2}

@@ -115,8 +115,8 @@ TeacherFactory = Callable[[TeachersConfig, TieBreak], SelectionStrategy]
 TEACHERS: dict[str, TeacherFactory] = {
     "exp3": lambda cfg, tie_break: Exp3Teacher(Exp3Params.exp3(cfg)),
     "exp3s": lambda cfg, tie_break: Exp3Teacher(Exp3Params.exp3s(cfg)),
-    "alp-greedy": lambda cfg, tie_break: AlpGreedy(cfg.alp_random_share, tie_break),
-    "alp-prop": lambda cfg, tie_break: AlpProportional(cfg.alp_random_share),
+    "alp_greedy": lambda cfg, tie_break: AlpGreedy(cfg.alp_random_share, tie_break),
+    "alp_prop": lambda cfg, tie_break: AlpProportional(cfg.alp_random_share),
 }
 
 

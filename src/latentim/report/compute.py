@@ -15,7 +15,15 @@ from typing import TYPE_CHECKING
 import pandas as pd
 
 from latentim.config.report import ReportConfig
-from latentim.contract import EFFECT_SPACES, FIG8_2, STRATEGIES, TABLE8_1, TABLE8_2, THESIS_RUNS
+from latentim.contract import (
+    EFFECT_SPACES,
+    FIG8_2,
+    STRATEGIES,
+    TABLE8_1,
+    TABLE8_2,
+    TEACHERS_GRID,
+    THESIS_RUNS,
+)
 from latentim.errors import DataError
 from latentim.report.claims import MISSING, Claim
 from latentim.report.content import Report
@@ -35,7 +43,10 @@ GRID_CONTENT = {
     STRATEGIES: "Section 8.4.3 (IME / FC / SGS)",
 }
 # The named grids that are none of the thesis's: in the overview, never "missing".
-ANALYSIS_CONTENT = {EFFECT_SPACES: "EffectIM's effect spaces (docs/preregistration.md §4)"}
+ANALYSIS_CONTENT = {
+    EFFECT_SPACES: "EffectIM's effect spaces (docs/preregistration.md §4)",
+    TEACHERS_GRID: "other teachers on LatentIM's regions (docs/teachers.md)",
+}
 
 
 @dataclass

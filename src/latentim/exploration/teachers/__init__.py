@@ -2,7 +2,7 @@
 
 * ``exp3``, ``exp3s`` (:mod:`.exp3`): Graves et al. (2017)'s adversarial bandits with
   learning progress as the reward;
-* ``alp-greedy``, ``alp-prop`` (:mod:`.alp`): absolute learning progress (Portelas et al.
+* ``alp_greedy``, ``alp_prop`` (:mod:`.alp`): absolute learning progress (Portelas et al.
   2019), epsilon-greedy or proportional.
 
 Each is a :class:`~latentim.exploration.selection.SelectionStrategy` registered under its
