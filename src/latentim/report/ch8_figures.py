@@ -52,7 +52,16 @@ METHOD_COLOURS = _ForAnyName(
     lambda m: _EXTRA_COLOURS[zlib.crc32(m.encode()) % len(_EXTRA_COLOURS)],
 )
 STRATEGY_COLOURS = _ForAnyName(
-    {"ime": "#1f5fbf", "fc": "#2a9d4b", "sgs": "#c0392b", "random": "#7f7f7f"},
+    {
+        "ime": "#1f5fbf",
+        "fc": "#2a9d4b",
+        "sgs": "#c0392b",
+        "random": "#7f7f7f",
+        "exp3": "#e07b00",
+        "exp3s": "#8e44ad",
+        "alp_greedy": "#17becf",
+        "alp_prop": "#8c564b",
+    },
     lambda m: _EXTRA_COLOURS[zlib.crc32(m.encode()) % len(_EXTRA_COLOURS)],
 )
 METHOD_NAMES = _ForAnyName(
@@ -82,8 +91,10 @@ def method_order(methods: Iterable[str]) -> list[str]:
 
 
 STRATEGY_NAMES = _ForAnyName(
-    {"ime": "IME", "fc": "FC", "sgs": "SGS", "random": "random"}, lambda s: s
-)
+    {"ime": "IME", "fc": "FC", "sgs": "SGS", "random": "random", "exp3": "EXP3",
+     "exp3s": "EXP3.S", "alp_greedy": "ALP ε-greedy", "alp_prop": "ALP proportional"},
+    lambda s: s,
+)  # fmt: skip
 # The report's column is about 1020 px wide; at the default 110 dpi a figure of at most this
 # many inches is shown at its own size, so its legends keep their point size.
 MAX_WIDTH_IN = 9.2
@@ -258,10 +269,15 @@ def lp_single_runs(
 
 
 def fig8_4(
-    cube: LPCube, mean: np.ndarray, std: np.ndarray, points: pd.DataFrame | None = None
+    cube: LPCube,
+    mean: np.ndarray,
+    std: np.ndarray,
+    points: pd.DataFrame | None = None,
+    who: str = "LatentIM",
 ) -> Figure:
     """Figure 8.4: mean LP of each region over runs with a std band (both smoothed), and
-    the points A, B, ... where the Mann-Whitney tests are taken."""
+    the points A, B, ... where the Mann-Whitney tests are taken; ``who`` names the runs
+    in the title (the teachers section draws one per teacher)."""
     fig = Figure(figsize=(8.5, 4.6), layout="constrained")
     ax = fig.add_subplot()
     for r in range(mean.shape[0]):
@@ -276,7 +292,7 @@ def fig8_4(
             ax.text(pt.step, 1.0, f" {pt.point}", transform=ax.get_xaxis_transform(), va="top",
                     fontsize=10, fontweight="bold")  # fmt: skip
     ax.axhline(0, color="black", lw=0.6)
-    title = f"LatentIM: mean LP per region over {len(cube.run_ids)} runs (shaded: ± 1 std)"
+    title = f"{who}: mean LP per region over {len(cube.run_ids)} runs (shaded: ± 1 std)"
     _style(ax, "exploration step", "mean LP (smoothed)", title)
     ax.legend(frameon=False, fontsize=8.5)
     return fig

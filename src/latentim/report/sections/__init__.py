@@ -4,7 +4,8 @@ Each module holds one section (:class:`latentim.report.section.Section`): Chapte
 Section 8.1 (``region_contents``), 8.2 (``fig8_2``), the probes that do not read the
 effect (``probes``), 8.3 (``developmental_order``),
 Table 8.1, Table 8.2, 8.4.3 (``strategy_comparison``), EffectIM's effect spaces
-(``effect_spaces``, docs/preregistration.md §4), the grids none of the thesis's
+(``effect_spaces``, docs/preregistration.md §4), other teachers (``teachers``,
+docs/teachers.md), the grids none of the thesis's
 (``custom_grids``) and the claims across variants (``sensitivity``). A section is on the
 page when it ``applies`` to the runs; adding one is a module and a line below, or, from a
 plug-in, :func:`register_section`.
@@ -27,6 +28,7 @@ from latentim.report.sections.sensitivity import SensitivitySection
 from latentim.report.sections.strategy_comparison import StrategyComparisonSection
 from latentim.report.sections.table8_1 import EpsilonEffectSection
 from latentim.report.sections.table8_2 import ClusterCountSection
+from latentim.report.sections.teachers import TeachersSection
 
 SECTIONS: list[AnySection] = [
     Chapter5Section(),
@@ -38,6 +40,7 @@ SECTIONS: list[AnySection] = [
     ClusterCountSection(),
     StrategyComparisonSection(),
     EffectSpacesSection(),
+    TeachersSection(),
     CustomGridsSection(),
     SensitivitySection(),
 ]
