@@ -113,8 +113,8 @@ def step_shares(steps: pd.DataFrame, runs: pd.DataFrame, labels: dict[int, str])
     >>> steps = pd.DataFrame({"run_id": [0, 0, 0, 0], "step": [0, 0, 1, 1],
     ...     "region": [0, 1, 0, 1], "chosen": [True, False, True, False]})
     >>> runs = pd.DataFrame({"run_id": [0], "strategy": ["ime"]})
-    >>> step_shares(steps, runs, {0: "R1", 1: "R2"})[["region", "share"]].to_numpy().tolist()
-    [[0, 1.0], [1, 0.0]]
+    >>> step_shares(steps, runs, {0: "R1", 1: "R2"})[["label", "share"]].to_numpy().tolist()
+    [['R1', 1.0], ['R2', 0.0]]
     """
     explore = steps[(steps["step"] >= 0) & steps["run_id"].isin(runs["run_id"])]
     counts = explore.groupby(["run_id", "region"])["chosen"].sum().unstack(fill_value=0)
@@ -210,7 +210,8 @@ def compute(exp: Experiment, wmse: pd.DataFrame, settings: ReportConfig) -> Teac
 
     counts = sorted(set(runs["n_regions"])) if len(runs) else []
     k = int(counts[0]) if len(counts) == 1 else None
-    labels = region_labels(exp.regions, "latent", k) if k is not None else {}
+    known = k is not None and not exp.regions.empty
+    labels = region_labels(exp.regions, "latent", k) if known and k is not None else {}
     spending = step_shares(exp.steps, runs[["run_id", "strategy"]], labels)
     tables[f"{GRID}_steps_per_region"] = spending
     if len(spending):
