@@ -261,7 +261,7 @@ def _summary(section: Teachers) -> str:
         differ = bool(np.isfinite(p) and p < ch8_tables.SIGNIFICANCE_LEVEL)
         probe = pdc.PROBE_NAMES[str(test.probe)]
         out.append(
-            f"<p>{esc(probe.capitalize())}, step {section.step}: lowest mean "
+            f"<p>{esc(probe[:1].upper() + probe[1:])}, step {section.step}: lowest mean "
             f"{esc(names[str(best['strategy'])])} ({mse_text(best['mean'])}); the teachers "
             f"{'differ' if differ else 'do not differ'} at {ch8_tables.SIGNIFICANCE_LEVEL:g} "
             f"(one-way ANOVA p = {_p(p)}; Kruskal-Wallis p = {_p(test.p_kruskal)}).</p>"
