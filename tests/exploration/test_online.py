@@ -7,6 +7,13 @@ import numpy as np
 import pytest
 
 from latentim.config.exploration import ExplorationConfig
+from latentim.exploration.alp_gmm import (
+    AlpGmmSpec,
+    assign_cells,
+    fit_gmm,
+    point_alp,
+    run_alp_gmm,
+)
 from latentim.exploration.online import (
     IACSplit,
     OnlineSpec,
@@ -101,3 +108,45 @@ def test_an_online_run_is_the_same_twice_and_depends_on_its_seed(data) -> None:
     assert a.splits == b.splits
     other = run_online(data, OnlineSpec(**{**spec.__dict__, "seed": 6}), CFG)
     assert not np.array_equal(a.wmse, other.wmse)
+
+
+# ------------------------------------------------------------------ ALP-GMM
+
+
+def test_point_alp_is_the_change_against_the_nearest_earlier_point() -> None:
+    x_old = np.array([[0.0, 0.0], [1.0, 1.0]])
+    e_old = np.array([0.4, 0.9])
+    x_new = np.array([[0.1, 0.0], [0.9, 1.2], [0.6, 0.6]])
+    e_new = np.array([0.1, 1.0, 0.5])
+    np.testing.assert_allclose(point_alp(x_new, e_new, x_old, e_old), [0.3, 0.1, 0.4])
+    np.testing.assert_allclose(point_alp(x_new, e_new, x_old[:0], e_old[:0]), 0.0)
+
+
+def test_cells_follow_the_components_in_state_action_space() -> None:
+    rng = np.random.default_rng(0)
+    a = np.column_stack([rng.normal(0, 0.05, (50, 2)), rng.normal(0.1, 0.01, 50)])
+    b = np.column_stack([rng.normal(1, 0.05, (50, 2)), rng.normal(0.8, 0.01, 50)])
+    gmm = fit_gmm(np.vstack([a, b]), max_components=4, seed=0)
+    cells = assign_cells(gmm, np.array([[0.0, 0.0], [1.0, 1.0]]))
+    assert cells[0] != cells[1]
+    # the component around (1, 1) carries the higher mean ALP: the proportional choice's
+    assert gmm.means_[cells[1], -1] > gmm.means_[cells[0], -1]
+
+
+def test_an_alp_gmm_run_refits_on_schedule_and_its_cells_partition_the_pool(data) -> None:
+    spec = AlpGmmSpec(seed=2, steps=24, K=32, kappa=16, fit_points=96, max_components=4)
+    rec = run_alp_gmm(data, spec, CFG.model_copy(update={"steps": 24}))
+    # 32 bootstrap points, then 16 a step: 96 new points by steps 4, 10, 16; later a
+    # small cell may run out of new points (recycled ones are no new points), so >= 6 apart
+    steps = [s for s, _ in rec.refits]
+    assert steps[:3] == [4, 10, 16] and bool((np.diff(steps) >= 6).all())
+    assert all(1 <= k <= 4 for _, k in rec.refits)  # the components that got pool points
+    assert rec.n_regions[-1] == len(rec.cells) == rec.refits[-1][1]
+    pools = np.concatenate([cell.pool for cell in rec.cells])
+    np.testing.assert_array_equal(np.sort(pools), np.arange(len(data.x)))
+    taken = [p for cell in rec.cells for p in cell.taken]
+    assert len(taken) == len(set(taken)) <= 32 + 16 * 24  # each point once, in one cell
+    assert np.isfinite(rec.wmse).all()
+    again = run_alp_gmm(data, spec, CFG.model_copy(update={"steps": 24}))
+    np.testing.assert_array_equal(rec.chosen, again.chosen)
+    np.testing.assert_array_equal(rec.wmse, again.wmse)

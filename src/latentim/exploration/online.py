@@ -170,9 +170,11 @@ def _draw(region: OnlineRegion, seed: int, kappa: int) -> np.ndarray:
     return np.concatenate([rng.permutation(fresh), extra])
 
 
-def _explore(
+def explore_region(
     region: OnlineRegion, data: ExplorationData, seed: int, kappa: int, g: int, epochs: int
 ) -> None:
+    """kappa new points for ``region``'s model: their errors before it trains (new points
+    only: a recycled point keeps its first), then ``epochs`` epochs on all its points."""
     new = _draw(region, seed, kappa)
     pred = region.model.predict(data.x[new])
     for point, err in zip(new, ((pred - data.y[new]) ** 2).mean(axis=1), strict=True):
@@ -205,7 +207,7 @@ def _split(
     return children[0], children[1]
 
 
-def _probe(leaves: list[OnlineRegion], data: ExplorationData) -> float:
+def probe_leaves(leaves: list[OnlineRegion], data: ExplorationData) -> float:
     """Section 8.2's weighted MSE over the leaves: sum n_r mse_r / sum n_r."""
     total = 0.0
     for leaf in leaves:
@@ -246,7 +248,7 @@ def _run_online(data: ExplorationData, spec: OnlineSpec, config: ExplorationConf
     leaves = [root]
     n_boot = spec.K // spec.kappa
     for b in range(n_boot):
-        _explore(root, data, spec.seed, spec.kappa, b, config.epochs)
+        explore_region(root, data, spec.seed, spec.kappa, b, config.epochs)
     chooser = AlpProportional(spec.random_share)
     next_id = 1
     chosen = np.empty(spec.steps, dtype=np.int64)
@@ -256,7 +258,7 @@ def _run_online(data: ExplorationData, spec: OnlineSpec, config: ExplorationConf
     wmse = np.full(len(probe_steps), np.nan)
     for s in range(spec.steps + 1):
         if s in probe_steps:
-            wmse[int(np.searchsorted(probe_steps, s))] = _probe(leaves, data)
+            wmse[int(np.searchsorted(probe_steps, s))] = probe_leaves(leaves, data)
         if s == spec.steps:
             break
         g = n_boot + s
@@ -264,7 +266,7 @@ def _run_online(data: ExplorationData, spec: OnlineSpec, config: ExplorationConf
         pick = select_region("alp_prop", chooser, s, interest, stream(spec.seed, "select", g))
         region = leaves[pick]
         chosen[s] = region.region_id
-        _explore(region, data, spec.seed, spec.kappa, g, config.epochs)
+        explore_region(region, data, spec.seed, spec.kappa, g, config.epochs)
         if len(region.taken) > spec.max_points:
             points = RegionPoints(
                 data.x[region.taken], data.y[region.taken], np.array(region.errors)
