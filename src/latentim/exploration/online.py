@@ -88,9 +88,9 @@ class ProgressSplit:
     isolating a few points whose interest differs by chance.
     """
 
-    window: int
-    min_points: int
-    n_cut_values: int = 10
+    window: int = 200  # R-IAC's window: TeachMyAgent's alp_window = max_region_size
+    min_points: int = 10  # TeachMyAgent's minlen = max_region_size / 20
+    n_cut_values: int = 10  # Chapter 5's (iac.n_cut_values)
 
     def find_split(self, points: RegionPoints) -> Split | None:
         best: Split | None = None
@@ -141,9 +141,9 @@ class OnlineSpec:
     steps: int
     K: int
     kappa: int
-    max_points: int
-    rule: OnlineSplitRule
-    random_share: float = 0.2
+    max_points: int = 200  # TeachMyAgent's RIAC max_region_size
+    rule: OnlineSplitRule = field(default_factory=ProgressSplit)
+    random_share: float = 0.2  # R-IAC's random mode, ALP-GMM's random_task_ratio
 
 
 @dataclass(frozen=True)
