@@ -1,6 +1,6 @@
 """ALP-GMM over (S, A) of the interactions (Portelas et al. 2019, Section 4, Algorithm 1).
 
-The online loop of :mod:`latentim.exploration.online` (one region at first, one forward
+The online loop of :mod:`latentim.online.regions` (one region at first, one forward
 model per region, kappa points a step, 5 epochs), with ALP-GMM's regions: every
 ``fit_points`` sampled points a Gaussian mixture is fitted on (S, A, ALP) of the last
 ``fit_points`` points, its number of components (2..``max_components``) chosen by AIC
@@ -29,10 +29,10 @@ from sklearn.mixture import GaussianMixture
 from latentim.config.exploration import ExplorationConfig
 from latentim.exploration.data_model import N_EFFECT, ExplorationData
 from latentim.exploration.forward_model import TorchForwardModel, denormals_flushed, init_weights
-from latentim.exploration.online import OnlineRegion, explore_region, probe_leaves
 from latentim.exploration.selection import select_region
 from latentim.exploration.streams import stream
 from latentim.exploration.teachers.alp import AlpProportional
+from latentim.online.regions import OnlineRegion, explore_region, probe_leaves
 
 
 def point_alp(

@@ -1,4 +1,4 @@
-"""Teachers that form their regions online (exploration/online.py): R-IAC's interest and
+"""Teachers that form their regions online (latentim.online): R-IAC's interest and
 split by hand, Chapter 5's rules through the same interface, and whole runs."""
 
 from __future__ import annotations
@@ -7,14 +7,16 @@ import numpy as np
 import pytest
 
 from latentim.config.exploration import ExplorationConfig
-from latentim.exploration.alp_gmm import (
+from latentim.exploration.synthetic import synthetic_data
+from latentim.iac.splitting import PotentialErrorSplit, VarianceSplit
+from latentim.online.alp_gmm import (
     AlpGmmSpec,
     assign_cells,
     fit_gmm,
     point_alp,
     run_alp_gmm,
 )
-from latentim.exploration.online import (
+from latentim.online.regions import (
     IACSplit,
     OnlineSpec,
     ProgressSplit,
@@ -22,8 +24,6 @@ from latentim.exploration.online import (
     riac_interest,
     run_online,
 )
-from latentim.exploration.synthetic import synthetic_data
-from latentim.iac.splitting import PotentialErrorSplit, VarianceSplit
 
 
 def test_interest_by_hand() -> None:
