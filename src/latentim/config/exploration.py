@@ -13,6 +13,7 @@ from pydantic import Field, field_validator, model_validator
 
 from latentim.config.base import ConfigError, StrictModel
 from latentim.config.representation import check_registry_names
+from latentim.config.teachers import TeachersConfig
 from latentim.contract import (
     BUILTIN_METHODS,
     EFFECT_SPACES,
@@ -22,6 +23,9 @@ from latentim.contract import (
     STRATEGIES,
     TABLE8_1,
     TABLE8_2,
+    TEACHERS_GRID,
+    TEACHERS_RUNS,
+    TEACHERS_STRATEGIES,
     THESIS_RUNS,
 )
 from latentim.names import name_problem
@@ -89,6 +93,11 @@ def _thesis_grids() -> dict[str, GridSpec]:
         # Its variants' labels exist once the fit asks for them
         # (representation.regions.effect_space_variants).
         EFFECT_SPACES: GridSpec(methods=list(EFFECT_SPACES_METHODS), runs=EFFECT_SPACES_RUNS),
+        # Not the thesis's either (issue 20, docs/teachers.md): IME, FC, SGS and the
+        # teachers of latentim.exploration.teachers on LatentIM's regions.
+        TEACHERS_GRID: GridSpec(
+            methods=["latent"], strategies=list(TEACHERS_STRATEGIES), runs=TEACHERS_RUNS
+        ),
     }
 
 
@@ -167,6 +176,9 @@ class ExplorationConfig(StrictModel):
         description="also record probe_decomposition.parquet: the thesis probe per channel,"
         " over unseen points, (S, A)-routed, and the region-mean floor (docs/exploration.md)",
     )
+
+    # Region choosers that are not the thesis's (docs/teachers.md): their parameters.
+    teachers: TeachersConfig = Field(default_factory=TeachersConfig)
 
     grids: dict[str, GridSpec] = Field(default_factory=_thesis_grids)
 
