@@ -41,7 +41,7 @@ FLOPS_PER_SAMPLE = 2 * (13 * 512 + 512 * 5) + 2 * (512 * 5 + 512 * 5 + 14 * 512)
 ENGINE_N_IN = 13
 PROBE_FLOPS_PER_POINT = 2 * (13 * 512 + 512 * 5)
 TARGET_RATIO, TARGET_FIG_S, TARGET_GRID_S = 10.0, 360.0, 45 * 60.0
-TARGET_SHAPE_FLOOR_RATIO = 1.3  # wall against the engine's GEMMs in torch.bmm (a reference)
+TARGET_SHAPE_FLOOR_RATIO = 1.5  # issue 18: wall against the engine's GEMMs in torch.bmm
 
 
 def _at(rates: dict[int, float], parallel: int) -> tuple[float, str]:

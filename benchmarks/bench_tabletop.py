@@ -31,7 +31,7 @@ import mujoco
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 TARGETS = {"arm": 60.0, "floating": 35.0}  # ms per interaction on one core
-TARGET_FLOOR_RATIO = 1.5  # interaction CPU time against its replayed physics (a reference)
+TARGET_FLOOR_RATIO = 1.3  # issue 18: CPU time against the replayed physics
 POSE_TOLERANCE = 1e-9  # replayed final object pose against the interaction's [m, quat]
 FULL_N = 46656
 
