@@ -140,6 +140,28 @@ def test_other_experiment_in_the_same_folder_is_refused(models: Path, tmp_path: 
         run_grid(small(), models, out, Grid.of(methods=("latent",), runs=2), progress=False)
 
 
+def test_a_folder_from_before_a_new_field_or_grid_resumes(models: Path, tmp_path: Path) -> None:
+    """A folder whose record lacks a field added since (its default keeps the earlier
+    behaviour) or another grid's entry resumes; a changed value is still refused."""
+    out = tmp_path / "exp"
+    grid = Grid.of(methods=("latent",), runs=4)
+    run_grid(small(), models, out, grid, progress=False)
+    record = out / "experiment.yaml"
+    header = yaml.safe_load(record.read_text())
+    del header["config"]["exploration"]["teachers"]  # as written before the field existed
+    header["config"]["exploration"]["grids"].pop("teachers")  # and before the grid
+    record.write_text(yaml.safe_dump(header, sort_keys=False))
+    shards = sorted((out / "shards").iterdir())
+    (shards[1] / "done").unlink()
+    before = pd.read_parquet(out / "probes.parquet")
+    run_grid(small(), models, out, grid, progress=False)
+    pd.testing.assert_frame_equal(before, pd.read_parquet(out / "probes.parquet"))
+    header["config"]["exploration"]["K"] = 33  # a value that decides the bytes
+    record.write_text(yaml.safe_dump(header, sort_keys=False))
+    with pytest.raises(DataError, match="already holds a different experiment"):
+        run_grid(small(), models, out, grid, progress=False)
+
+
 def test_two_processes_give_the_same_records(models: Path, tmp_path: Path) -> None:
     grid = Grid.of(methods=("latent", "effect"), runs=2, region_counts=(2,))
     one = run_grid(small(), models, tmp_path / "one", grid, n_jobs=1, progress=False)

@@ -198,6 +198,30 @@ def _experiment_header(
     return header
 
 
+def _with_defaults(stored: Any, defaults: Any) -> Any:
+    """``stored`` with every key it lacks taken from ``defaults`` (recursively)."""
+    if not isinstance(stored, dict) or not isinstance(defaults, dict):
+        return stored
+    out = {k: _with_defaults(v, defaults[k]) if k in defaults else v for k, v in stored.items()}
+    out.update({k: v for k, v in defaults.items() if k not in stored})
+    return out
+
+
+def _resumable(config: Any) -> Any:
+    """What a resumed experiment must share with the folder's record: the config without
+    the grid table (the grid run is compared by its own spec; other grids' entries change
+    none of its bytes), and with the schema's defaults for keys a folder written before
+    they existed lacks (an added field's default keeps the earlier behaviour: the demo
+    fingerprint test holds every addition to that)."""
+    if not isinstance(config, dict):
+        return config
+    full = _with_defaults(config, LatentIMConfig().model_dump(mode="json"))
+    full = comparable_config(full)
+    if isinstance(full.get("exploration"), dict):
+        full["exploration"] = {k: v for k, v in full["exploration"].items() if k != "grids"}
+    return full
+
+
 def _check_or_write_header(out_dir: Path, header: dict[str, Any]) -> None:
     path = out_dir / EXPERIMENT_FILE
     if path.is_file():
@@ -208,7 +232,7 @@ def _check_or_write_header(out_dir: Path, header: dict[str, Any]) -> None:
         same = all(old.get(k) == header[k] for k in ("grid", "n_runs")) and (
             old.get("inputs", {}).get("sha256") == header["inputs"]["sha256"]
         )  # a resume may change exploration.shard_runs: the runs are the same
-        same = same and comparable_config(old.get("config")) == comparable_config(header["config"])
+        same = same and _resumable(old.get("config")) == _resumable(header["config"])
         if not same:
             raise DataError(
                 f"{path}: {out_dir} already holds a different experiment (grid, config or "
