@@ -151,6 +151,9 @@ EFFECT_SPACES_RUNS = 20
 # An analysis grid, none of the thesis's (issue 20, docs/teachers.md): the thesis's
 # strategies beside teachers from the curriculum-learning literature, on LatentIM's regions.
 TEACHERS_GRID = "teachers"
+# The teachers that form their regions online over (S, A) (latentim.online.grid): runs of
+# their own loop, not of the lockstep engine, recorded over LatentIM's regions.
+ONLINE_TEACHERS: tuple[str, ...] = ("riac", "viac", "peiac", "alp_gmm")
 TEACHERS_STRATEGIES: tuple[str, ...] = (
     "ime",
     "fc",
@@ -159,6 +162,7 @@ TEACHERS_STRATEGIES: tuple[str, ...] = (
     "exp3s",
     "alp_greedy",
     "alp_prop",
+    *ONLINE_TEACHERS,
 )
 TEACHERS_RUNS = 20
 # The named grids that are none of the thesis's, in the order the report shows them.

@@ -84,6 +84,7 @@ def run_pipeline(config: LatentIMConfig, plan: PipelinePlan) -> dict[str, Path]:
                 f"defines {', '.join(config.exploration.grids)}"
             )
     if "explore" in plan.stages:
+        import latentim.online  # noqa: F401  (registers the online teachers: grid teachers)
         from latentim.exploration.runner import named_grid
 
         for name in plan.grids:

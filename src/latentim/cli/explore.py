@@ -22,7 +22,13 @@ from latentim.cli.options import (
     VerboseOpt,
     out_option,
 )
-from latentim.contract import ANALYSIS_GRIDS, FIG8_2, SHIPPED_METHODS, THESIS_GRIDS
+from latentim.contract import (
+    ANALYSIS_GRIDS,
+    FIG8_2,
+    ONLINE_TEACHERS,
+    SHIPPED_METHODS,
+    THESIS_GRIDS,
+)
 from latentim.stages import load_config
 from latentim.stages.explore import build_grid, explore_summary, run_explore
 
@@ -31,7 +37,7 @@ GRID = Choice("--grid", (*THESIS_GRIDS, *ANALYSIS_GRIDS), open_=True)
 METHODS = Choice("--methods", SHIPPED_METHODS, many=True, open_=True)
 STRATEGIES = Choice(
     "--strategies",
-    ("ime", "fc", "sgs", "random", "exp3", "exp3s", "alp_greedy", "alp_prop"),
+    ("ime", "fc", "sgs", "random", "exp3", "exp3s", "alp_greedy", "alp_prop", *ONLINE_TEACHERS),
     many=True,
     open_=True,
 )

@@ -45,4 +45,4 @@ exploration:
     effect_spaces: {methods: [effect, effect_position, effect_rotation], runs: 3}
     # not the thesis's, and not run by `latentim demo` either (docs/teachers.md):
     # `latentim explore --grid teachers`
-    teachers: {methods: [latent], strategies: [ime, fc, sgs, exp3, exp3s, alp_greedy, alp_prop], runs: 2}
+    teachers: {methods: [latent], strategies: [ime, fc, sgs, exp3, exp3s, alp_greedy, alp_prop, riac, viac, peiac, alp_gmm], runs: 2}

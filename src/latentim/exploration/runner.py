@@ -52,10 +52,12 @@ from latentim.exploration.inputs import inputs_file, load_inputs
 from latentim.exploration.record_writer import merge_shards, shard_done, write_shard
 from latentim.exploration.selection import BUILTIN_STRATEGIES, STRATEGIES, strategy_names
 from latentim.exploration.shards import (
+    ONLINE_RUNNERS,
     GridProgress,
     ShardJob,
     ShardOutcome,
     needed_inputs,
+    online_names,
     run_shard,
 )
 from latentim.exploration.streams import run_seed, stream
@@ -132,7 +134,9 @@ class Grid:
         if name_problem(self.name) is not None:  # it names the report's files of this grid
             raise ConfigError(f"grid {self.name!r}: not a grid name ({name_problem(self.name)})")
         check_registered(f"grid {self.name!r}: methods", self.methods, former_names())
-        check_registered(f"grid {self.name!r}: strategies", self.strategies, strategy_names())
+        check_registered(
+            f"grid {self.name!r}: strategies", self.strategies, (*strategy_names(), *online_names())
+        )
 
     def expand(self, config: LatentIMConfig) -> list[RunSpec]:
         """The grid's runs, run ids 0..n-1; seeds depend on the cell and repetition only."""
@@ -177,8 +181,22 @@ def named_grid(config: LatentIMConfig, name: str, runs: int | None = None) -> Gr
     return Grid.named(config, name, runs)
 
 
-def shards_of(specs: Sequence[RunSpec], shard_runs: int) -> list[list[RunSpec]]:
-    return [list(specs[i : i + shard_runs]) for i in range(0, len(specs), shard_runs)]
+def shards_of(
+    specs: Sequence[RunSpec], shard_runs: int, online: Sequence[str] = ()
+) -> list[list[RunSpec]]:
+    """Consecutive runs, ``shard_runs`` a shard; a run of an ``online`` strategy (a loop of
+    its own, shards.ONLINE_RUNNERS) never shares a shard with a lockstep one."""
+    shards: list[list[RunSpec]] = []
+    for spec in specs:
+        kind = spec.strategy in online
+        if (
+            not shards
+            or len(shards[-1]) >= shard_runs
+            or (shards[-1][0].strategy in online) != kind
+        ):
+            shards.append([])
+        shards[-1].append(spec)
+    return shards
 
 
 def _experiment_header(
@@ -455,7 +473,7 @@ def _run_grid(
     header = _experiment_header(config, inputs, grid, len(all_specs))
     if empty:
         header["skipped_cells"] = skipped_cells(inputs, all_specs, empty)
-    shards = shards_of(specs, config.exploration.shard_runs)
+    shards = shards_of(specs, config.exploration.shard_runs, online_names())
     # Connected (or refused) before anything is written.
     with open_pool(backend, n_jobs, scheduler) as pool:
         # warned once the backend is known good: a refusal stays one line
@@ -501,12 +519,14 @@ def _run_shards(
     if isinstance(pool, DaskPool):
         say(pool.describe())
     config_dict = config.model_dump(mode="json")
+    names = sorted({s.strategy for s in specs})
+    online = {name: ONLINE_RUNNERS[name] for name in names if name in ONLINE_RUNNERS}
     user_strategies = {
         name: STRATEGIES[name]
-        for name in sorted({s.strategy for s in specs})
-        if name not in BUILTIN_STRATEGIES
+        for name in names
+        if name not in BUILTIN_STRATEGIES and name not in online
     }
-    jobs = [ShardJob(i, config_dict, shards[i], user_strategies) for i in todo]
+    jobs = [ShardJob(i, config_dict, shards[i], user_strategies, online) for i in todo]
     steps_per_shard = config.exploration.K // config.exploration.kappa + config.exploration.steps
     start = time.perf_counter()
     waiting = list(todo)  # in the order the pool hands them out

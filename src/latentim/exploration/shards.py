@@ -19,15 +19,34 @@ from __future__ import annotations
 import platform
 import threading
 import time
-from collections.abc import Sequence
-from dataclasses import dataclass
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
 from typing import Any
 
+from latentim.config.exploration import ExplorationConfig
 from latentim.exploration.data_model import ExplorationData, RunRecord, RunSpec
 from latentim.exploration.selection import StrategyFactory, register_strategy
 from latentim.parallel import Message, report, worker_name
 
 STEP_REPORT_SECONDS = 0.2  # a running shard tells its progress at most this often
+
+# A strategy that is no region chooser of the lockstep engine but a loop of its own (the
+# teachers that form their regions online, latentim.online, which fills this on import:
+# that layer sits above this one). ``runner(data, spec, config)`` runs one run and
+# returns its record in the engine's format, over the regions of ``spec.labels_key``.
+OnlineRunner = Callable[[ExplorationData, RunSpec, ExplorationConfig], RunRecord]
+ONLINE_RUNNERS: dict[str, OnlineRunner] = {}
+ONLINE_KERNEL = "torch (online loop)"  # runs.parquet's kernel of an online run
+
+
+def register_online(name: str, runner: OnlineRunner) -> None:
+    """Make ``name`` a strategy whose runs ``runner`` runs one by one (not in lockstep)."""
+    ONLINE_RUNNERS[name] = runner
+
+
+def online_names() -> tuple[str, ...]:
+    """The strategies run by a loop of their own (:data:`ONLINE_RUNNERS`)."""
+    return tuple(ONLINE_RUNNERS)
 
 
 @dataclass(frozen=True)
@@ -38,6 +57,9 @@ class ShardJob:
     config: dict[str, Any]
     specs: list[RunSpec]
     user_strategies: dict[str, StrategyFactory]
+    # the loops of the shard's online strategies (pickled by reference: the worker imports
+    # their module, which registers them there too)
+    online: dict[str, OnlineRunner] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -104,6 +126,16 @@ def run_shard(job: ShardJob, data: ExplorationData) -> ShardOutcome:
             last[0] = now
             report({"shard": job.index, "steps": step + 1, "worker": where})
 
+    if job.online and all(s.strategy in job.online for s in job.specs):
+        try:  # one run after the other (runner.shards_of keeps them apart from the others)
+            report({"shard": job.index, "steps": 0, "worker": where})
+            results = []
+            for spec in job.specs:
+                results.append(job.online[spec.strategy](data, spec, config.exploration))
+                report({"shard": job.index, "steps": 0, "worker": where})
+        finally:
+            torch.set_num_threads(threads)
+        return ShardOutcome(job.index, results, ONLINE_KERNEL, "", where, platform.node())
     try:
         engine = LockstepEngine(data, job.specs, config.exploration)
         report({"shard": job.index, "steps": 0, "worker": where})

@@ -9,3 +9,8 @@ A layer of its own above :mod:`latentim.exploration` and :mod:`latentim.iac`, wh
 it combines (the thesis's forward models and streams, Chapter 5's splits); none of the
 thesis's stages imports it.
 """
+
+from latentim.online import grid as _grid  # registers the online teachers for the grids
+
+__all__: list[str] = []
+del _grid

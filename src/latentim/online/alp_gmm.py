@@ -32,7 +32,7 @@ from latentim.exploration.forward_model import TorchForwardModel, denormals_flus
 from latentim.exploration.selection import select_region
 from latentim.exploration.streams import stream
 from latentim.exploration.teachers.alp import AlpProportional
-from latentim.online.regions import OnlineRegion, explore_region, probe_leaves
+from latentim.online.regions import OnlineObserver, OnlineRegion, explore_region, probe_leaves
 
 
 def point_alp(
@@ -142,13 +142,24 @@ def _recut(
     return new, np.array(alp)
 
 
-def run_alp_gmm(data: ExplorationData, spec: AlpGmmSpec, config: ExplorationConfig) -> AlpGmmRecord:
-    """One ALP-GMM run over the whole data set (see the module's docstring)."""
+def run_alp_gmm(
+    data: ExplorationData,
+    spec: AlpGmmSpec,
+    config: ExplorationConfig,
+    observer: OnlineObserver | None = None,
+) -> AlpGmmRecord:
+    """One ALP-GMM run over the whole data set (see the module's docstring); ``observer``
+    sees every batch drawn and the cells at every probe (regions.OnlineObserver)."""
     with denormals_flushed(config.flush_denormals):
-        return _run(data, spec, config)
+        return _run(data, spec, config, observer)
 
 
-def _run(data: ExplorationData, spec: AlpGmmSpec, config: ExplorationConfig) -> AlpGmmRecord:
+def _run(
+    data: ExplorationData,
+    spec: AlpGmmSpec,
+    config: ExplorationConfig,
+    observer: OnlineObserver | None,
+) -> AlpGmmRecord:
     if spec.kappa < 1 or spec.K % spec.kappa:
         raise ValueError(f"K = {spec.K} is not a multiple of kappa = {spec.kappa}")
     root = OnlineRegion(
@@ -169,7 +180,9 @@ def _run(data: ExplorationData, spec: AlpGmmSpec, config: ExplorationConfig) -> 
 
     def take(cell: OnlineRegion, g: int) -> None:
         before = len(cell.taken)
-        explore_region(cell, data, spec.seed, spec.kappa, g, config.epochs)
+        drawn = explore_region(cell, data, spec.seed, spec.kappa, g, config.epochs)
+        if observer is not None:
+            observer.drew(g, *drawn)
         new = np.array(cell.taken[before:], dtype=np.int64)
         earlier = _errors_of(cells, sampled)
         alp = point_alp(data.x[new], np.array(cell.errors[before:]), data.x[sampled], earlier)
@@ -188,7 +201,10 @@ def _run(data: ExplorationData, spec: AlpGmmSpec, config: ExplorationConfig) -> 
     wmse = np.full(len(probe_steps), np.nan)
     for s in range(spec.steps + 1):
         if s in probe_steps:
-            wmse[int(np.searchsorted(probe_steps, s))] = probe_leaves(cells, data)
+            p = int(np.searchsorted(probe_steps, s))
+            wmse[p] = probe_leaves(cells, data)
+            if observer is not None:
+                observer.probe(p, cells)
         if s == spec.steps:
             break
         g = n_boot + s

@@ -23,8 +23,8 @@ keeps the points on its side and starts from a copy of its parent's forward mode
 Every draw comes from the run's keyed streams (streams.py): "sample" keyed by (region id,
 draw), "shuffle" by (step, region id), "select" by step.
 
-Not wired into a grid or the report yet (docs/teachers.md): :func:`run_online` is the
-Python API.
+The grid ``teachers`` runs them (latentim.online.grid, docs/teachers.md), through an
+:class:`OnlineObserver`; :func:`run_online` is also the Python API.
 """
 
 from __future__ import annotations
@@ -133,6 +133,18 @@ class OnlineRegion:
     draws: int = 0
 
 
+class OnlineObserver(Protocol):
+    """What a caller sees of an online run (latentim.online.grid writes a run's records
+    from it): every batch drawn, and the leaves at every probe."""
+
+    def drew(self, g: int, points: np.ndarray, errors: np.ndarray) -> None:
+        """Global step ``g`` (bootstrap batches 0..K/kappa-1, then K/kappa + step) drew
+        ``points``; ``errors``: the model's squared error on each before it trained."""
+
+    def probe(self, p: int, leaves: list[OnlineRegion]) -> None:
+        """Probe ``p`` of the schedule, with the leaves as they are then."""
+
+
 @dataclass(frozen=True)
 class OnlineSpec:
     """One online run: its seed, the loop's sizes and when a region splits."""
@@ -172,18 +184,22 @@ def _draw(region: OnlineRegion, seed: int, kappa: int) -> np.ndarray:
 
 def explore_region(
     region: OnlineRegion, data: ExplorationData, seed: int, kappa: int, g: int, epochs: int
-) -> None:
+) -> tuple[np.ndarray, np.ndarray]:
     """kappa new points for ``region``'s model: their errors before it trains (new points
-    only: a recycled point keeps its first), then ``epochs`` epochs on all its points."""
+    only: a recycled point keeps its first), then ``epochs`` epochs on all its points.
+    Returns the points drawn and the model's squared error on each (channel mean) before
+    it trained on them."""
     new = _draw(region, seed, kappa)
     pred = region.model.predict(data.x[new])
-    for point, err in zip(new, ((pred - data.y[new]) ** 2).mean(axis=1), strict=True):
+    sq = ((pred - data.y[new]) ** 2).mean(axis=1)
+    for point, err in zip(new, sq, strict=True):
         if point not in region.taken:  # recycled points keep their first error
             region.taken.append(int(point))
             region.errors.append(float(err))
     train = np.array(region.taken, dtype=np.int64)
     orders = epoch_orders(seed, g, region.region_id, len(train), epochs)
     region.model.train_epochs(data.x[train], data.y[train], orders)
+    return new, sq
 
 
 def _split(
@@ -216,7 +232,12 @@ def probe_leaves(leaves: list[OnlineRegion], data: ExplorationData) -> float:
     return total / sum(len(leaf.pool) for leaf in leaves)
 
 
-def run_online(data: ExplorationData, spec: OnlineSpec, config: ExplorationConfig) -> OnlineRecord:
+def run_online(
+    data: ExplorationData,
+    spec: OnlineSpec,
+    config: ExplorationConfig,
+    observer: OnlineObserver | None = None,
+) -> OnlineRecord:
     """One run of an online teacher over the whole data set (see the module's docstring).
 
     >>> from latentim.exploration.synthetic import synthetic_data
@@ -228,10 +249,15 @@ def run_online(data: ExplorationData, spec: OnlineSpec, config: ExplorationConfi
     ((4,), [0, 2, 4])
     """
     with denormals_flushed(config.flush_denormals):
-        return _run_online(data, spec, config)
+        return _run_online(data, spec, config, observer)
 
 
-def _run_online(data: ExplorationData, spec: OnlineSpec, config: ExplorationConfig) -> OnlineRecord:
+def _run_online(
+    data: ExplorationData,
+    spec: OnlineSpec,
+    config: ExplorationConfig,
+    observer: OnlineObserver | None,
+) -> OnlineRecord:
     if spec.kappa < 1 or spec.K % spec.kappa:
         raise ValueError(f"K = {spec.K} is not a multiple of kappa = {spec.kappa}")
     root = OnlineRegion(
@@ -248,7 +274,9 @@ def _run_online(data: ExplorationData, spec: OnlineSpec, config: ExplorationConf
     leaves = [root]
     n_boot = spec.K // spec.kappa
     for b in range(n_boot):
-        explore_region(root, data, spec.seed, spec.kappa, b, config.epochs)
+        drawn = explore_region(root, data, spec.seed, spec.kappa, b, config.epochs)
+        if observer is not None:
+            observer.drew(b, *drawn)
     chooser = AlpProportional(spec.random_share)
     next_id = 1
     chosen = np.empty(spec.steps, dtype=np.int64)
@@ -258,7 +286,10 @@ def _run_online(data: ExplorationData, spec: OnlineSpec, config: ExplorationConf
     wmse = np.full(len(probe_steps), np.nan)
     for s in range(spec.steps + 1):
         if s in probe_steps:
-            wmse[int(np.searchsorted(probe_steps, s))] = probe_leaves(leaves, data)
+            p = int(np.searchsorted(probe_steps, s))
+            wmse[p] = probe_leaves(leaves, data)
+            if observer is not None:
+                observer.probe(p, leaves)
         if s == spec.steps:
             break
         g = n_boot + s
@@ -266,7 +297,9 @@ def _run_online(data: ExplorationData, spec: OnlineSpec, config: ExplorationConf
         pick = select_region("alp_prop", chooser, s, interest, stream(spec.seed, "select", g))
         region = leaves[pick]
         chosen[s] = region.region_id
-        explore_region(region, data, spec.seed, spec.kappa, g, config.epochs)
+        drawn = explore_region(region, data, spec.seed, spec.kappa, g, config.epochs)
+        if observer is not None:
+            observer.drew(g, *drawn)
         if len(region.taken) > spec.max_points:
             points = RegionPoints(
                 data.x[region.taken], data.y[region.taken], np.array(region.errors)

@@ -61,6 +61,10 @@ STRATEGY_COLOURS = _ForAnyName(
         "exp3s": "#8e44ad",
         "alp_greedy": "#17becf",
         "alp_prop": "#8c564b",
+        "riac": "#bcbd22",
+        "viac": "#e377c2",
+        "peiac": "#9467bd",
+        "alp_gmm": "#5d4037",
     },
     lambda m: _EXTRA_COLOURS[zlib.crc32(m.encode()) % len(_EXTRA_COLOURS)],
 )
@@ -92,7 +96,9 @@ def method_order(methods: Iterable[str]) -> list[str]:
 
 STRATEGY_NAMES = _ForAnyName(
     {"ime": "IME", "fc": "FC", "sgs": "SGS", "random": "random", "exp3": "EXP3",
-     "exp3s": "EXP3.S", "alp_greedy": "ALP ε-greedy", "alp_prop": "ALP proportional"},
+     "exp3s": "EXP3.S", "alp_greedy": "ALP ε-greedy", "alp_prop": "ALP proportional",
+     "riac": "R-IAC (online)", "viac": "V-IAC (online)", "peiac": "PE-IAC (online)",
+     "alp_gmm": "ALP-GMM (online)"},
     lambda s: s,
 )  # fmt: skip
 # The report's column is about 1020 px wide; at the default 110 dpi a figure of at most this

@@ -77,6 +77,7 @@ def run_explore(
 ) -> Path:
     """Run (or resume) ``grid`` on the models folder ``inputs`` into ``out``; returns it."""
     check_backend(backend, scheduler)
+    import latentim.online  # noqa: F401  (registers the online teachers: grid teachers)
     from latentim.exploration.inputs import inputs_file
     from latentim.exploration.runner import run_grid, small_regions, small_regions_note
     from latentim.outputs import EXPLORE, check_output_path, refuse_other_outputs, writing_folder

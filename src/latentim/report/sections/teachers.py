@@ -46,6 +46,10 @@ SOURCES = {
     "exp3s": "Graves et al. 2017",
     "alp_greedy": "Portelas et al. 2019 (reward), IME's rule",
     "alp_prop": "Portelas et al. 2019",
+    "riac": "Baranes & Oudeyer 2009; regions online over (S, A)",
+    "viac": "thesis Ch. 5's split; regions online over (S, A)",
+    "peiac": "thesis Ch. 5's split; regions online over (S, A)",
+    "alp_gmm": "Portelas et al. 2019; regions online over (S, A)",
 }
 
 
