@@ -14,7 +14,7 @@ import pandas as pd
 import pytest
 import yaml
 
-from latentim.contract import TEACHERS_STRATEGIES
+from latentim.contract import ONLINE_TEACHERS, TEACHERS_STRATEGIES
 from latentim.exploration.synthetic import write_synthetic_inputs
 from latentim.fit.routing import route_out_of_fold
 from latentim.report import build_report, compute_report
@@ -89,11 +89,22 @@ def test_the_section_shows_both_probes_the_tests_and_the_step_shares(
     sgs = content.spending[content.spending["strategy"] == "sgs"]
     assert sorted(sgs["share"].round(12)) == [0, 0, 0, 0, 1]
     assert set(content.spending["label"]) == {f"R{i + 1} {n}" for i, n in enumerate(LATENT_LABELS)}
-    assert [s for _, s in content.lp_figures] == list(TEACHERS_STRATEGIES)
+    # the online teachers record no LP per LatentIM region (they have regions of their own)
+    fixed = [s for s in TEACHERS_STRATEGIES if s not in ONLINE_TEACHERS]
+    assert [s for _, s in content.lp_figures] == fixed
+    # their thesis probe is their (S, A)-routed probe: each point predicted by its leaf
+    # (the same predictions; the thesis's metric sums in float32, the decomposition in
+    # float64, as for every run)
+    online = last[last["strategy"].isin(ONLINE_TEACHERS)].pivot(
+        index="strategy", columns="probe", values="mean"
+    )
+    np.testing.assert_allclose(online["routed"], online["thesis"], rtol=1e-6)
+    assert len(online) == len(ONLINE_TEACHERS)
 
     page = build_report([teachers_experiment], tmp_path / "report")
     html = page.read_text()
     assert 'id="teachers"' in html and "EXP3.S" in html and "ALP proportional" in html
+    assert "R-IAC (online)" in html and "ALP-GMM (online)" in html
     tables = tmp_path / "report" / "tables"
     for name in ("last_step", "tests", "pairs", "steps_per_region", "routed_over_steps"):
         assert (tables / f"teachers_{name}.csv").is_file(), name

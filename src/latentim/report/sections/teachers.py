@@ -224,6 +224,8 @@ def compute(exp: Experiment, wmse: pd.DataFrame, settings: ReportConfig) -> Teac
     if k is not None:
         for strategy in order:
             ids = runs.loc[runs["strategy"] == strategy, "run_id"].tolist()
+            if not exp.steps.loc[exp.steps["run_id"].isin(ids), "lp"].notna().any():
+                continue  # no LP per region recorded (the online teachers: their own regions)
             cube = ch8_development.lp_cube(exp.steps, ids, k, labels)
             if not cube.steps.size:
                 continue
