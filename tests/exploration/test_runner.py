@@ -30,7 +30,7 @@ def test_thesis_grids_have_the_thesis_sizes() -> None:
         "table8_2": 540,
         "strategies": 90,
         "effect_spaces": 60,  # not the thesis's: docs/preregistration.md §4
-        "teachers": 140,  # nor this: 7 strategies x 20 runs, docs/teachers.md
+        "teachers": 220,  # nor this: 7 + 4 online strategies x 20 runs, docs/teachers.md
     }
     fig = Grid.named(cfg, "fig8_2").expand(cfg)
     assert {s.epsilon for s in fig} == {0.3} and {s.n_regions for s in fig} == {5}

@@ -42,6 +42,7 @@ from latentim.contract import (
     EFFECT_SPACE_VARIANTS,
     EXPERIMENT_FILE,
     MANIFEST_FILE,
+    ONLINE_TEACHERS,
     REGIONS_FILE,
     SHARDS_DIR,
     labels_key,
@@ -134,8 +135,11 @@ class Grid:
         if name_problem(self.name) is not None:  # it names the report's files of this grid
             raise ConfigError(f"grid {self.name!r}: not a grid name ({name_problem(self.name)})")
         check_registered(f"grid {self.name!r}: methods", self.methods, former_names())
+        # the online teachers' names are known before latentim.online (a layer above this
+        # one) has registered their loops: run_grid refuses to run them until it has
+        online = (*online_names(), *(n for n in ONLINE_TEACHERS if n not in ONLINE_RUNNERS))
         check_registered(
-            f"grid {self.name!r}: strategies", self.strategies, (*strategy_names(), *online_names())
+            f"grid {self.name!r}: strategies", self.strategies, (*strategy_names(), *online)
         )
 
     def expand(self, config: LatentIMConfig) -> list[RunSpec]:
@@ -460,6 +464,12 @@ def _run_grid(
     out_dir = Path(out_dir)
     say = log if log is not None else logging.getLogger("latentim").info
     all_specs = grid.expand(config)
+    unregistered = sorted({s.strategy for s in all_specs} - set(strategy_names() + online_names()))
+    if unregistered:  # the online teachers, before latentim.online registered their loops
+        raise ConfigError(
+            f"grid {grid.name!r}: strategies {unregistered} are run by latentim.online's "
+            "loops: `import latentim.online` before run_grid (the CLI does)"
+        )
     data = load_inputs(inputs)
     # A cell whose regions include an empty one is skipped and recorded, not refused.
     empty = empty_label_arrays(inputs, all_specs, data)  # fails early on unusable inputs
