@@ -130,9 +130,10 @@ def run_shard(job: ShardJob, data: ExplorationData) -> ShardOutcome:
         try:  # one run after the other (runner.shards_of keeps them apart from the others)
             report({"shard": job.index, "steps": 0, "worker": where})
             results = []
-            for spec in job.specs:
+            for i, spec in enumerate(job.specs):
                 results.append(job.online[spec.strategy](data, spec, config.exploration))
-                report({"shard": job.index, "steps": 0, "worker": where})
+                done = (spec.n_boot + spec.steps) * (i + 1) // len(job.specs)  # the bar's share
+                report({"shard": job.index, "steps": done, "worker": where})
         finally:
             torch.set_num_threads(threads)
         return ShardOutcome(job.index, results, ONLINE_KERNEL, "", where, platform.node())

@@ -88,7 +88,7 @@ class RecordObserver:
         self.n_train[g] = [int(self.taken[p].sum()) for p in self.region_points]
 
     def probe(self, p: int, leaves: list[OnlineRegion]) -> None:
-        pred = np.empty_like(self.data.y)
+        pred = np.full_like(self.data.y, np.nan)  # a point in no leaf would show as NaN
         for leaf in leaves:  # the leaves' pools partition the data set
             pred[leaf.pool] = leaf.model.predict(self.data.x[leaf.pool])
         e_min = torch.from_numpy(self.data.effect_min).float()
