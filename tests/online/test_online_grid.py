@@ -134,3 +134,32 @@ def test_a_grid_of_online_teachers_is_the_same_at_one_and_two_jobs(tmp_path: Pat
     steps = a["steps.parquet"]
     chosen = steps[(steps["step"] >= 0) & steps["chosen"]]
     assert (chosen.groupby("run_id").size() == 10).all()  # one LatentIM region a step
+
+
+def test_run_grid_refuses_the_online_teachers_before_their_loops_are_registered(
+    tmp_path: Path,
+) -> None:
+    # a fresh interpreter that never imported latentim.online: the names are known (the
+    # default config's grid expands) but their runs are refused, in one line
+    import subprocess
+    import sys
+
+    inputs = write_synthetic_inputs(tmp_path / "models" / "exploration_inputs.npz", n=100)
+    code = (
+        "import sys\n"
+        "from latentim.config import LatentIMConfig\n"
+        "from latentim.config.base import ConfigError\n"
+        "from latentim.exploration.runner import Grid, run_grid\n"
+        "cfg = LatentIMConfig()\n"
+        "assert len(Grid.named(cfg, 'teachers').expand(cfg)) == 220\n"
+        "grid = Grid.of(name='teachers', methods=('latent',), strategies=('riac',), runs=1)\n"
+        "try:\n"
+        f"    run_grid(cfg, {str(inputs)!r}, {str(tmp_path / 'exp')!r}, grid, progress=False)\n"
+        "except ConfigError as err:\n"
+        "    print(err)\n"
+        "    sys.exit(3)\n"
+        "assert 'latentim.online' not in sys.modules\n"
+    )
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert run.returncode == 3, run.stderr[-2000:]
+    assert "import latentim.online" in run.stdout and not (tmp_path / "exp").exists()
