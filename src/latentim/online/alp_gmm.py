@@ -27,12 +27,18 @@ from scipy.stats import multivariate_normal
 from sklearn.mixture import GaussianMixture
 
 from latentim.config.exploration import ExplorationConfig
-from latentim.exploration.data_model import N_EFFECT, ExplorationData
-from latentim.exploration.forward_model import TorchForwardModel, denormals_flushed, init_weights
+from latentim.exploration.data_model import ExplorationData
+from latentim.exploration.forward_model import denormals_flushed
 from latentim.exploration.selection import select_region
 from latentim.exploration.streams import stream
 from latentim.exploration.teachers.alp import AlpProportional
-from latentim.online.regions import OnlineObserver, OnlineRegion, explore_region, probe_leaves
+from latentim.online.regions import (
+    OnlineObserver,
+    OnlineRegion,
+    explore_region,
+    probe_leaves,
+    root_region,
+)
 
 
 def point_alp(
@@ -162,17 +168,7 @@ def _run(
 ) -> AlpGmmRecord:
     if spec.kappa < 1 or spec.K % spec.kappa:
         raise ValueError(f"K = {spec.K} is not a multiple of kappa = {spec.kappa}")
-    root = OnlineRegion(
-        region_id=0,
-        pool=np.arange(len(data.x), dtype=np.int64),
-        model=TorchForwardModel(
-            init_weights(spec.seed, 0, data.x.shape[1], config.hidden_units, N_EFFECT),
-            lr=config.learning_rate,
-            betas=(config.adam_beta1, config.adam_beta2),
-            eps=config.adam_eps,
-            batch_size=config.batch_size,
-        ),
-    )
+    root = root_region(data, spec.seed, config)
     cells = [root]
     cell_alp = np.zeros(1)
     sampled: list[int] = []  # every point taken, in order, and its ALP

@@ -252,6 +252,22 @@ def run_online(
         return _run_online(data, spec, config, observer)
 
 
+def root_region(data: ExplorationData, seed: int, config: ExplorationConfig) -> OnlineRegion:
+    """The region a run starts from: the whole pool, one thesis forward model (13-512-5,
+    Adam, Section 6.5) initialised from the run's seed as the engine initialises region 0."""
+    return OnlineRegion(
+        region_id=0,
+        pool=np.arange(len(data.x), dtype=np.int64),
+        model=TorchForwardModel(
+            init_weights(seed, 0, data.x.shape[1], config.hidden_units, N_EFFECT),
+            lr=config.learning_rate,
+            betas=(config.adam_beta1, config.adam_beta2),
+            eps=config.adam_eps,
+            batch_size=config.batch_size,
+        ),
+    )
+
+
 def _run_online(
     data: ExplorationData,
     spec: OnlineSpec,
@@ -260,17 +276,7 @@ def _run_online(
 ) -> OnlineRecord:
     if spec.kappa < 1 or spec.K % spec.kappa:
         raise ValueError(f"K = {spec.K} is not a multiple of kappa = {spec.kappa}")
-    root = OnlineRegion(
-        region_id=0,
-        pool=np.arange(len(data.x), dtype=np.int64),
-        model=TorchForwardModel(
-            init_weights(spec.seed, 0, data.x.shape[1], config.hidden_units, N_EFFECT),
-            lr=config.learning_rate,
-            betas=(config.adam_beta1, config.adam_beta2),
-            eps=config.adam_eps,
-            batch_size=config.batch_size,
-        ),
-    )
+    root = root_region(data, spec.seed, config)
     leaves = [root]
     n_boot = spec.K // spec.kappa
     for b in range(n_boot):
