@@ -100,6 +100,14 @@ def test_the_section_shows_both_probes_the_tests_and_the_step_shares(
     )
     np.testing.assert_allclose(online["routed"], online["thesis"], rtol=1e-6)
     assert len(online) == len(ONLINE_TEACHERS)
+    # when each teacher explores what: every teacher, online ones too, each bin's shares
+    # sum to 1, and SGS spends every bin in its one region
+    over_time = content.tables["teachers_steps_over_time"]
+    assert set(over_time["strategy"]) == set(TEACHERS_STRATEGIES)
+    per_bin = over_time.groupby(["strategy", "bin_start"])["share"].sum()
+    np.testing.assert_allclose(per_bin, 1.0)
+    sgs_bins = over_time[over_time["strategy"] == "sgs"].groupby("bin_start")["share"].max()
+    assert (sgs_bins == 1.0).all()
 
     page = build_report([teachers_experiment], tmp_path / "report")
     html = page.read_text()
@@ -109,6 +117,8 @@ def test_the_section_shows_both_probes_the_tests_and_the_step_shares(
     for name in ("last_step", "tests", "pairs", "steps_per_region", "routed_over_steps"):
         assert (tables / f"teachers_{name}.csv").is_file(), name
     assert (tmp_path / "report" / "figures" / "teachers_lp_exp3s.png").is_file()
+    assert (tmp_path / "report" / "figures" / "teachers_steps_over_time.png").is_file()
+    assert "its developmental order" in html
 
 
 # ------------------------------------------------------------------ planted errors

@@ -155,6 +155,69 @@ def fig_step_shares(spending: pd.DataFrame, order: list[str], labels: dict[int, 
     return fig
 
 
+SHARE_BIN_STEPS = 40  # the developmental order's time resolution: 10 bins of 400 steps
+
+
+def step_shares_over_time(
+    steps: pd.DataFrame, runs: pd.DataFrame, labels: dict[int, str], bin_steps: int
+) -> pd.DataFrame:
+    """Each strategy's share of steps per region in bins of ``bin_steps`` exploration
+    steps, mean over its runs: *when* a teacher explores what (its developmental order),
+    recorded for every teacher alike, online ones included (their ``chosen`` region is the
+    region holding most of the step's points).
+
+    >>> steps = pd.DataFrame({"run_id": [0] * 8, "step": [0, 0, 1, 1, 2, 2, 3, 3],
+    ...     "region": [0, 1] * 4, "chosen": [True, False, True, False, False, True, True, False]})
+    >>> runs = pd.DataFrame({"run_id": [0], "strategy": ["fc"]})
+    >>> t = step_shares_over_time(steps, runs, {0: "R1", 1: "R2"}, bin_steps=2)
+    >>> t[t.label == "R2"][["bin_start", "share"]].to_numpy().tolist()
+    [[0.0, 0.0], [2.0, 0.5]]
+    """
+    explore = steps[(steps["step"] >= 0) & steps["run_id"].isin(runs["run_id"])]
+    explore = explore.assign(bin_start=(explore["step"] // bin_steps) * bin_steps)
+    counts = explore.groupby(["run_id", "bin_start", "region"])["chosen"].sum()
+    counts = counts.unstack(fill_value=0)
+    per_run = counts.div(counts.sum(axis=1).replace(0, np.nan), axis=0)
+    per_run = per_run.reset_index().merge(runs[["run_id", "strategy"]], on="run_id")
+    long = per_run.melt(
+        id_vars=["run_id", "bin_start", "strategy"], var_name="region", value_name="share"
+    )
+    out = long.groupby(["strategy", "bin_start", "region"])["share"].mean().reset_index()
+    out["region"] = out["region"].astype(int)
+    out["label"] = out["region"].map(lambda r: labels.get(r, f"R{r + 1}"))
+    return out[["strategy", "bin_start", "region", "label", "share"]]
+
+
+def fig_step_shares_over_time(
+    table: pd.DataFrame, order: list[str], labels: dict[int, str], bin_steps: int
+) -> Figure:
+    """One panel per teacher: each region's share of the steps in each bin, over time."""
+    ncols = min(4, len(order))
+    nrows = -(-len(order) // ncols)
+    fig = Figure(figsize=(3.0 * ncols, 2.3 * nrows + 0.6), layout="constrained")
+    axes = fig.subplots(nrows, ncols, sharex=True, sharey=True, squeeze=False)
+    regions = sorted(table["region"].unique())
+    for i, strategy in enumerate(order):
+        ax = axes[i // ncols][i % ncols]
+        mine = table[table["strategy"] == strategy]
+        for region in regions:
+            line = mine[mine["region"] == region].sort_values("bin_start")
+            colour = ch8_figures.REGION_COLOURS[int(region) % len(ch8_figures.REGION_COLOURS)]
+            ax.plot(line["bin_start"] + bin_steps / 2, line["share"], color=colour, marker=".",
+                    label=labels.get(int(region), f"R{int(region) + 1}"))  # fmt: skip
+        ax.set_title(ch8_figures.STRATEGY_NAMES[strategy], fontsize=10)
+        ax.set_ylim(0, 1)
+    for j in range(len(order), nrows * ncols):
+        axes[j // ncols][j % ncols].set_visible(False)
+    for ax in axes[-1]:
+        ax.set_xlabel("exploration step")
+    for row in axes:
+        row[0].set_ylabel("share of steps")
+    handles, names = axes[0][0].get_legend_handles_labels()
+    fig.legend(handles, names, loc="outside upper center", ncol=len(regions), frameon=False)
+    return fig
+
+
 def _routed_per_run(exp: Experiment, runs_wmse: pd.DataFrame) -> pd.DataFrame | None:
     """Per (run, probe step) the routed probe's weighted MSE of the grid's runs; None when
     no folder recorded the decomposition or no run has a routed value."""
@@ -220,6 +283,14 @@ def compute(exp: Experiment, wmse: pd.DataFrame, settings: ReportConfig) -> Teac
     tables[f"{GRID}_steps_per_region"] = spending
     if len(spending):
         figures[f"{GRID}_steps"] = fig_step_shares(spending, order, labels)
+    over_time = step_shares_over_time(
+        exp.steps, runs[["run_id", "strategy"]], labels, SHARE_BIN_STEPS
+    )
+    tables[f"{GRID}_steps_over_time"] = over_time
+    if len(over_time):
+        figures[f"{GRID}_steps_over_time"] = fig_step_shares_over_time(
+            over_time, order, labels, SHARE_BIN_STEPS
+        )
     lp_figures = []
     if k is not None:
         for strategy in order:
@@ -353,6 +424,16 @@ def render(section: Teachers, png: Mapping[str, bytes]) -> str:
                 png[f"{GRID}_steps"],
                 "Share of exploration steps per LatentIM region (the thesis's kinds of "
                 "interaction, Section 8.1), mean over runs; bootstrapping left out.",
+            )
+        )
+    if f"{GRID}_steps_over_time" in png:
+        out.append(
+            figure_html(
+                png[f"{GRID}_steps_over_time"],
+                f"When each teacher explores what, its developmental order (Section 8.3's "
+                f"question, for every teacher, the online ones too): the share of its steps "
+                f"in each LatentIM region per {SHARE_BIN_STEPS} exploration steps, mean over "
+                "runs.",
             )
         )
     if len(section.spending):
