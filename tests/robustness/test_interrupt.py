@@ -16,6 +16,7 @@ import re
 import shutil
 import signal
 import subprocess
+import sys
 import time
 import zlib
 from collections.abc import Callable
@@ -75,6 +76,37 @@ def test_ctrl_c_prints_the_resume_line_and_exits_130(artefacts: Artefacts, tmp_p
     assert "Traceback" not in err
     assert run_cli(args).code == 0  # and it resumes
     assert not [p for p in tmp_path.iterdir() if STAGING.match(p.name)]
+
+
+PENDING_AT_INTERRUPT = """
+import asyncio
+import latentim.cli.config_commands as commands
+from latentim.cli import main
+
+def load_config(*args, **kwargs):
+    # as zarr's I/O does: a task on an event loop, still pending when Ctrl-C cuts it short
+    loop = asyncio.new_event_loop()
+    loop.create_task(asyncio.sleep(60))
+    loop.run_until_complete(asyncio.sleep(0))
+    raise KeyboardInterrupt
+
+commands.load_config = load_config
+main(["config", "show"])
+"""
+
+
+def test_tasks_cut_short_by_ctrl_c_leave_the_resume_line_last() -> None:
+    """asyncio's "Task was destroyed but it is pending!" for a task the interrupt cut short
+    (zarr's I/O loop) does not follow the resume line."""
+    proc = subprocess.run(
+        [sys.executable, "-c", PENDING_AT_INTERRUPT], env=ENV, capture_output=True, text=True,
+        timeout=120,
+    )  # fmt: skip
+    assert proc.returncode == 130, proc.stderr
+    assert proc.stderr.strip().splitlines()[-1] == (
+        "interrupted: everything written so far is kept; rerun the command to resume"
+    ), proc.stderr
+    assert "Task was destroyed" not in proc.stderr
 
 
 def _tiny(n_jobs: int = 1) -> Any:

@@ -12,6 +12,7 @@ import errno
 import functools
 import importlib
 import inspect
+import logging
 import math
 import os
 import signal
@@ -388,6 +389,10 @@ def main(argv: Sequence[str] | None = None) -> None:
     except LatentIMError as err:
         code = _fail(_one_line(err), 1)
     except (KeyboardInterrupt, *_ABORT) as err:
+        # zarr's I/O runs on an asyncio loop in a thread; tasks the interrupt cut short are
+        # destroyed at exit, and asyncio would log "Task was destroyed but it is pending!"
+        # with the task's repr after the resume line, which must stay the last line.
+        logging.getLogger("asyncio").setLevel(logging.CRITICAL + 1)
         with contextlib.suppress(OSError):  # SIGHUP: the terminal may be gone
             typer.echo(f"\n{INTERRUPTED}", err=True)
         LOG.error(INTERRUPTED, extra={"file_only": True})
