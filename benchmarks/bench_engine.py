@@ -162,7 +162,12 @@ def main(argv: list[str]) -> None:
     print(f"synthetic inputs: {len(data.x)} interactions, 5 regions; steps = {args.steps}")
     print(f"engine training kernel: {kernel_label(kernel)}; decomposed probes {args.decomposed}")
 
-    from benchmarks.floors import engine_gemm_rate, in_processes, sgemm_peak
+    from benchmarks.floors import (
+        engine_gemm_rate,
+        in_processes,
+        sgemm_peak,
+        unpinned_sgemm_peak,
+    )
 
     shape_kw = {
         "units": args.floor_units,
@@ -171,6 +176,7 @@ def main(argv: list[str]) -> None:
         "seconds": args.floor_seconds,
     }
     peak = {t: sgemm_peak(t, seconds=args.floor_seconds) for t in (1, 2)}
+    machine = {t: unpinned_sgemm_peak(t, seconds=args.floor_seconds) for t in (1, 2)}
     shape = {t: engine_gemm_rate(t, **shape_kw) for t in (1, 2)}
     jobs = max(1, args.n_jobs)
     by_process = jobs > 1 and args.threads == 1  # the floors as [2] runs: processes
@@ -182,6 +188,10 @@ def main(argv: list[str]) -> None:
     print(
         f"  sgemm peak (1024^3 torch.mm)   : {peak[1]:7.1f} GFLOP/s on 1 thread, "
         f"{peak[2]:7.1f} on 2{procs}"
+    )
+    print(
+        f"  sgemm peak, no numeric pins    : {machine[1]:7.1f} GFLOP/s on 1 thread, "
+        f"{machine[2]:7.1f} on 2 (the machine's own: a fresh process, LATENTIM_NUMERICS=native)"
     )
     procs = f"; {shape_jobs:7.1f} in {jobs} processes x 1 thread" if by_process else ""
     print(
@@ -220,6 +230,7 @@ def main(argv: list[str]) -> None:
             for r in results
         )
         print(_floor_line("sgemm peak", flops_1, peak[1], "1 thread", eng_wall, ""))
+        print(_floor_line("machine sgemm peak", flops_1, machine[1], "1 thread", eng_wall, ""))
         print(
             _floor_line(
                 "engine GEMMs, torch.bmm",
@@ -273,6 +284,8 @@ def main(argv: list[str]) -> None:
     else:
         (peak_p, peak_how), (shape_p, shape_how) = _at(peak, parallel), _at(shape, parallel)
     print(_floor_line("sgemm peak", flops, peak_p, peak_how, wall, ""))
+    machine_p, machine_how = _at(machine, parallel)
+    print(_floor_line("machine sgemm peak", flops, machine_p, machine_how, wall, ""))
     print(
         _floor_line(
             "engine GEMMs, torch.bmm",
@@ -310,6 +323,7 @@ def main(argv: list[str]) -> None:
     grid_wall = grid_cpu / (cpu / wall)
     for name, rate, how in (
         ("sgemm peak", peak_p, peak_how),
+        ("machine sgemm peak", machine_p, machine_how),
         ("engine GEMMs, torch.bmm", shape_p, shape_how),
     ):
         floor = grid_flops / (rate * 1e9)

@@ -3,7 +3,9 @@
 Each benchmark compares its time with a limit measured here, now, rather than with a
 number written down on another day or machine (issue 18):
 
-* :func:`sgemm_peak`: large square float32 GEMMs, the machine's GEMM peak on ``threads``;
+* :func:`sgemm_peak`: large square float32 GEMMs, the GEMM peak on ``threads`` in this
+  process (under latentim's numeric pins once latentim is imported), and
+  :func:`unpinned_sgemm_peak`, the same in a process without them: the machine's own;
 * :func:`engine_gemm_rate`: the forward models' own GEMMs (units x batch x 13 -> 512 -> 5,
   forward and backward without the input gradient) back to back in ``torch.bmm``, the
   best library kernel for those shapes: the floor the lockstep engine is held to;
@@ -121,6 +123,35 @@ def engine_gemm_rate(
     flops = float(steps * u * b * engine_flops_per_sample(h))
     with torch_threads(threads):
         return _best_rate(work, flops, seconds) / 1e9
+
+
+def unpinned_sgemm_peak(threads: int, seconds: float = 1.0) -> float:
+    """:func:`sgemm_peak` in a fresh process with ``LATENTIM_NUMERICS=native``: the
+    machine's own peak. latentim's numeric pins (``latentim.numerics``: the BLAS libraries'
+    reproducible code paths) hold torch's sgemm to a slower kernel once latentim is
+    imported (on the AVX2 machine of 2026-12-18: 27.5 against 92 GFLOP/s on 1 thread), so
+    the in-process peak is the pinned one; the engine's native kernel does not go through
+    them."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    code = (
+        "from benchmarks.floors import sgemm_peak; "
+        f"print(sgemm_peak({int(threads)}, seconds={float(seconds)!r}))"
+    )
+    from latentim.numerics import PINS
+
+    # the pins are environment switches, which a child inherits once latentim set them here
+    env = {k: v for k, v in os.environ.items() if k not in PINS}
+    env["LATENTIM_NUMERICS"] = "native"
+    root = Path(__file__).resolve().parents[1]
+    out = subprocess.run(
+        [sys.executable, "-c", code], env=env, cwd=root, capture_output=True, text=True,
+        check=True, timeout=600,
+    )  # fmt: skip
+    return float(out.stdout.strip().splitlines()[-1])
 
 
 def _rate_worker(barrier: Any, queue: Any, name: str, kwargs: dict[str, Any]) -> None:

@@ -32,6 +32,16 @@ def test_gemm_floors_are_positive_rates() -> None:
     assert _positive(floors.in_processes("sgemm", 2, n=128, seconds=0.05))
 
 
+def test_the_machines_own_peak_is_measured_without_the_pins() -> None:
+    """The unpinned peak runs in a fresh process with LATENTIM_NUMERICS=native; where
+    latentim's pins hold torch's sgemm to a slower path it is the higher of the two."""
+    import latentim  # noqa: F401  (this process: under the pins)
+
+    unpinned = floors.unpinned_sgemm_peak(1, seconds=0.3)
+    assert _positive(unpinned)
+    assert unpinned >= 0.8 * floors.sgemm_peak(1, seconds=0.3)  # never the slower path
+
+
 def test_engine_flops_match_the_benchmarks_constant() -> None:
     from benchmarks.bench_engine import FLOPS_PER_SAMPLE
 
