@@ -166,6 +166,7 @@ def main(argv: list[str]) -> None:
         engine_gemm_rate,
         in_processes,
         sgemm_peak,
+        unpinned_rate,
         unpinned_sgemm_peak,
     )
 
@@ -177,6 +178,7 @@ def main(argv: list[str]) -> None:
     }
     peak = {t: sgemm_peak(t, seconds=args.floor_seconds) for t in (1, 2)}
     machine = {t: unpinned_sgemm_peak(t, seconds=args.floor_seconds) for t in (1, 2)}
+    machine_shape = {t: unpinned_rate("engine", t, **shape_kw) for t in (1, 2)}
     shape = {t: engine_gemm_rate(t, **shape_kw) for t in (1, 2)}
     jobs = max(1, args.n_jobs)
     by_process = jobs > 1 and args.threads == 1  # the floors as [2] runs: processes
@@ -197,6 +199,10 @@ def main(argv: list[str]) -> None:
     print(
         f"  engine GEMMs in torch.bmm      : {shape[1]:7.1f} GFLOP/s on 1 thread, "
         f"{shape[2]:7.1f} on 2{procs}"
+    )
+    print(
+        f"  engine GEMMs, no numeric pins  : {machine_shape[1]:7.1f} GFLOP/s on 1 thread, "
+        f"{machine_shape[2]:7.1f} on 2 (a fresh process, LATENTIM_NUMERICS=native)"
     )
     print(
         f"  (engine GEMMs: {args.floor_units} models x {ex.batch_size} rows x "
@@ -231,6 +237,16 @@ def main(argv: list[str]) -> None:
         )
         print(_floor_line("sgemm peak", flops_1, peak[1], "1 thread", eng_wall, ""))
         print(_floor_line("machine sgemm peak", flops_1, machine[1], "1 thread", eng_wall, ""))
+        print(
+            _floor_line(
+                "machine engine GEMMs",
+                flops_1,
+                machine_shape[1],
+                "1 thread",
+                eng_wall,
+                f"  (reference <= {TARGET_SHAPE_FLOOR_RATIO}x)",
+            )
+        )
         print(
             _floor_line(
                 "engine GEMMs, torch.bmm",
@@ -286,6 +302,17 @@ def main(argv: list[str]) -> None:
     print(_floor_line("sgemm peak", flops, peak_p, peak_how, wall, ""))
     machine_p, machine_how = _at(machine, parallel)
     print(_floor_line("machine sgemm peak", flops, machine_p, machine_how, wall, ""))
+    mshape_p, mshape_how = _at(machine_shape, parallel)
+    print(
+        _floor_line(
+            "machine engine GEMMs",
+            flops,
+            mshape_p,
+            mshape_how,
+            wall,
+            f"  (reference <= {TARGET_SHAPE_FLOOR_RATIO}x)",
+        )
+    )
     print(
         _floor_line(
             "engine GEMMs, torch.bmm",
@@ -324,6 +351,7 @@ def main(argv: list[str]) -> None:
     for name, rate, how in (
         ("sgemm peak", peak_p, peak_how),
         ("machine sgemm peak", machine_p, machine_how),
+        ("machine engine GEMMs", mshape_p, mshape_how),
         ("engine GEMMs, torch.bmm", shape_p, shape_how),
     ):
         floor = grid_flops / (rate * 1e9)

@@ -125,24 +125,22 @@ def engine_gemm_rate(
         return _best_rate(work, flops, seconds) / 1e9
 
 
-def unpinned_sgemm_peak(threads: int, seconds: float = 1.0) -> float:
-    """:func:`sgemm_peak` in a fresh process with ``LATENTIM_NUMERICS=native``: the
-    machine's own peak. latentim's numeric pins (``latentim.numerics``: the BLAS libraries'
-    reproducible code paths) hold torch's sgemm to a slower kernel once latentim is
-    imported (on the AVX2 machine of 2026-12-18: 27.5 against 92 GFLOP/s on 1 thread), so
-    the in-process peak is the pinned one; the engine's native kernel does not go through
-    them."""
+def unpinned_rate(name: str, threads: int, **kwargs: Any) -> float:
+    """``RATES[name]`` (GFLOP/s) in a fresh process with ``LATENTIM_NUMERICS=native``: the
+    machine's own rate. latentim's numeric pins (``latentim.numerics``: the BLAS libraries'
+    reproducible code paths) hold torch's GEMMs to a slower kernel once latentim is
+    imported (on the AVX2 machine of 2026-12-18: sgemm 28 against 95 GFLOP/s on 1 thread),
+    so an in-process rate is the pinned one; the engine's native kernel does not use them."""
     import os
     import subprocess
     import sys
     from pathlib import Path
 
-    code = (
-        "from benchmarks.floors import sgemm_peak; "
-        f"print(sgemm_peak({int(threads)}, seconds={float(seconds)!r}))"
-    )
     from latentim.numerics import PINS
 
+    code = (
+        f"from benchmarks.floors import RATES; print(RATES[{name!r}]({int(threads)}, **{kwargs!r}))"
+    )
     # the pins are environment switches, which a child inherits once latentim set them here
     env = {k: v for k, v in os.environ.items() if k not in PINS}
     env["LATENTIM_NUMERICS"] = "native"
@@ -152,6 +150,11 @@ def unpinned_sgemm_peak(threads: int, seconds: float = 1.0) -> float:
         check=True, timeout=600,
     )  # fmt: skip
     return float(out.stdout.strip().splitlines()[-1])
+
+
+def unpinned_sgemm_peak(threads: int, seconds: float = 1.0) -> float:
+    """:func:`sgemm_peak` without latentim's numeric pins (:func:`unpinned_rate`)."""
+    return unpinned_rate("sgemm", threads, seconds=seconds)
 
 
 def _rate_worker(barrier: Any, queue: Any, name: str, kwargs: dict[str, Any]) -> None:
