@@ -27,7 +27,7 @@ from scipy.stats import multivariate_normal
 from sklearn.mixture import GaussianMixture
 
 from latentim.config.exploration import ExplorationConfig
-from latentim.exploration.data_model import ExplorationData
+from latentim.exploration.data_model import ExplorationData, probe_schedule
 from latentim.exploration.forward_model import denormals_flushed
 from latentim.exploration.selection import select_region
 from latentim.exploration.streams import stream
@@ -193,7 +193,7 @@ def _run(
     chosen = np.empty(spec.steps, dtype=np.int64)
     n_regions = np.empty(spec.steps, dtype=np.int64)
     refits: list[tuple[int, int]] = []
-    probe_steps = np.array(sorted({*range(0, spec.steps, config.probe_every), spec.steps}))
+    probe_steps = probe_schedule(spec.steps, config.probe_every)
     wmse = np.full(len(probe_steps), np.nan)
     for s in range(spec.steps + 1):
         if s in probe_steps:

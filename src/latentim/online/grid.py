@@ -31,7 +31,13 @@ import torch
 
 from latentim.config.exploration import ExplorationConfig
 from latentim.contract import ONLINE_TEACHERS, PROBE_METRICS
-from latentim.exploration.data_model import N_EFFECT, ExplorationData, RunRecord, RunSpec
+from latentim.exploration.data_model import (
+    N_EFFECT,
+    ExplorationData,
+    RunRecord,
+    RunSpec,
+    probe_schedule,
+)
 from latentim.exploration.decomposition import ProbeDecomposition, region_floor
 from latentim.exploration.probes import probe_sums, sums_to_metrics
 from latentim.exploration.shards import register_online
@@ -148,7 +154,7 @@ def run_online_teacher(
     >>> rec.probes.shape, rec.probe_steps.tolist()
     ((3, 2, 5), [0, 2, 4])
     """
-    n_probes = len({*range(0, spec.steps, config.probe_every), spec.steps})
+    n_probes = len(probe_schedule(spec.steps, config.probe_every))
     observer = RecordObserver(data, spec, config, n_probes)
     if spec.strategy == "alp_gmm":
         gmm = AlpGmmSpec(seed=spec.seed, steps=spec.steps, K=spec.K, kappa=spec.kappa)

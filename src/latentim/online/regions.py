@@ -36,7 +36,7 @@ from typing import Protocol
 import numpy as np
 
 from latentim.config.exploration import ExplorationConfig
-from latentim.exploration.data_model import N_EFFECT, ExplorationData
+from latentim.exploration.data_model import N_EFFECT, ExplorationData, probe_schedule
 from latentim.exploration.forward_model import TorchForwardModel, denormals_flushed, init_weights
 from latentim.exploration.sampling import epoch_orders
 from latentim.exploration.selection import select_region
@@ -288,7 +288,7 @@ def _run_online(
     chosen = np.empty(spec.steps, dtype=np.int64)
     n_regions = np.empty(spec.steps, dtype=np.int64)
     splits: list[tuple[int, int, int, float, int, int]] = []
-    probe_steps = np.array(sorted({*range(0, spec.steps, config.probe_every), spec.steps}))
+    probe_steps = probe_schedule(spec.steps, config.probe_every)
     wmse = np.full(len(probe_steps), np.nan)
     for s in range(spec.steps + 1):
         if s in probe_steps:
