@@ -6,16 +6,19 @@ every ``mj_step`` call's controls (``ctrl``, the mocap pose) recorded, then repl
 the same initial state by ``mujoco.rollout`` (every step in C, no Python between steps,
 no compile, IK or depth image). The replay's final object pose is compared with the
 interaction's (the largest difference is printed; it should be 0 to 1e-9), and the ratio
-interaction / floor is printed beside its reference target.
+interaction / floor is printed beside its reference target. The interactions and their
+replays are timed in alternating rounds (``--rounds=R``, default 3) and the best round of
+each is kept: on a shared machine a slow spell then hits both sides alike, instead of
+whichever happened to run during it.
 
     python -m benchmarks tabletop                       # everything
     python -m benchmarks tabletop --n=45 --collect=0    # quick: no collection
     python -m benchmarks tabletop --n=9 --collect=0     # a few seconds: a check that it runs
 
-Options: ``--n=N`` interactions per carrier (default 90, all nine (object, aperture)
-combinations equally), ``--collect=N`` interactions of the collection (default 1000,
-0 skips it), ``--jobs=J`` its workers (default 2). Run it on an idle machine: other
-processes on the same cores make every figure pessimistic.
+Options: ``--rounds=R`` (above), ``--n=N`` interactions per carrier (default 90, all
+nine (object, aperture) combinations equally), ``--collect=N`` interactions of the
+collection (default 1000, 0 skips it), ``--jobs=J`` its workers (default 2). Run it on
+an idle machine: other processes on the same cores make every figure pessimistic.
 """
 
 from __future__ import annotations
@@ -27,6 +30,7 @@ import time
 from pathlib import Path
 
 import mujoco
+import numpy as np
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
@@ -83,6 +87,41 @@ def physics_floor(carrier: str, n: int) -> tuple[float, float, float, int]:
     return cpu / n * 1000, wall / n * 1000, mismatch, steps
 
 
+def interleaved(carrier: str, n: int, rounds: int) -> dict[str, float]:
+    """The same n interactions run and replayed in ``rounds`` alternating rounds: the best
+    round's CPU and wall ms per interaction of each, the replay's largest final-pose
+    mismatch, physics steps per interaction and the IK-failure share."""
+    from benchmarks.floors import pose_mismatch, record_interactions, replay
+    from latentim.config.tabletop import TableTopConfig
+    from latentim.envs.tabletop import TableTopSimulator, sample_interaction
+    from latentim.envs.tabletop.names import FLAG_IK_FAILED
+
+    cfg = TableTopConfig(carrier=carrier)
+    specs = [sample_interaction(cfg, 0, i) for i in range(n)]
+    recs, results = record_interactions(cfg, specs)
+    sim = TableTopSimulator(cfg)
+    sim.run(specs[0])  # warm-up: imports, first compile
+    replay(recs[0])
+    best = {"cpu": np.inf, "wall": np.inf, "floor_cpu": np.inf, "floor_wall": np.inf}
+    mismatch = 0.0
+    for _ in range(max(1, rounds)):
+        t0, c0 = time.perf_counter(), time.process_time()
+        for spec in specs:
+            sim.run(spec)
+        best["wall"] = min(best["wall"], (time.perf_counter() - t0) / n * 1000)
+        best["cpu"] = min(best["cpu"], (time.process_time() - c0) / n * 1000)
+        wall = cpu = 0.0
+        for rec in recs:
+            w, c, qpos = replay(rec)
+            wall, cpu = wall + w, cpu + c
+            mismatch = max(mismatch, pose_mismatch(rec, qpos))
+        best["floor_wall"] = min(best["floor_wall"], wall / n * 1000)
+        best["floor_cpu"] = min(best["floor_cpu"], cpu / n * 1000)
+    failed = sum(bool(r.flags & FLAG_IK_FAILED) for r in results) / n
+    steps = sum(r.n_steps for r in recs) / n
+    return {**best, "mismatch": mismatch, "steps": steps, "failed": failed}
+
+
 def physics_and_depth(n_steps: int = 3000, n_images: int = 50) -> tuple[float, float]:
     """(physics steps per CPU second, the hand resting above a cylinder; CPU ms per image)."""
     from latentim.config.tabletop import TableTopConfig
@@ -127,26 +166,28 @@ def main(argv: list[str]) -> None:
     n = _opt(argv, "n", 90)
     n_collect = _opt(argv, "collect", 1000)
     jobs = _opt(argv, "jobs", 2)
+    rounds = _opt(argv, "rounds", 3)
     load = os.getloadavg()[0]
     print(f"cores: {os.cpu_count()}, load average before: {load:.2f} (others' load slows all)")
     print(f"{'measure':<44}{'value':>12}   target")
+    print(f"best of {rounds} alternating rounds of interactions and their replays")
     for carrier in ("floating", "arm"):
-        wall, cpu, failed = per_interaction(carrier, n)
-        extra = f", IK failed {failed:.1%}" if carrier == "arm" else ""
+        m = interleaved(carrier, n, rounds)
+        cpu, f_cpu = m["cpu"], m["floor_cpu"]
+        extra = f", IK failed {m['failed']:.1%}" if carrier == "arm" else ""
         label = f"ms per interaction, {carrier}, CPU (n={n}{extra})"
         print(f"{label:<44}{cpu:>12.1f}   <= {TARGETS[carrier]:.0f}")
-        print(f"{f'ms per interaction, {carrier}, wall':<44}{wall:>12.1f}")
-        f_cpu, f_wall, mismatch, n_steps = physics_floor(carrier, n)
-        label = f"  floor: replayed physics, CPU ({n_steps} steps)"
+        print(f"{f'ms per interaction, {carrier}, wall':<44}{m['wall']:>12.1f}")
+        label = f"  floor: replayed physics, CPU ({m['steps']:.0f} steps)"
         print(f"{label:<44}{f_cpu:>12.1f}")
-        print(f"{'  floor: replayed physics, wall':<44}{f_wall:>12.1f}")
-        print(f"{'  floor: physics steps per CPU second':<44}{n_steps / f_cpu * 1000:>12.0f}")
+        print(f"{'  floor: replayed physics, wall':<44}{m['floor_wall']:>12.1f}")
+        print(f"{'  floor: physics steps per CPU second':<44}{m['steps'] / f_cpu * 1000:>12.0f}")
         print(
             f"{'  -> interaction / floor, CPU':<44}{cpu / f_cpu:>11.2f}x   <= {TARGET_FLOOR_RATIO}x"
         )
-        ok = "ok" if mismatch <= POSE_TOLERANCE else "MISMATCH"
+        ok = "ok" if m["mismatch"] <= POSE_TOLERANCE else "MISMATCH"
         label = "  replay's final object pose, max abs diff"
-        print(f"{label:<44}{mismatch:>12.1e}   <= {POSE_TOLERANCE:.0e} ({ok})")
+        print(f"{label:<44}{m['mismatch']:>12.1e}   <= {POSE_TOLERANCE:.0e} ({ok})")
     steps, depth_ms = physics_and_depth()
     label = "steps per CPU s, hand resting, no contact"
     print(f"{label:<44}{steps:>12.0f}   ~36000")

@@ -46,7 +46,7 @@ from .scene import build_spec, compile_scene, hand_pose_at
 CONTROL_PERIOD = 0.01  # s between updates of the carrier's targets (100 Hz)
 
 # MuJoCo prints each warning to stdout and appends it to MUJOCO_LOG.TXT in the working
-# directory. Its instabilities are already detected (``_unstable``) and flagged, so the
+# directory. Its instabilities are already detected (``_bad_state_counters``) and flagged, so the
 # messages are kept here instead, for the caller to report in one line.
 _MAX_KEPT_WARNINGS = 1000
 _mujoco_warnings: list[str] = []
@@ -227,12 +227,17 @@ _BAD_STATE = tuple(
         mujoco.mjtWarning.mjWARN_BADQACC,
     )
 )
+# the three are neighbours in mjtWarning: one slice of the counters, read every tick
+_BAD_SLICE = slice(min(_BAD_STATE), max(_BAD_STATE) + 1)
+assert tuple(range(_BAD_SLICE.start, _BAD_SLICE.stop)) == tuple(sorted(_BAD_STATE))
 
 
-def _unstable(data: mujoco.MjData) -> bool:
-    """MuJoCo resets the state (to the initial one) and counts a warning when positions,
-    velocities or accelerations blow up: after that the object's pose means nothing."""
-    return any(data.warning[w].number > 0 for w in _BAD_STATE)
+def _bad_state_counters(data: mujoco.MjData) -> np.ndarray:
+    """A live view of the bad-state warning counters. MuJoCo resets the state (to the
+    initial one) and counts a warning when positions, velocities or accelerations blow
+    up: after that the object's pose means nothing. Reading the view costs a microsecond,
+    fetching each warning's struct ten (the control loop reads it every tick)."""
+    return data.warning.number[_BAD_SLICE]
 
 
 def _finite(data: mujoco.MjData) -> bool:
@@ -299,6 +304,7 @@ class TableTopSimulator:
         frames: list[np.ndarray] = []
         record_period = None if record_every is None else max(1, round(record_every / dt))
         tick = 0
+        bad_state = _bad_state_counters(data)
 
         def advance() -> bool:
             nonlocal tick
@@ -306,7 +312,7 @@ class TableTopSimulator:
             if record_period is not None and tick % record_period == 0:
                 frames.append(data.qpos.copy())
             tick += 1
-            return _unstable(data)
+            return any(bad_state.tolist())  # a list of 3 ints: ten times faster than .any()
 
         hand_pose0 = waypoints[0]
         unstable = False
@@ -368,16 +374,18 @@ class TableTopSimulator:
         pause_ticks = round(cfg.reflex_pause / dt)
         hand = model.body("hand").id
         obj_body = model.body(OBJECT_BODY).id
+        # live views of the poses the reflex reads, taken once instead of every tick
+        hand_pos, hand_rot = data.xpos[hand], data.xmat[hand].reshape(3, 3)
+        obj_pos = data.xpos[obj_body]
         reflex_armed = aperture.reflex
         unstable = False
+        command = self.carrier.command
+        s_list = s_grid.tolist()
         i = 0
         while i <= n_path:
-            self.carrier.command(model, data, float(s_grid[i]), poses[i])
+            command(model, data, s_list[i], poses[i])
             if reflex_armed and object_inside_hand(
-                data.xpos[hand],
-                data.xmat[hand].reshape(3, 3),
-                data.xpos[obj_body],
-                data.xpos[obj_body][2] + obj.height / 2,
+                hand_pos, hand_rot, obj_pos, obj_pos[2] + obj.height / 2
             ):
                 reflex_armed = False
                 data.ctrl[fingers] = finger_targets(REFLEX_POSE)

@@ -109,6 +109,8 @@ class UR10Carrier:
         self._q_plan: np.ndarray | None = None
         self._qadr: np.ndarray | None = None
         self._dadr: np.ndarray | None = None
+        self._hand = -1
+        self._frames: list[int] = []
 
     def build(self, spec: mujoco.MjSpec, pos: np.ndarray, quat: np.ndarray) -> None:
         pedestal = spec.worldbody.add_geom(
@@ -157,33 +159,47 @@ class UR10Carrier:
         ids = [model.joint(n).id for n in UR10_JOINTS]
         self._qadr = model.jnt_qposadr[ids]
         self._dadr = model.jnt_dofadr[ids]
+        self._hand = model.body(HAND_BODY).id
+        self._frames = [model.body(f"ur10_frame{k + 1}").id for k in range(1, 6)]
 
     def _solve(
         self, model: mujoco.MjModel, data: mujoco.MjData, target: np.ndarray, q0: np.ndarray
     ) -> np.ndarray | None:
         assert self._qadr is not None and self._dadr is not None
-        hand = model.body(HAND_BODY).id
+        hand = self._hand
         jacp = np.zeros((3, model.nv))
         jacr = np.zeros((3, model.nv))
+        # Fortran order, as np.vstack of the fancy-indexed columns gave it: the layout
+        # decides BLAS's summation order, so it keeps the plans' bytes
+        jac = np.empty((6, len(self._dadr)), order="F")
         q = q0.copy()
         err = np.zeros(6)
+        err_pos, err_rot = err[:3], err[3:]
         quat_err = np.zeros(3)
         cur = np.zeros(4)
-        lam2 = self.damping**2
+        damped = self.damping**2 * np.eye(6)
+        xpos, xmat = data.xpos[hand], data.xmat[hand]
+        rot = xmat.reshape(3, 3)
+        target_pos, target_quat = target[:3], target[3:]
         for _ in range(self.max_iters):
             data.qpos[self._qadr] = q
             mujoco.mj_kinematics(model, data)
             mujoco.mj_comPos(model, data)
-            err[:3] = target[:3] - data.xpos[hand]
-            mujoco.mju_mat2Quat(cur, data.xmat[hand])
-            mujoco.mju_subQuat(quat_err, target[3:], cur)
-            err[3:] = data.xmat[hand].reshape(3, 3) @ quat_err
-            if np.linalg.norm(err[:3]) < self.tol and np.linalg.norm(err[3:]) < 10 * self.tol:
+            np.subtract(target_pos, xpos, out=err_pos)
+            mujoco.mju_mat2Quat(cur, xmat)
+            mujoco.mju_subQuat(quat_err, target_quat, cur)
+            err[3:] = rot @ quat_err
+            # np.linalg.norm's own arithmetic (sqrt of the dot), without its checks
+            if (
+                np.sqrt(err_pos.dot(err_pos)) < self.tol
+                and np.sqrt(err_rot.dot(err_rot)) < 10 * self.tol
+            ):
                 return q
             mujoco.mj_jacBody(model, data, jacp, jacr, hand)
-            jac = np.vstack([jacp[:, self._dadr], jacr[:, self._dadr]])
-            dq = jac.T @ np.linalg.solve(jac @ jac.T + lam2 * np.eye(6), err)
-            step = np.linalg.norm(dq)
+            np.take(jacp, self._dadr, axis=1, out=jac[:3])
+            np.take(jacr, self._dadr, axis=1, out=jac[3:])
+            dq = jac.T @ np.linalg.solve(jac @ jac.T + damped, err)
+            step = np.sqrt(dq.dot(dq))
             if step > 0.5:
                 dq *= 0.5 / step
             q = q + dq
@@ -194,9 +210,8 @@ class UR10Carrier:
         assert self._qadr is not None
         data.qpos[self._qadr] = q
         mujoco.mj_kinematics(model, data)
-        for k in range(1, 6):
-            z = data.xpos[model.body(f"ur10_frame{k + 1}").id][2]
-            if z - UR10_LINK_RADIUS[min(k + 1, 5)] < -0.005:
+        for k, body in enumerate(self._frames, start=1):
+            if data.xpos[body, 2] - UR10_LINK_RADIUS[min(k + 1, 5)] < -0.005:
                 return False
         return True
 
