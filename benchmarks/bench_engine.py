@@ -78,6 +78,21 @@ def _training_samples(result: Any, epochs: int) -> int:
     return epochs * (boot + explore)
 
 
+def synthetic_inputs(n: int = 40_000) -> Any:
+    """The benchmark's inputs: ``n`` synthetic interactions, 5 regions, with routed labels."""
+    from latentim.exploration.synthetic import synthetic_data
+
+    data = synthetic_data(n=n, n_regions=5, seed=0)
+    # A stand-in for the fit's (S, A) routing (fit/routing.py), of its cost: each label
+    # array with a third of its points sent to another region, as an imperfect router does.
+    rng = np.random.default_rng(0)
+    data.routed = {
+        key: np.where(rng.uniform(size=len(v)) < 1 / 3, rng.integers(5, size=len(v)), v)
+        for key, v in data.labels.items()
+    }
+    return data
+
+
 def _specs(runs_per_method: int, steps: int, config: Any) -> list[Any]:
     from latentim.exploration.runner import Grid
 
@@ -135,7 +150,6 @@ def main(argv: list[str]) -> None:
     from latentim.config import LatentIMConfig
     from latentim.exploration.engine import kernel_label, run_lockstep, select_kernel
     from latentim.exploration.reference import run_reference
-    from latentim.exploration.synthetic import synthetic_data
 
     config = LatentIMConfig()
     ex = config.exploration.model_copy(
@@ -146,14 +160,7 @@ def main(argv: list[str]) -> None:
         }
     )
     kernel = select_kernel(ex.engine_kernel, ex.hidden_units)
-    data = synthetic_data(n=40_000, n_regions=5, seed=0)
-    # A stand-in for the fit's (S, A) routing (fit/routing.py), of its cost: each label
-    # array with a third of its points sent to another region, as an imperfect router does.
-    rng = np.random.default_rng(0)
-    data.routed = {
-        key: np.where(rng.uniform(size=len(v)) < 1 / 3, rng.integers(5, size=len(v)), v)
-        for key, v in data.labels.items()
-    }
+    data = synthetic_inputs()
     load = os.getloadavg()[0]
     print(
         f"machine: {os.cpu_count()} cores, load average {load:.1f} at start "
