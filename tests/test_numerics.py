@@ -13,11 +13,13 @@ from latentim import numerics
 
 PROBE = """
 import json, latentim, numpy, torch, threadpoolctl
+from numpy._core._multiarray_umath import __cpu_dispatch__, __cpu_features__
 from latentim.numerics import profile
 blas = [i.get("architecture") for i in threadpoolctl.threadpool_info()
         if i["internal_api"] == "openblas"]
+wide = [f for f in __cpu_dispatch__ if __cpu_features__.get(f) and ("512" in f or f == "X86_V4")]
 print(json.dumps({"torch": torch.backends.cpu.get_cpu_capability(), "blas": blas,
-                  "profile": profile()}))
+                  "numpy_avx512": wide, "profile": profile()}))
 """
 
 
@@ -38,6 +40,7 @@ def test_importing_latentim_first_selects_every_library_s_avx2_path() -> None:
     got = _probe()
     assert got["torch"] == "AVX2"
     assert got["blas"] and set(got["blas"]) == {"Haswell"}
+    assert got["numpy_avx512"] == []  # numpy dispatches none of its AVX-512 loops
     assert got["profile"]["mode"] == "pinned"
     assert {k: got["profile"][k] for k in numerics.PINS} == numerics.PINS
     assert "loaded_before_pinning" not in got["profile"]

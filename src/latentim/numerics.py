@@ -33,9 +33,12 @@ PINS: dict[str, str] = {
     # (its AVX2 branch holds on Intel only); MKL's GEMMs run ~2.5x slower in it
     "MKL_CBWR": "COMPATIBLE",
     "OPENBLAS_CORETYPE": "Haswell",  # numpy's and scipy's BLAS
-    # numpy's own SIMD loops (exp, log, sums): never their AVX-512 versions
-    "NPY_DISABLE_CPU_FEATURES": "AVX512F AVX512CD AVX512_SKX AVX512_CLX AVX512_CNL "
-    "AVX512_ICL AVX512_SPR",
+    # numpy's own SIMD loops (exp, log, sums): never their AVX-512 versions. numpy >= 2.4
+    # dispatches by the x86-64 levels (X86_V4 is AVX-512) and ignores the older names,
+    # which numpy < 2.4 needs: both are listed (an AVX-512 EPYC ran X86_V4 loops under
+    # the older names alone, and 79 of the demo's model hashes differed)
+    "NPY_DISABLE_CPU_FEATURES": "X86_V4 AVX512_ICL AVX512_SPR "
+    "AVX512F AVX512CD AVX512_SKX AVX512_CLX AVX512_CNL",
 }
 SWITCH = "LATENTIM_NUMERICS"  # "pinned" (default) or "native"
 _LOADED_EARLY = ("numpy", "torch")
