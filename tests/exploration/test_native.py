@@ -178,3 +178,51 @@ def test_the_build_is_cached_per_source_and_machine(
     forget_kernel()
     again = load_kernel()
     assert again.path == first.path and again.path.stat().st_mtime_ns == built
+
+
+def _build_with(flags: list[str], folder: Path) -> FusedKernel:
+    from importlib import resources
+
+    cc = native._compiler()
+    if cc is None:
+        pytest.skip("no C compiler")
+    out = folder / f"fused_mlp-{len(flags)}.so"
+    with resources.as_file(resources.files("latentim.exploration") / native.SOURCE) as src:
+        error = native._compile(cc, src, flags, out)
+    if error is not None:
+        pytest.skip(f"cannot build with {flags}: {error}")
+    return native._bind(out)
+
+
+def test_the_numbers_do_not_depend_on_the_vector_width(tmp_path: Path) -> None:
+    """An AVX-512 build (16 lanes) trains and predicts the same bytes as an 8-lane build of
+    the same source on the same machine: a data set explored on either gives one result."""
+    wide = _build_with(["-O3", "-march=native", "-fno-math-errno"], tmp_path)
+    if wide.lanes == 8:
+        pytest.skip("this CPU has no AVX-512: its build is the 8-lane one")
+    narrow = _build_with(["-O3", "-march=native", "-mno-avx512f", "-fno-math-errno"], tmp_path)
+    assert narrow.lanes == 8
+    hidden, epochs, n = 64, 2, 45
+    x, y = _inputs(300, seed=3)
+    x1 = np.ascontiguousarray(np.c_[x, np.ones(len(x), np.float32)])
+    rng = np.random.default_rng(4)
+    models = np.array([1, 0])
+    orders = np.concatenate(
+        [rng.choice(len(x), size=n * epochs) for _ in models]
+    ).astype(np.int64)
+    start = np.stack([to_engine_layout(init_weights(5, m, 13, hidden, 5)) for m in range(2)])
+    got = []
+    for kernel in (wide, narrow):
+        params = start.copy()
+        exp_avg, exp_avg_sq = np.zeros_like(params), np.zeros_like(params)
+        steps = np.zeros(2, dtype=np.int64)
+        kernel.train(
+            params, exp_avg, exp_avg_sq, steps, models, x1, y, orders,
+            np.arange(len(models)) * n * epochs, np.full(len(models), n),
+            epochs=epochs, batch_size=16, hidden_units=hidden,
+            lr=1e-3, beta1=0.9, beta2=0.999, eps=1e-7,
+        )  # fmt: skip
+        pred = kernel.predict(params, models, x1, np.arange(len(x)), hidden)
+        got.append((params, exp_avg, exp_avg_sq, pred))
+    for a, b, name in zip(got[0], got[1], ("weights", "exp_avg", "exp_avg_sq", "predictions")):
+        assert np.array_equal(a, b), f"{name}: {np.sum(a != b)} values differ"

@@ -15,6 +15,10 @@
  *   Adam      torch.optim.Adam's update (bias corrections in double), one pass.
  * The loss of a minibatch is the mean over its samples and the 5 outputs (Keras's mse).
  * Vectors are GCC/Clang vector extensions: AVX-512 where the machine has it, else 8 lanes.
+ * The numbers do not depend on which: every lane's arithmetic is one hidden unit's, and
+ * the one sum across units (the output layer's) is kept in 8 partial sums (RW) on both,
+ * fed in the same order (an AVX-512 group of 16 units as its two halves, one after the
+ * other), then added up in lane order.
  */
 #include <math.h>
 #include <stdint.h>
@@ -28,22 +32,40 @@
 #else
 #define VL 8
 #endif
+#define RW 8 /* the output layer's partial sums: the same width on every machine */
 typedef float vf __attribute__((vector_size(VL * 4), aligned(4), may_alias));
 typedef int32_t vi __attribute__((vector_size(VL * 4), aligned(4), may_alias));
+typedef float vr __attribute__((vector_size(RW * 4), aligned(4), may_alias));
 
 static inline vf ld(const float *p) { return *(const vf *)p; }
 static inline void st(float *p, vf v) { *(vf *)p = v; }
 static inline vf relu(vf a) { return (vf)((vi)a & (a > 0)); }
 static inline vf mask_by(vf a, vf h) { return (vf)((vi)a & (h > 0)); }
-static inline float hsum(vf v) {
+static inline float hsum(vr v) {
     float s = 0;
-    for (int l = 0; l < VL; l++) s += v[l];
+    for (int l = 0; l < RW; l++) s += v[l];
     return s;
+}
+/* acc + a * w over the VL units of a group, RW units at a time in unit order */
+static inline vr accumulate(vr acc, vf a, vf w) {
+#if VL == RW
+    return acc + a * w;
+#else
+    for (int half = 0; half < VL; half += RW) {
+        vr ah, wh;
+        for (int l = 0; l < RW; l++) {
+            ah[l] = a[half + l];
+            wh[l] = w[half + l];
+        }
+        acc = acc + ah * wh;
+    }
+    return acc;
+#endif
 }
 
 typedef struct {
     float *hid;   /* [bsz][H] hidden activations */
-    vf *opart;    /* [bsz][N_OUT] partial output sums */
+    vr *opart;    /* [bsz][N_OUT] partial output sums */
     float *d;     /* [bsz][N_OUT] d loss / d output */
     float *grad;  /* [P] */
 } Scratch;
@@ -53,7 +75,7 @@ typedef struct {
 static void forward(const float *restrict p, const float *restrict x1,
                     const int64_t *restrict rows, int B, int H, Scratch *sc) {
     const float *w2t = p + (N_IN + 1) * H;
-    for (int q = 0; q < B * N_OUT; q++) sc->opart[q] = (vf){0};
+    for (int q = 0; q < B * N_OUT; q++) sc->opart[q] = (vr){0};
     for (int i = 0; i < H; i += VL) {
         vf w1c[N_IN], w2c[N_OUT];
         for (int k = 0; k < N_IN; k++) w1c[k] = ld(p + k * H + i);
@@ -69,7 +91,8 @@ static void forward(const float *restrict p, const float *restrict x1,
             }
             const vf a = relu(a0 + a1 + x[N_IN - 1] * w1c[N_IN - 1]);
             st(sc->hid + (int64_t)s * H + i, a);
-            for (int j = 0; j < N_OUT; j++) sc->opart[s * N_OUT + j] += a * w2c[j];
+            for (int j = 0; j < N_OUT; j++)
+                sc->opart[s * N_OUT + j] = accumulate(sc->opart[s * N_OUT + j], a, w2c[j]);
         }
     }
 }
@@ -135,7 +158,7 @@ static void adam(float *restrict p, float *restrict m, float *restrict v,
 
 static int scratch_alloc(Scratch *sc, int bsz, int H, int64_t n_params) {
     sc->hid = malloc(sizeof(float) * (size_t)bsz * (size_t)H);
-    sc->opart = malloc(sizeof(vf) * (size_t)bsz * N_OUT);
+    sc->opart = malloc(sizeof(vr) * (size_t)bsz * N_OUT);
     sc->d = malloc(sizeof(float) * (size_t)bsz * N_OUT);
     sc->grad = malloc(sizeof(float) * (size_t)n_params);
     return (sc->hid && sc->opart && sc->d && sc->grad) ? 0 : -2;
