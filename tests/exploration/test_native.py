@@ -207,9 +207,7 @@ def test_the_numbers_do_not_depend_on_the_vector_width(tmp_path: Path) -> None:
     x1 = np.ascontiguousarray(np.c_[x, np.ones(len(x), np.float32)])
     rng = np.random.default_rng(4)
     models = np.array([1, 0])
-    orders = np.concatenate(
-        [rng.choice(len(x), size=n * epochs) for _ in models]
-    ).astype(np.int64)
+    orders = np.concatenate([rng.choice(len(x), size=n * epochs) for _ in models]).astype(np.int64)
     start = np.stack([to_engine_layout(init_weights(5, m, 13, hidden, 5)) for m in range(2)])
     got = []
     for kernel in (wide, narrow):
@@ -224,5 +222,6 @@ def test_the_numbers_do_not_depend_on_the_vector_width(tmp_path: Path) -> None:
         )  # fmt: skip
         pred = kernel.predict(params, models, x1, np.arange(len(x)), hidden)
         got.append((params, exp_avg, exp_avg_sq, pred))
-    for a, b, name in zip(got[0], got[1], ("weights", "exp_avg", "exp_avg_sq", "predictions")):
+    names = ("weights", "exp_avg", "exp_avg_sq", "predictions")
+    for a, b, name in zip(got[0], got[1], names, strict=True):
         assert np.array_equal(a, b), f"{name}: {np.sum(a != b)} values differ"
