@@ -184,7 +184,18 @@ def in_processes(name: str, processes: int, **kwargs: Any) -> float:
     return float(total)
 
 
-RATES: dict[str, Callable[..., float]] = {"sgemm": sgemm_peak, "engine": engine_gemm_rate}
+def engine_in_processes(processes: int, **kwargs: Any) -> float:
+    """:func:`engine_gemm_rate` as :func:`in_processes` of ``processes`` (GFLOP/s in all);
+    as ``RATES["engine_processes"]`` it runs under :func:`unpinned_rate` too, its forked
+    processes inheriting the fresh process's environment without the pins."""
+    return in_processes("engine", processes, **kwargs)
+
+
+RATES: dict[str, Callable[..., float]] = {
+    "sgemm": sgemm_peak,
+    "engine": engine_gemm_rate,
+    "engine_processes": engine_in_processes,
+}
 
 
 # --- the autoencoder ------------------------------------------------------------------
