@@ -217,6 +217,7 @@ PHASES: tuple[Wrapped, ...] = (
     Wrapped("engine", "_train_torch", "torch kernel (_train_torch)", work=_work_torch_train),
     Wrapped("engine", "_probe", "thesis probe (_probe)"),
     Wrapped("sampler", "drawn_mask", "unseen masks (drawn_mask)"),
+    Wrapped("engine", "_shared_predictions", "both probes' points (_shared_predictions)"),
     Wrapped("engine", "_predictions", "predictions (_predictions)", True, work=_work_predictions),
     Wrapped("kernel", "predict", "C predict (FusedKernel.predict)", work=_work_kernel_predict),
     Wrapped("module", "probe_sums", "probe metrics (probe_sums)"),

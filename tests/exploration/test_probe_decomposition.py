@@ -342,3 +342,38 @@ def test_explore_writes_the_table_and_an_old_models_folder_gets_nan_and_one_warn
     )
     assert not (out3 / PROBE_DECOMPOSITION_FILE).exists()
     pd.testing.assert_frame_equal(pd.read_parquet(out3 / PROBES_FILE), probes)
+
+
+def test_sharing_the_probes_predictions_changes_no_byte(
+    small_data: ExplorationData,
+    small_config: ExplorationConfig,
+    kernel: object,  # skips where the native kernel cannot be built
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """The native path predicts the points of both probes in one call; every probe, every
+    decomposed probe and every weight are the bytes of predicting each probe's points apart."""
+    import latentim.exploration.engine as engine_module
+
+    config = small_config.model_copy(update={"engine_kernel": "native"})
+    data = _routed(small_data)
+    calls = {"shared": 0}
+    real = LockstepEngine._shared_predictions
+
+    def counting(self: LockstepEngine, *args: object) -> object:
+        got = real(self, *args)  # type: ignore[arg-type]
+        calls["shared"] += got is not None
+        return got
+
+    monkeypatch.setattr(LockstepEngine, "_shared_predictions", counting)
+    shared = run_lockstep(data, _specs(), config)
+    assert calls["shared"] > 0
+    monkeypatch.setattr(engine_module, "PROBE_SHARED_FLOATS", 0)  # never fits: apart
+    calls["shared"] = 0
+    apart = run_lockstep(data, _specs(), config)
+    assert calls["shared"] == 0
+    for a, b in zip(shared, apart, strict=True):
+        np.testing.assert_array_equal(a.probes, b.probes)
+        da, db = a.decomposition, b.decomposition
+        assert da is not None and db is not None
+        for name in ("channel_mse", "unseen_mse", "routed_channel_mse", "n_unseen"):
+            np.testing.assert_array_equal(getattr(da, name), getattr(db, name), err_msg=name)

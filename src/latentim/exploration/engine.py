@@ -48,6 +48,9 @@ from latentim.exploration.window_progress import learning_progress
 
 PROBE_CACHE_FLOATS = 1 << 20  # torch: hidden activations per probe chunk (4 MB)
 PROBE_NATIVE_POINTS = 8192  # native: points per predict call
+# native: the most predictions [models, points, 5] held at once to share them between the
+# thesis probe and the routed one (64 MB); a larger case predicts each probe's points apart
+PROBE_SHARED_FLOATS = 1 << 24
 
 
 def select_kernel(choice: KernelChoice, hidden_units: int) -> FusedKernel | None:
@@ -383,7 +386,10 @@ class LockstepEngine:
                     )
                     channel_sums = torch.zeros(len(model_ids), N_EFFECT, dtype=torch.float64)
                     unseen_sums = torch.zeros(len(model_ids), dtype=torch.float64)
-                for start, pred in self._predictions(model_ids, pts):
+                routed_pts = self._routed_points(key, m)
+                shared = self._shared_predictions(model_ids, pts, routed_pts)
+                own = self._predictions(model_ids, pts) if shared is None else shared[0]
+                for start, pred in own:
                     y = self.y[torch.from_numpy(pts[start : start + pred.shape[1]])]
                     sums += probe_sums(pred, y, e_min, e_span).double()
                     if self.decomposed:
@@ -400,26 +406,64 @@ class LockstepEngine:
                         self._unseen_cache[model_ids] = np.where(
                             n_unseen > 0, unseen_sums.numpy() / (N_EFFECT * n_unseen), np.nan
                         )
-                    self._probe_routed(key, m, model_ids)
+                    routed = None if shared is None else shared[1]
+                    self._probe_routed(model_ids, routed_pts, routed)
         self._dirty[:] = False
         out = np.full((len(self.specs), self.max_regions, len(PROBE_METRICS)), np.nan)
         run_of_model = np.repeat(np.arange(len(self.specs)), self.n_regions)
         out[run_of_model, self.model_region] = self._probe_cache
         return out
 
-    def _probe_routed(self, key: str, region: int, model_ids: np.ndarray) -> None:
-        """Per channel MSE of models ``model_ids`` (region ``region`` of their runs) over
-        the points the (S, A) router sends to that region; NaN for none or no routing."""
+    def _routed_points(self, key: str, region: int) -> np.ndarray | None:
+        """The points the (S, A) router sends to ``region`` (None: no routing, or none)."""
+        if not self.decomposed:
+            return None
         routed = self.routed_by_key.get(key)
         if routed is None or len(routed[region]) == 0:
+            return None
+        return routed[region]
+
+    def _probe_routed(
+        self,
+        model_ids: np.ndarray,
+        pts: np.ndarray | None,
+        predictions: Iterator[tuple[int, torch.Tensor]] | None = None,
+    ) -> None:
+        """Per channel MSE of models ``model_ids`` over the points ``pts`` the (S, A) router
+        sends to their region; NaN for none or no routing. ``predictions``: the models'
+        predictions for ``pts`` as :meth:`_predictions` yields them, if already made."""
+        if pts is None:
             self._routed_cache[model_ids] = np.nan
             return
-        pts = routed[region]
         channel_sums = torch.zeros(len(model_ids), N_EFFECT, dtype=torch.float64)
-        for start, pred in self._predictions(model_ids, pts):
+        chunks = self._predictions(model_ids, pts) if predictions is None else predictions
+        for start, pred in chunks:
             y = self.y[torch.from_numpy(pts[start : start + pred.shape[1]])]
             channel_sums += (pred - y).square().sum(dim=1).double()
         self._routed_cache[model_ids] = (channel_sums / len(pts)).numpy()
+
+    def _shared_predictions(
+        self, model_ids: np.ndarray, pts: np.ndarray, routed: np.ndarray | None
+    ) -> tuple[Iterator[tuple[int, torch.Tensor]], Iterator[tuple[int, torch.Tensor]]] | None:
+        """The thesis probe's and the routed probe's predictions from one kernel call over
+        the union of their points (a point in both is predicted once), chunked as
+        :meth:`_predictions` chunks each: the kernel predicts every point on its own, so
+        the values, and the sums made of them, are the same bytes. None where the
+        kernel is torch's, there is no routed probe, or the union would not fit."""
+        if self.kernel is None or routed is None:
+            return None
+        union, at = np.unique(np.concatenate([pts, routed]), return_inverse=True)
+        if len(model_ids) * len(union) * N_EFFECT > PROBE_SHARED_FLOATS:
+            return None
+        pred = self.kernel.predict(
+            self.params.numpy(), model_ids, self.x1.numpy(), union, self.hidden
+        )
+
+        def chunks(pos: np.ndarray) -> Iterator[tuple[int, torch.Tensor]]:
+            for start in range(0, len(pos), PROBE_NATIVE_POINTS):
+                yield start, torch.from_numpy(pred[:, pos[start : start + PROBE_NATIVE_POINTS]])
+
+        return chunks(at[: len(pts)]), chunks(at[len(pts) :])
 
     def _decomposition_now(self) -> tuple[np.ndarray, ...]:
         """The cached decomposed probes as [runs, max_regions, ...] arrays (NaN / 0 padded):
