@@ -243,9 +243,14 @@ def _owners() -> dict[str, Any]:
 
 
 def originals() -> dict[tuple[str, str], Any]:
-    """The functions :data:`PHASES` wraps, as their owners hold them now."""
+    """The functions :data:`PHASES` wraps, as their owners hold them now (a phase the
+    engine of another version lacks is left out, so the same benchmark profiles both)."""
     owners = _owners()
-    return {(w.owner, w.attr): vars(owners[w.owner])[w.attr] for w in PHASES}
+    return {
+        (w.owner, w.attr): vars(owners[w.owner])[w.attr]
+        for w in PHASES
+        if w.attr in vars(owners[w.owner])
+    }
 
 
 def _wrap(prof: Profiler, w: Wrapped, fn: Callable[..., Any]) -> Callable[..., Any]:
@@ -294,7 +299,8 @@ def profiled(prof: Profiler) -> Iterator[Profiler]:
     owners, saved = _owners(), originals()
     try:
         for w in PHASES:
-            setattr(owners[w.owner], w.attr, _wrap(prof, w, saved[(w.owner, w.attr)]))
+            if (w.owner, w.attr) in saved:
+                setattr(owners[w.owner], w.attr, _wrap(prof, w, saved[(w.owner, w.attr)]))
         yield prof
     finally:
         for (owner, attr), fn in saved.items():
