@@ -3,7 +3,10 @@
 ``python -m benchmarks fit`` fits the full data set (data/tabletop.zarr) with the thesis
 config into a temporary folder and prints the time of every stage beside its target.
 Options: ``--data=PATH``, ``--config=NAME_OR_PATH``, ``--allow-partial``, ``--threads=N``,
-``--out=MODELS`` (keep the fitted models there instead of a temporary folder);
+``--out=MODELS`` (keep the fitted models there instead of a temporary folder),
+``--jobs=J`` (the fit's ``-j``: its independent fits on J processes; ``--jobs=1,2`` fits
+twice and prints the speed-up), ``--reuse-encoder=MODELS`` (take the autoencoder from a
+models folder of the same data: times the rest of the fit, the part the jobs share);
 ``--ae-speed`` only measures the autoencoder's training throughput for a few layer choices
 (on ``--images=N`` synthetic images, default 768);
 ``--ae-compare`` trains the autoencoder variants (MSE / BCE loss, batch norm) on the first
@@ -136,16 +139,31 @@ def main(argv: list[str]) -> None:
     print(f"data {data_path}: {len(data)} interactions, config {config}, torch threads {threads}")
     print("(timings on a shared machine are pessimistic: other jobs compete for the cores)")
     keep = _option(argv, "out", "")
-    with tempfile.TemporaryDirectory() as tmp:
-        target = Path(keep) if keep else Path(tmp) / "models"
-        t0 = time.perf_counter()
-        out = fit_all(cfg, data, target, progress=False, data_path=data_path)
-        total = time.perf_counter() - t0
-        manifest = read_manifest(out)
-    print(f"{'stage':<22}{'seconds':>10}")
-    for stage, seconds in manifest["timings_s"].items():
-        print(f"{stage:<22}{seconds:>10.1f}")
-    print(f"{'total':<22}{total:>10.1f}   target < {TARGET_TOTAL_S} s (full data set)")
+    reuse = _option(argv, "reuse-encoder", "") or None
+    job_counts = [int(j) for j in _option(argv, "jobs", "1").split(",")]
+    totals: dict[int, float] = {}
+    for jobs in job_counts:
+        with tempfile.TemporaryDirectory() as tmp:
+            target = Path(keep) / f"j{jobs}" if keep else Path(tmp) / "models"
+            t0 = time.perf_counter()
+            out = fit_all(
+                cfg, data, target, progress=False, data_path=data_path, reuse_encoder=reuse,
+                n_jobs=jobs,
+            )  # fmt: skip
+            totals[jobs] = time.perf_counter() - t0
+            manifest = read_manifest(out)
+        print(f"-j {jobs}" + (f", autoencoder reused from {reuse}" if reuse else ""))
+        print(f"{'stage':<22}{'seconds':>10}")
+        for stage, seconds in manifest["timings_s"].items():
+            print(f"{stage:<22}{seconds:>10.1f}")
+        total = totals[jobs]
+        print(f"{'total':<22}{total:>10.1f}   target < {TARGET_TOTAL_S} s (full data set)")
+    if len(totals) > 1:
+        base = totals[job_counts[0]]
+        for jobs, t in totals.items():
+            print(f"speed-up of -j {jobs} over -j {job_counts[0]}: {base / t:.2f}x")
+    if reuse:
+        return
     ae = manifest["autoencoder"]
     print(
         f"autoencoder: {ae['train_images']} images x {ae['epochs']} epochs,"
