@@ -7,9 +7,11 @@ the same initial state by ``mujoco.rollout`` (every step in C, no Python between
 no compile, IK or depth image). The replay's final object pose is compared with the
 interaction's (the largest difference is printed; it should be 0 to 1e-9), and the ratio
 interaction / floor is printed beside its reference target. The interactions and their
-replays are timed in alternating rounds (``--rounds=R``, default 3) and the best round of
-each is kept: on a shared machine a slow spell then hits both sides alike, instead of
-whichever happened to run during it.
+replays are timed in pairs (each interaction, then its replay) over ``--rounds=R`` rounds
+(default 3): the ratio printed is the median of the rounds' CPU ratios, the times the
+best round's. A machine whose speed drifts (a shared or virtual one: the same replays
+were measured from 22 to 31 ms within an hour here) then slows both sides of a pair
+alike, instead of whichever happened to run during a slow spell.
 
     python -m benchmarks tabletop                       # everything
     python -m benchmarks tabletop --n=45 --collect=0    # quick: no collection
@@ -88,9 +90,10 @@ def physics_floor(carrier: str, n: int) -> tuple[float, float, float, int]:
 
 
 def interleaved(carrier: str, n: int, rounds: int) -> dict[str, float]:
-    """The same n interactions run and replayed in ``rounds`` alternating rounds: the best
-    round's CPU and wall ms per interaction of each, the replay's largest final-pose
-    mismatch, physics steps per interaction and the IK-failure share."""
+    """The same n interactions, each run and then replayed, in ``rounds`` rounds: the best
+    round's CPU and wall ms per interaction of each, the median of the rounds' CPU ratios
+    (``ratio``), the replay's largest final-pose mismatch, physics steps per interaction
+    and the IK-failure share."""
     from benchmarks.floors import pose_mismatch, record_interactions, replay
     from latentim.config.tabletop import TableTopConfig
     from latentim.envs.tabletop import TableTopSimulator, sample_interaction
@@ -104,19 +107,22 @@ def interleaved(carrier: str, n: int, rounds: int) -> dict[str, float]:
     replay(recs[0])
     best = {"cpu": np.inf, "wall": np.inf, "floor_cpu": np.inf, "floor_wall": np.inf}
     mismatch = 0.0
+    ratios = []
     for _ in range(max(1, rounds)):
-        t0, c0 = time.perf_counter(), time.process_time()
-        for spec in specs:
+        got = np.zeros(4)  # interaction wall, CPU; replay wall, CPU
+        for spec, rec in zip(specs, recs, strict=True):
+            # each interaction, then its replay: a slow spell of the machine hits both
+            t0, c0 = time.perf_counter(), time.process_time()
             sim.run(spec)
-        best["wall"] = min(best["wall"], (time.perf_counter() - t0) / n * 1000)
-        best["cpu"] = min(best["cpu"], (time.process_time() - c0) / n * 1000)
-        wall = cpu = 0.0
-        for rec in recs:
+            got[:2] += time.perf_counter() - t0, time.process_time() - c0
             w, c, qpos = replay(rec)
-            wall, cpu = wall + w, cpu + c
+            got[2:] += w, c
             mismatch = max(mismatch, pose_mismatch(rec, qpos))
-        best["floor_wall"] = min(best["floor_wall"], wall / n * 1000)
-        best["floor_cpu"] = min(best["floor_cpu"], cpu / n * 1000)
+        got *= 1000 / n
+        for key, value in zip(("wall", "cpu", "floor_wall", "floor_cpu"), got, strict=True):
+            best[key] = min(best[key], float(value))
+        ratios.append(got[1] / got[3])
+    best["ratio"] = float(np.median(ratios))
     failed = sum(bool(r.flags & FLAG_IK_FAILED) for r in results) / n
     steps = sum(r.n_steps for r in recs) / n
     return {**best, "mismatch": mismatch, "steps": steps, "failed": failed}
@@ -170,7 +176,7 @@ def main(argv: list[str]) -> None:
     load = os.getloadavg()[0]
     print(f"cores: {os.cpu_count()}, load average before: {load:.2f} (others' load slows all)")
     print(f"{'measure':<44}{'value':>12}   target")
-    print(f"best of {rounds} alternating rounds of interactions and their replays")
+    print(f"{rounds} rounds of interactions each paired with its replay; times: the best round")
     for carrier in ("floating", "arm"):
         m = interleaved(carrier, n, rounds)
         cpu, f_cpu = m["cpu"], m["floor_cpu"]
@@ -183,7 +189,8 @@ def main(argv: list[str]) -> None:
         print(f"{'  floor: replayed physics, wall':<44}{m['floor_wall']:>12.1f}")
         print(f"{'  floor: physics steps per CPU second':<44}{m['steps'] / f_cpu * 1000:>12.0f}")
         print(
-            f"{'  -> interaction / floor, CPU':<44}{cpu / f_cpu:>11.2f}x   <= {TARGET_FLOOR_RATIO}x"
+            f"{'  -> interaction / floor, CPU (median)':<44}{m['ratio']:>11.2f}x"
+            f"   <= {TARGET_FLOOR_RATIO}x"
         )
         ok = "ok" if m["mismatch"] <= POSE_TOLERANCE else "MISMATCH"
         label = "  replay's final object pose, max abs diff"

@@ -46,22 +46,23 @@ static inline float hsum(vr v) {
     for (int l = 0; l < RW; l++) s += v[l];
     return s;
 }
-/* acc + a * w over the VL units of a group, RW units at a time in unit order */
-static inline vr accumulate(vr acc, vf a, vf w) {
-#if VL == RW
-    return acc + a * w;
+#if VL != RW
+/* The two 8-unit halves of a 16-unit group: register views, or (a compiler without
+ * __builtin_shufflevector) loads from where the group was just stored. */
+#if defined(__clang__) || (defined(__GNUC__) && __GNUC__ >= 12)
+#define HALVES(v, ptr, lo, hi)                                                    \
+    do {                                                                          \
+        (lo) = __builtin_shufflevector((v), (v), 0, 1, 2, 3, 4, 5, 6, 7);         \
+        (hi) = __builtin_shufflevector((v), (v), 8, 9, 10, 11, 12, 13, 14, 15);   \
+    } while (0)
 #else
-    for (int half = 0; half < VL; half += RW) {
-        vr ah, wh;
-        for (int l = 0; l < RW; l++) {
-            ah[l] = a[half + l];
-            wh[l] = w[half + l];
-        }
-        acc = acc + ah * wh;
-    }
-    return acc;
+#define HALVES(v, ptr, lo, hi)               \
+    do {                                     \
+        (lo) = *(const vr *)(ptr);           \
+        (hi) = *(const vr *)((ptr) + RW);    \
+    } while (0)
 #endif
-}
+#endif
 
 typedef struct {
     float *hid;   /* [bsz][H] hidden activations */
@@ -81,6 +82,10 @@ static void forward(const float *restrict p, const float *restrict x1,
         for (int k = 0; k < N_IN; k++) w1c[k] = ld(p + k * H + i);
         for (int j = 0; j < N_OUT; j++) w2c[j] = ld(w2t + j * H + i);
         const vf b1c = ld(p + N_IN * H + i);
+#if VL != RW
+        vr w2lo[N_OUT], w2hi[N_OUT];
+        for (int j = 0; j < N_OUT; j++) HALVES(w2c[j], w2t + j * H + i, w2lo[j], w2hi[j]);
+#endif
         for (int s = 0; s < B; s++) {
             const float *x = x1 + rows[s] * (N_IN + 1);
             /* two accumulators: half the dependency chain of 13 FMAs */
@@ -90,9 +95,21 @@ static void forward(const float *restrict p, const float *restrict x1,
                 a1 += x[k + 1] * w1c[k + 1];
             }
             const vf a = relu(a0 + a1 + x[N_IN - 1] * w1c[N_IN - 1]);
-            st(sc->hid + (int64_t)s * H + i, a);
-            for (int j = 0; j < N_OUT; j++)
-                sc->opart[s * N_OUT + j] = accumulate(sc->opart[s * N_OUT + j], a, w2c[j]);
+            float *hid = sc->hid + (int64_t)s * H + i;
+            st(hid, a);
+            vr *op = sc->opart + s * N_OUT;
+#if VL == RW
+            for (int j = 0; j < N_OUT; j++) op[j] += a * w2c[j];
+#else
+            vr a_lo, a_hi;
+            HALVES(a, hid, a_lo, a_hi);
+            for (int j = 0; j < N_OUT; j++) {
+                vr acc = op[j];
+                acc += a_lo * w2lo[j]; /* the 8-lane build's two groups, in their order */
+                acc += a_hi * w2hi[j];
+                op[j] = acc;
+            }
+#endif
         }
     }
 }

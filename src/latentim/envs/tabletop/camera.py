@@ -82,7 +82,13 @@ class DepthCamera:
             return self.render_all(model, data)
         geomid, dist = self._static_hits(model, data, static, moving)
         geomid, dist = geomid.copy(), dist.copy()
-        rays = self._rays_near(data.geom_xpos[moving] - self._origin, radius)
+        # one sphere per body around all its seen geoms (a cup is a dozen of them)
+        bodies, of_body = np.unique(model.geom_bodyid[moving], return_inverse=True)
+        centres = data.xpos[bodies]
+        reach = np.linalg.norm(data.geom_xpos[moving] - centres[of_body], axis=1) + radius
+        body_radius = np.zeros(len(bodies))
+        np.maximum.at(body_radius, of_body, reach)
+        rays = self._rays_near(centres - self._origin, body_radius)
         if len(rays):
             vec = np.ascontiguousarray(self.directions[rays].ravel())
             geomid[rays], dist[rays] = self._cast(model, data, vec)
