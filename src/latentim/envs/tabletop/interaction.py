@@ -308,7 +308,7 @@ class TableTopSimulator:
 
         def advance() -> bool:
             nonlocal tick
-            mujoco.mj_step(model, data, nstep=steps_per_control)
+            mujoco.mj_step(model, data, steps_per_control)  # positional: cheaper to bind
             if record_period is not None and tick % record_period == 0:
                 frames.append(data.qpos.copy())
             tick += 1

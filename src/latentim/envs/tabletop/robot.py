@@ -111,6 +111,7 @@ class UR10Carrier:
         self._dadr: np.ndarray | None = None
         self._hand = -1
         self._frames: list[int] = []
+        self._blend = (np.zeros(len(UR10_JOINTS)), np.zeros(len(UR10_JOINTS)))
 
     def build(self, spec: mujoco.MjSpec, pos: np.ndarray, quat: np.ndarray) -> None:
         pedestal = spec.worldbody.add_geom(
@@ -184,7 +185,6 @@ class UR10Carrier:
         for _ in range(self.max_iters):
             data.qpos[self._qadr] = q
             mujoco.mj_kinematics(model, data)
-            mujoco.mj_comPos(model, data)
             np.subtract(target_pos, xpos, out=err_pos)
             mujoco.mju_mat2Quat(cur, xmat)
             mujoco.mju_subQuat(quat_err, target_quat, cur)
@@ -195,6 +195,7 @@ class UR10Carrier:
                 and np.sqrt(err_rot.dot(err_rot)) < 10 * self.tol
             ):
                 return q
+            mujoco.mj_comPos(model, data)  # the Jacobian's inputs; the error needs none
             mujoco.mj_jacBody(model, data, jacp, jacr, hand)
             np.take(jacp, self._dadr, axis=1, out=jac[:3])
             np.take(jacr, self._dadr, axis=1, out=jac[3:])
@@ -271,7 +272,11 @@ class UR10Carrier:
         x = min(max(s, 0.0), 1.0) * k
         i = min(int(x), k - 1)
         frac = x - i
-        data.ctrl[: len(UR10_JOINTS)] = (1 - frac) * self._q_plan[i] + frac * self._q_plan[i + 1]
+        # (1 - frac) q_i + frac q_i+1, into buffers: called every control tick
+        a, b = self._blend
+        np.multiply(self._q_plan[i], 1 - frac, out=a)
+        np.multiply(self._q_plan[i + 1], frac, out=b)
+        np.add(a, b, out=data.ctrl[: len(UR10_JOINTS)])
 
 
 def make_carrier(name: str) -> Carrier:
