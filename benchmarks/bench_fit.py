@@ -6,7 +6,9 @@ Options: ``--data=PATH``, ``--config=NAME_OR_PATH``, ``--allow-partial``, ``--th
 ``--out=MODELS`` (keep the fitted models there instead of a temporary folder),
 ``--jobs=J`` (the fit's ``-j``: its independent fits on J processes; ``--jobs=1,2`` fits
 twice and prints the speed-up), ``--reuse-encoder=MODELS`` (take the autoencoder from a
-models folder of the same data: times the rest of the fit, the part the jobs share);
+models folder of the same data: times the rest of the fit, the part the jobs share;
+with ``--valid-only`` for one that ``latentim reproduce`` fitted, which reads only the
+valid interactions);
 ``--ae-speed`` only measures the autoencoder's training throughput for a few layer choices
 (on ``--images=N`` synthetic images, default 768);
 ``--ae-compare`` trains the autoencoder variants (MSE / BCE loss, batch norm) on the first
@@ -135,7 +137,12 @@ def main(argv: list[str]) -> None:
     threads = int(_option(argv, "threads", "1"))
     torch.set_num_threads(threads)
     cfg = load_config(config)
-    data = read_interactions(data_path, allow_partial="--allow-partial" in argv)
+    if "--valid-only" in argv:  # the pipeline's reading (a models folder of `reproduce`)
+        from latentim.data.store import open_interactions
+
+        data = open_interactions(Path(data_path), only_valid=True)
+    else:
+        data = read_interactions(data_path, allow_partial="--allow-partial" in argv)
     print(f"data {data_path}: {len(data)} interactions, config {config}, torch threads {threads}")
     print("(timings on a shared machine are pessimistic: other jobs compete for the cores)")
     keep = _option(argv, "out", "")

@@ -8,7 +8,8 @@ and extrapolates each stage to paper scale:
     python -m benchmarks reproduce --scale=demo          # the demo config: a check that it runs
     python -m benchmarks reproduce --stages=iac,collect --out=runs/bench --markdown
 
-Options: ``--scale=quarter|demo`` (default quarter), ``--jobs=J`` (default 2: the
+Options: ``--scale=quarter|demo|paper`` (default quarter; ``paper``: the thesis config
+itself, every factor 1: the measured paper-scale reproduction), ``--jobs=J`` (default 2: the
 pipeline's ``n_jobs``, and the cores the floors are given), ``--out=DIR`` (default a
 temporary folder, removed afterwards; a given one is kept, and the pipeline resumes in
 it: a stage already complete there is skipped and its time is not the stage's),
@@ -71,7 +72,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, NoReturn
 
-SCALES: tuple[str, ...] = ("quarter", "demo")
+SCALES: tuple[str, ...] = ("quarter", "demo", "paper")
 QUARTER = 4
 TARGET_MIN = 30.0  # issue 18: the whole thesis on 2 cores
 FLOOR_INTERACTIONS = 18  # two of every (object, aperture) combination
@@ -218,7 +219,7 @@ def scaled_config(scale: str) -> Scaled:
         fail("scale", scale, f"choose from {', '.join(SCALES)}")
     thesis = resolve_config("thesis")
     overrides = quarter_overrides(thesis) if scale == "quarter" else []
-    config = resolve_config("thesis" if scale == "quarter" else "demo", overrides)
+    config = resolve_config("demo" if scale == "demo" else "thesis", overrides)
     n_run, n_paper = config.tabletop.n_interactions, thesis.tabletop.n_interactions
     sizes = {
         "iac": Size("seeds per method", config.iac.n_seeds, thesis.iac.n_seeds),
@@ -670,7 +671,7 @@ def main(argv: list[str]) -> None:
     if scaled.overrides:
         say("config: thesis with --set " + " ".join(scaled.overrides))
     else:
-        say(f"config: the bundled {opts.scale} config as is")
+        say(f"config: the bundled {'demo' if opts.scale == 'demo' else 'thesis'} config as is")
     diffs = other_differences(scaled)
     if not diffs:
         say("every other config value is the thesis's (a run costs what a paper-scale run costs)")

@@ -108,7 +108,7 @@ def test_table_plain_and_markdown() -> None:
 @pytest.mark.parametrize(
     ("argv", "message"),
     [
-        (["--scale=half"], "error: --scale=half: choose from quarter, demo"),
+        (["--scale=half"], "error: --scale=half: choose from quarter, demo, paper"),
         (["--stages=collect,fitt"], "error: --stages=collect,fitt: unknown stage fitt;"),
         (["--stages="], "error: --stages=: no stage given;"),
         (["--jobs=0"], "error: --jobs=0:"),
@@ -196,3 +196,11 @@ def test_demo_collection_end_to_end(tmp_path: Path, capsys: pytest.CaptureFixtur
     assert "collect floor: replayed physics" in text and "load average" in text
     assert (tmp_path / "out" / "data.zarr").exists()
     assert time.perf_counter() - t0 < 120
+
+
+def test_paper_scale_is_the_thesis_config_with_every_factor_one() -> None:
+    paper = br.scaled_config("paper")
+    assert paper.config == paper.thesis
+    assert paper.overrides == []
+    assert br.other_differences(paper) == []
+    assert all(size.run == size.paper for size in paper.sizes.values())
