@@ -365,11 +365,16 @@ def test_sharing_the_probes_predictions_changes_no_byte(
         return got
 
     monkeypatch.setattr(LockstepEngine, "_shared_predictions", counting)
-    shared = run_lockstep(data, _specs(), config)
+    # several runs of one method: the probes predict for several models at once
+    specs = [
+        *_specs(),
+        *(RunSpec(3 + i, "latent", "ime", 0.3, 3, seed=20 + i, steps=12, K=32) for i in range(3)),
+    ]
+    shared = run_lockstep(data, specs, config)
     assert calls["shared"] > 0
     monkeypatch.setattr(engine_module, "PROBE_SHARED_FLOATS", 0)  # never fits: apart
     calls["shared"] = 0
-    apart = run_lockstep(data, _specs(), config)
+    apart = run_lockstep(data, specs, config)
     assert calls["shared"] == 0
     for a, b in zip(shared, apart, strict=True):
         np.testing.assert_array_equal(a.probes, b.probes)

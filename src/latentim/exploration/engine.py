@@ -461,7 +461,10 @@ class LockstepEngine:
 
         def chunks(pos: np.ndarray) -> Iterator[tuple[int, torch.Tensor]]:
             for start in range(0, len(pos), PROBE_NATIVE_POINTS):
-                yield start, torch.from_numpy(pred[:, pos[start : start + PROBE_NATIVE_POINTS]])
+                rows = pos[start : start + PROBE_NATIVE_POINTS]
+                # C order, as the kernel writes it: numpy's pred[:, rows] is laid out
+                # rows-first, and torch would sum the metrics in another order
+                yield start, torch.from_numpy(np.ascontiguousarray(pred[:, rows]))
 
         return chunks(at[: len(pts)]), chunks(at[len(pts) :])
 
