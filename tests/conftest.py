@@ -13,6 +13,12 @@ import pytest
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("MKL_NUM_THREADS", "1")
 
+# latentim pins numpy's, torch's and the BLAS's SIMD paths when it is imported, but only
+# for libraries not loaded yet: imported here, before any test module loads numpy, so that
+# the tests' own process computes what the CLI and the pool's workers compute (on an
+# AVX-512 machine numpy loaded first would run its AVX-512 loops, the workers not)
+import latentim  # noqa: F401
+
 # The example plug-in registers its parts on import: only the tests that load it may import
 # it (collecting its doctests would register them for every test).
 collect_ignore = ["plugin_example"]

@@ -61,3 +61,11 @@ def test_the_profile_says_when_numpy_was_loaded_before_latentim() -> None:
     run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert run.returncode == 0, run.stderr
     assert "loaded_before_pinning" in run.stdout and "numpy" in run.stdout
+
+
+@pinnable
+def test_the_test_suite_s_own_process_is_pinned() -> None:
+    """tests/conftest.py imports latentim before any test module, and pyproject's addopts
+    keep zarr's plug-in from loading numpy earlier still: the tests' own process computes
+    what the CLI computes."""
+    assert "loaded_before_pinning" not in numerics.profile()
