@@ -93,6 +93,13 @@ def synthetic_inputs(n: int = 40_000) -> Any:
     return data
 
 
+def engine_config(config: Any, steps: int, kernel: str, decomposed: bool) -> Any:
+    """``config.exploration`` with the benchmark's steps, kernel and decomposed probes."""
+    return config.exploration.model_copy(
+        update={"steps": steps, "engine_kernel": kernel, "decomposed_probes": decomposed}
+    )
+
+
 def _specs(runs_per_method: int, steps: int, config: Any) -> list[Any]:
     from latentim.exploration.runner import Grid
 
@@ -152,13 +159,7 @@ def main(argv: list[str]) -> None:
     from latentim.exploration.reference import run_reference
 
     config = LatentIMConfig()
-    ex = config.exploration.model_copy(
-        update={
-            "steps": args.steps,
-            "engine_kernel": args.kernel,
-            "decomposed_probes": args.decomposed == "on",
-        }
-    )
+    ex = engine_config(config, args.steps, args.kernel, args.decomposed == "on")
     kernel = select_kernel(ex.engine_kernel, ex.hidden_units)
     data = synthetic_inputs()
     load = os.getloadavg()[0]

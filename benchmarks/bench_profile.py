@@ -66,10 +66,11 @@ from benchmarks.bench_engine import (
     PROBE_FLOPS_PER_POINT,
     _specs,
     _training_samples,
+    engine_config,
     synthetic_inputs,
 )
+from latentim.exploration.data_model import N_EFFECT
 
-N_EFFECT = 5
 ROW_BYTES = 4 * (13 + 1) + 8  # an input row with its bias column, and its int64 index
 
 
@@ -525,13 +526,7 @@ def main(argv: list[str]) -> None:
     from latentim.config import LatentIMConfig
 
     config = LatentIMConfig()
-    ex = config.exploration.model_copy(
-        update={
-            "steps": args.steps,
-            "engine_kernel": args.kernel,
-            "decomposed_probes": args.decomposed == "on",
-        }
-    )
+    ex = engine_config(config, args.steps, args.kernel, args.decomposed == "on")
     data = synthetic_inputs(args.n)
     specs = _specs(args.runs, args.steps, config)
     load = os.getloadavg()[0]

@@ -43,8 +43,6 @@ class DepthCamera:
         # distance along a ray times this is the depth along the optical axis
         self._z_of_distance = 1.0 / norm
         self._vec = np.ascontiguousarray(self.directions.ravel())
-        self._geomid = np.zeros(size * size, dtype=np.int32)
-        self._dist = np.zeros(size * size, dtype=np.float64)
         self._groups = np.zeros(6, dtype=np.uint8)
         self._groups[SCENE_GROUP] = 1
         self._origin = np.array([0.0, 0.0, self.height])
